@@ -1,0 +1,287 @@
+//! Polynomial bases on `[-1, 1]` and their tensor products.
+//!
+//! A rational model is `f(x) = c(x) P(u) / Q(u)` where `u` is the fitting
+//! coordinate mapped to `[-1, 1]^d` (see [`crate::model::DomainMap`]), and
+//! `P = sum_k a_k B_k(u)`, `Q = sum_k b_k B_k(u)` with tensor-product basis
+//! functions `B_k(u) = prod_j p_{k_j}(u_j)` indexed by a multi-index `k`.
+//!
+//! The 1-D families are evaluated by their three-term recurrences, never by
+//! `cos(k acos u)`:
+//!
+//! * Chebyshev (first kind): `T_0 = 1`, `T_1 = u`, `T_{k+1} = 2 u T_k - T_{k-1}`.
+//! * Legendre: `P_0 = 1`, `P_1 = u`, `(k+1) P_{k+1} = (2k+1) u P_k - k P_{k-1}`.
+//! * Monomial: `u^k`.
+//!
+//! All three satisfy `|p_k(u)| <= 1` on `[-1, 1]`, which the pole
+//! certificate of the fitting engine relies on (`sup |Q| <= sum |b_k|`).
+//!
+//! # Term order
+//! Multi-indices are ordered by total degree `|k| = k_1 + ... + k_d`, then
+//! lexicographically ascending (for `d = 3`, degree 1 comes as
+//! `(0,0,1), (0,1,0), (1,0,0)`). A polynomial with `n` coefficients uses the
+//! first `n` multi-indices of that order that respect the per-dimension
+//! degree caps, so a model of size `n` is a prefix of one of size `n + 1`.
+//! In **separable** mode only multi-indices with at most one non-zero entry
+//! are kept (no cross terms).
+//!
+//! ```
+//! use ratbrdf_eval::basis::{multi_indices, Basis};
+//! let k = multi_indices(3, &[2, 8, 8], false, 4).unwrap();
+//! assert_eq!(k, vec![vec![0, 0, 0], vec![0, 0, 1], vec![0, 1, 0], vec![1, 0, 0]]);
+//! let mut t = [0.0; 4];
+//! Basis::Chebyshev.eval_1d(0.5, &mut t);
+//! assert!((t[2] - (2.0 * 0.25 - 1.0)).abs() < 1e-15);
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// Largest degree per dimension that a model may use. Fixed so that
+/// evaluation works on stack arrays (no allocation per call).
+pub const MAX_DEGREE: usize = 31;
+
+/// Largest number of input dimensions (Cartesian `(l, v)` is 6-D).
+pub const MAX_DIM: usize = 6;
+
+/// A family of 1-D polynomials, combined into tensor products.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Basis {
+    /// Chebyshev polynomials of the first kind (default: best conditioned of the three).
+    #[default]
+    Chebyshev,
+    /// Legendre polynomials.
+    Legendre,
+    /// Plain powers `u^k` (ill-conditioned at high degree; offered for comparison).
+    Monomial,
+}
+
+impl Basis {
+    /// All bases, in a fixed order.
+    pub const ALL: [Basis; 3] = [Basis::Chebyshev, Basis::Legendre, Basis::Monomial];
+
+    /// Name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Basis::Chebyshev => "chebyshev",
+            Basis::Legendre => "legendre",
+            Basis::Monomial => "monomial",
+        }
+    }
+
+    /// Fills `out[k] = p_k(u)` for `k = 0 .. out.len()` by recurrence.
+    #[inline]
+    pub fn eval_1d(self, u: f64, out: &mut [f64]) {
+        let n = out.len();
+        if n == 0 {
+            return;
+        }
+        out[0] = 1.0;
+        if n == 1 {
+            return;
+        }
+        out[1] = u;
+        match self {
+            Basis::Chebyshev => {
+                let two_u = 2.0 * u;
+                for k in 2..n {
+                    out[k] = two_u * out[k - 1] - out[k - 2];
+                }
+            }
+            Basis::Legendre => {
+                for k in 2..n {
+                    let kf = k as f64;
+                    out[k] = ((2.0 * kf - 1.0) * u * out[k - 1] - (kf - 1.0) * out[k - 2]) / kf;
+                }
+            }
+            Basis::Monomial => {
+                for k in 2..n {
+                    out[k] = u * out[k - 1];
+                }
+            }
+        }
+    }
+}
+
+/// The first `count` multi-indices in `dim` dimensions, in the order described
+/// in the module documentation, with `k_j <= caps[j]` (caps are clamped to
+/// [`MAX_DEGREE`]). Returns `None` when fewer than `count` exist.
+pub fn multi_indices(
+    dim: usize,
+    caps: &[usize],
+    separable: bool,
+    count: usize,
+) -> Option<Vec<Vec<u32>>> {
+    assert_eq!(caps.len(), dim, "one degree cap per dimension");
+    let caps: Vec<usize> = caps.iter().map(|&c| c.min(MAX_DEGREE)).collect();
+    let max_total: usize = caps.iter().sum();
+    let mut out: Vec<Vec<u32>> = Vec::with_capacity(count);
+    let mut cur = vec![0u32; dim];
+    for total in 0..=max_total {
+        if out.len() >= count {
+            break;
+        }
+        enumerate_total(&caps, separable, total, 0, &mut cur, &mut out, count);
+    }
+    if out.len() == count {
+        Some(out)
+    } else {
+        None
+    }
+}
+
+/// How many multi-indices exist in total under the given caps.
+pub fn count_available(dim: usize, caps: &[usize], separable: bool) -> usize {
+    let caps: Vec<usize> = caps.iter().take(dim).map(|&c| c.min(MAX_DEGREE)).collect();
+    if separable {
+        1 + caps.iter().sum::<usize>()
+    } else {
+        caps.iter().map(|&c| c + 1).product()
+    }
+}
+
+fn enumerate_total(
+    caps: &[usize],
+    separable: bool,
+    remaining: usize,
+    j: usize,
+    cur: &mut Vec<u32>,
+    out: &mut Vec<Vec<u32>>,
+    count: usize,
+) {
+    if out.len() >= count {
+        return;
+    }
+    let dim = caps.len();
+    if j == dim - 1 {
+        if remaining <= caps[j] {
+            cur[j] = remaining as u32;
+            if !separable || cur.iter().filter(|&&k| k > 0).count() <= 1 {
+                out.push(cur.clone());
+            }
+        }
+        return;
+    }
+    // Lexicographically ascending: the first coordinate grows slowest.
+    for k in 0..=remaining.min(caps[j]) {
+        cur[j] = k as u32;
+        enumerate_total(caps, separable, remaining - k, j + 1, cur, out, count);
+        if out.len() >= count {
+            return;
+        }
+    }
+    cur[j] = 0;
+}
+
+/// Per-dimension maximum degree used by a list of multi-indices.
+pub fn max_degrees(indices: &[Vec<u32>], dim: usize) -> Vec<usize> {
+    let mut d = vec![0usize; dim];
+    for k in indices {
+        for (j, &kj) in k.iter().enumerate() {
+            d[j] = d[j].max(kj as usize);
+        }
+    }
+    d
+}
+
+/// 1-D basis tables for one point: `table[j][k] = p_k(u_j)`, on the stack.
+#[derive(Clone, Copy, Debug)]
+pub struct Tables {
+    /// The table rows, one per dimension.
+    pub t: [[f64; MAX_DEGREE + 1]; MAX_DIM],
+}
+
+impl Tables {
+    /// Evaluates the 1-D bases of every dimension up to `degrees[j]`.
+    #[inline]
+    pub fn new(basis: Basis, u: &[f64], degrees: &[usize]) -> Tables {
+        let mut t = [[0.0; MAX_DEGREE + 1]; MAX_DIM];
+        for (j, (&uj, &dj)) in u.iter().zip(degrees).enumerate() {
+            basis.eval_1d(uj, &mut t[j][..=dj.min(MAX_DEGREE)]);
+        }
+        Tables { t }
+    }
+
+    /// The tensor-product basis function for multi-index `k`.
+    #[inline]
+    pub fn term(&self, k: &[u32]) -> f64 {
+        let mut v = 1.0;
+        for (j, &kj) in k.iter().enumerate() {
+            v *= self.t[j][kj as usize];
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Naive reference: closed forms / explicit sums, no recurrence.
+    fn naive(basis: Basis, k: usize, u: f64) -> f64 {
+        match basis {
+            Basis::Chebyshev => (k as f64 * u.clamp(-1.0, 1.0).acos()).cos(),
+            Basis::Monomial => u.powi(k as i32),
+            Basis::Legendre => {
+                // Explicit sum: P_k(u) = 2^-k sum_m C(k,m)^2 (u-1)^(k-m) (u+1)^m
+                let mut s = 0.0;
+                for m in 0..=k {
+                    let c = binom(k, m);
+                    s += c * c * (u - 1.0).powi((k - m) as i32) * (u + 1.0).powi(m as i32);
+                }
+                s / 2f64.powi(k as i32)
+            }
+        }
+    }
+
+    fn binom(n: usize, k: usize) -> f64 {
+        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+    }
+
+    proptest! {
+        #[test]
+        fn recurrence_matches_naive(u in -1.0f64..=1.0, deg in 0usize..16) {
+            for basis in Basis::ALL {
+                let mut t = vec![0.0; deg + 1];
+                basis.eval_1d(u, &mut t);
+                for (k, &tk) in t.iter().enumerate() {
+                    let r = naive(basis, k, u);
+                    prop_assert!((tk - r).abs() <= 1e-9 * (1.0 + r.abs()), "{basis:?} k={k} u={u}: {tk} vs {r}");
+                    prop_assert!(tk.abs() <= 1.0 + 1e-12, "|p_k| <= 1 on [-1,1]");
+                }
+            }
+        }
+
+        #[test]
+        fn indices_respect_caps_and_order(c0 in 0usize..4, c1 in 0usize..6, c2 in 0usize..6, sep in any::<bool>()) {
+            let caps = [c0, c1, c2];
+            let n = count_available(3, &caps, sep);
+            let all = multi_indices(3, &caps, sep, n).expect("count_available is exact");
+            prop_assert!(multi_indices(3, &caps, sep, n + 1).is_none());
+            let mut seen = std::collections::HashSet::new();
+            for w in all.windows(2) {
+                let (a, b) = (&w[0], &w[1]);
+                let (ta, tb): (u32, u32) = (a.iter().sum(), b.iter().sum());
+                prop_assert!(ta < tb || (ta == tb && a < b), "order {a:?} then {b:?}");
+            }
+            for k in &all {
+                prop_assert!(seen.insert(k.clone()));
+                for j in 0..3 { prop_assert!(k[j] as usize <= caps[j]); }
+                if sep { prop_assert!(k.iter().filter(|&&x| x > 0).count() <= 1); }
+            }
+            // prefix property
+            if n > 1 {
+                let pre = multi_indices(3, &caps, sep, n - 1).unwrap();
+                prop_assert_eq!(&pre[..], &all[..n - 1]);
+            }
+        }
+    }
+
+    #[test]
+    fn separable_count() {
+        assert_eq!(count_available(3, &[4, 4, 4], true), 13);
+        assert_eq!(count_available(3, &[4, 4, 4], false), 125);
+    }
+}

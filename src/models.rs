@@ -1,0 +1,101 @@
+//! Writing and reading model files; the output format follows the file
+//! extension: `.json` (readable), `.rbrdf` (compact binary), `.brdf` or
+//! `.func` (ALTA's rational-function text layout). The JSON and binary
+//! layouts are specified in `docs/format.md`.
+
+use crate::error::{Error, Result};
+use crate::io::{write_atomic, write_bytes_atomic};
+use ratbrdf_eval::format::{encode_binary, encode_json};
+use ratbrdf_eval::{Basis, Model};
+use std::io::Write;
+use std::path::Path;
+
+/// Output encodings of a model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelFormat {
+    /// Versioned JSON.
+    Json,
+    /// Versioned binary (magic, version, bincode payload).
+    Binary,
+    /// ALTA rational-function text (write only).
+    Alta,
+}
+
+impl ModelFormat {
+    /// The format named by a path's extension.
+    pub fn from_path(path: &Path) -> Result<ModelFormat> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref()
+        {
+            Some("json") => Ok(ModelFormat::Json),
+            Some("rbrdf") => Ok(ModelFormat::Binary),
+            Some("brdf") | Some("func") => Ok(ModelFormat::Alta),
+            other => Err(Error::Settings(format!(
+                "{}: unknown model extension {:?}: use .json, .rbrdf, .brdf or .func",
+                path.display(),
+                other.unwrap_or("")
+            ))),
+        }
+    }
+}
+
+/// Writes `model` to `path` (atomically) in the format of its extension.
+pub fn save(model: &Model, path: &Path) -> Result<()> {
+    let enc = |e: ratbrdf_eval::FormatError| Error::Encode {
+        path: path.into(),
+        msg: e.to_string(),
+    };
+    match ModelFormat::from_path(path)? {
+        ModelFormat::Json => write_bytes_atomic(path, encode_json(model).map_err(enc)?.as_bytes()),
+        ModelFormat::Binary => write_bytes_atomic(path, &encode_binary(model).map_err(enc)?),
+        ModelFormat::Alta => write_atomic(path, |w| write_alta_function(model, w)),
+    }
+}
+
+/// Loads a JSON or binary model file.
+pub fn load(path: &Path) -> Result<Model> {
+    Ok(ratbrdf_eval::load(path)?)
+}
+
+/// ALTA's function-file layout: the `#ALTA FUNC HEADER` block, then per
+/// channel the numerator and denominator terms, one `k1 .. kd coefficient`
+/// line each. The domain box and prefactor are given as header lines, since
+/// ALTA's own rational functions rescale by the data's bounding box too.
+pub fn write_alta_function(m: &Model, w: &mut dyn Write) -> std::io::Result<()> {
+    writeln!(w, "#ALTA FUNC HEADER")?;
+    writeln!(w, "#CMD ratbrdf {}", env!("CARGO_PKG_VERSION"))?;
+    writeln!(w, "#DIM {} {}", m.dim(), m.channels.len())?;
+    writeln!(w, "#PARAM_IN  {}", m.parametrization.alta_name())?;
+    writeln!(w, "#ALTA HEADER END")?;
+    writeln!(w)?;
+    let func = match m.basis {
+        Basis::Chebyshev => "rational_function_chebychev",
+        Basis::Legendre => "rational_function_legendre",
+        Basis::Monomial => "rational_function",
+    };
+    writeln!(w, "#FUNC {func}")?;
+    writeln!(w, "#BASIS {}", m.basis.name().to_uppercase())?;
+    writeln!(w, "#PREFACTOR {}", m.prefactor.name())?;
+    let f = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:e}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    writeln!(w, "#MIN {}", f(&m.domain.min))?;
+    writeln!(w, "#MAX {}", f(&m.domain.max))?;
+    for ch in &m.channels {
+        writeln!(w, "#NP {}", ch.p.coeffs.len())?;
+        writeln!(w, "#NQ {}", ch.q.coeffs.len())?;
+        for poly in [&ch.p, &ch.q] {
+            for (k, c) in poly.indices.iter().zip(&poly.coeffs) {
+                let ks: Vec<String> = k.iter().map(|x| x.to_string()).collect();
+                writeln!(w, "{} {c:e}", ks.join(" "))?;
+            }
+        }
+    }
+    Ok(())
+}

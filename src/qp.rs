@@ -1,0 +1,316 @@
+//! The only place that talks to Clarabel. Nothing of Clarabel's leaves this
+//! module: callers hand in constraint rows and get our own outcome types.
+//!
+//! # Problems solved
+//! Constraint rows `r_i . z >= m_i` (already normalised to unit length by the
+//! caller, so that `m_i` is a margin in a common scale) over `z in R^n`.
+//!
+//! 1. **Minimum norm** (the method's QP, Pacanowski et al. 2012):
+//!    `min 1/2 |z|^2  s.t.  r_i . z >= m_i`.
+//!    In Clarabel's form `A z + s = b, s >= 0` this is `A = -R`, `b = -m`.
+//! 2. **Maximum margin**, which decides feasibility: `max t  s.t.  r_i . z >= t m_i,  -1 <= z_j <= 1,  t <= 1`.
+//!    It is always feasible (`z = 0, t = 0`) and bounded, so it ends with an
+//!    optimum rather than an infeasibility certificate, and `t* > 0` if and
+//!    only if the rows are strictly feasible. This avoids trusting an
+//!    interior-point infeasibility detection on badly scaled data, and it
+//!    decides infeasible rows in about 30 iterations where the QP ran to its
+//!    iteration limit.
+//!
+//! The active-set loop ([`crate::fit`]) uses (2) in every round and (1) to
+//! polish the final, verified active set.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+/// Clarabel's infeasibility tolerances, tightened from the defaults (1e-8):
+/// with the defaults Clarabel 0.11 reported `PrimalInfeasible` for QPs of the
+/// shared data that were provably feasible (issue 2, measured by an earlier
+/// prototype); 1e-12 removed those reports.
+const TOL_INFEAS: f64 = 1e-12;
+
+/// Margin `t*` of the max-margin problem above which the rows count as
+/// feasible: with `|z|_inf <= 1` and unit rows, `t* = 1e-9` is still ~1e6
+/// times double precision rounding of a row product, so the scaled point
+/// `z / t*` is representable and is then checked sample by sample anyway.
+pub(crate) const MIN_FEASIBLE_MARGIN: f64 = 1e-9;
+
+/// Iteration cap of the minimum-norm QP. Feasible QPs of the shared data converge in 15-40
+/// iterations; infeasible ones never certify with [`TOL_INFEAS`] and ran to
+/// the full 200-iteration limit (measured: 229 iterations, 0.44 s for one
+/// infeasible 20/28 split on the sparse yellow retro half), while the
+/// max-margin problem decides them in about 30.
+const QP_ITER_CAP: u32 = 60;
+
+/// Constraint rows `rows[i*n..(i+1)*n] . z >= margin[i]`.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Rows {
+    pub n: usize,
+    pub a: Vec<f64>,
+    pub margin: Vec<f64>,
+}
+
+impl Rows {
+    pub fn new(n: usize) -> Self {
+        Rows {
+            n,
+            a: vec![],
+            margin: vec![],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.margin.len()
+    }
+
+    /// Appends `r . z >= margin * |r|` as the unit row `r/|r| . z >= margin`.
+    /// Rows of norm 0 are skipped (they constrain nothing).
+    pub fn push_normalised(&mut self, r: &[f64], margin: f64) {
+        let norm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(norm > 0.0) || !norm.is_finite() {
+            return;
+        }
+        self.a.extend(r.iter().map(|v| v / norm));
+        self.margin.push(margin);
+    }
+}
+
+/// Why a solve decided nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Stall {
+    MaxIterations,
+    TimeLimit,
+    NumericalError,
+    InsufficientProgress,
+}
+
+/// Outcome of one solve.
+#[derive(Clone, Debug)]
+pub(crate) enum Outcome {
+    /// A point `z` satisfying the rows (to solver accuracy; the caller checks).
+    Point(Vec<f64>),
+    /// The rows admit no strictly feasible point (max-margin certificate `t* <= MIN_FEASIBLE_MARGIN`).
+    Infeasible,
+    /// Neither.
+    Undecided(Stall),
+}
+
+/// Solver statistics of one call.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Stats {
+    pub solves: usize,
+    pub iterations: usize,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Limits {
+    pub max_iter: u32,
+    pub time_limit: f64,
+}
+
+fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(l.max_iter)
+        .time_limit(if l.time_limit > 0.0 {
+            l.time_limit
+        } else {
+            f64::INFINITY
+        })
+        .tol_infeas_abs(TOL_INFEAS)
+        .tol_infeas_rel(TOL_INFEAS)
+        .build()
+        .expect("static settings are valid")
+}
+
+/// Dense row-major `m x n` block (plus optional extra columns) as CSC, negated.
+fn csc_neg(
+    rows: &Rows,
+    extra_cols: usize,
+    extra: impl Fn(usize, usize) -> f64,
+    extra_rows: &[(usize, usize, f64)],
+) -> CscMatrix<f64> {
+    let m0 = rows.len();
+    let n0 = rows.n;
+    let m = extra_rows
+        .iter()
+        .map(|r| r.0 + 1)
+        .max()
+        .unwrap_or(0)
+        .max(m0);
+    let n = n0 + extra_cols;
+    let mut colptr = Vec::with_capacity(n + 1);
+    let mut rowval = vec![];
+    let mut nzval = vec![];
+    colptr.push(0);
+    for j in 0..n {
+        for i in 0..m0 {
+            let v = if j < n0 {
+                rows.a[i * n0 + j]
+            } else {
+                extra(i, j - n0)
+            };
+            if v != 0.0 {
+                rowval.push(i);
+                nzval.push(-v);
+            }
+        }
+        for &(i, jj, v) in extra_rows {
+            if jj == j && v != 0.0 {
+                rowval.push(i);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
+}
+
+fn identity_upper(n: usize, diag: impl Fn(usize) -> f64) -> CscMatrix<f64> {
+    let mut colptr = vec![0];
+    let mut rowval = vec![];
+    let mut nzval = vec![];
+    for j in 0..n {
+        let d = diag(j);
+        if d != 0.0 {
+            rowval.push(j);
+            nzval.push(d);
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(n, n, colptr, rowval, nzval)
+}
+
+fn stall_of(s: SolverStatus) -> Stall {
+    match s {
+        SolverStatus::MaxIterations => Stall::MaxIterations,
+        SolverStatus::MaxTime => Stall::TimeLimit,
+        SolverStatus::InsufficientProgress => Stall::InsufficientProgress,
+        _ => Stall::NumericalError,
+    }
+}
+
+/// Decides the rows with the max-margin problem: a strictly feasible point
+/// (scaled so that every row holds with margin `m_i`), a certificate of
+/// infeasibility, or undecided.
+pub(crate) fn decide(rows: &Rows, limits: Limits, stats: &mut Stats) -> Outcome {
+    match max_margin(rows, limits, stats) {
+        MarginOutcome::Margin(t, z) if t > MIN_FEASIBLE_MARGIN => {
+            Outcome::Point(z.iter().map(|v| v / t).collect())
+        }
+        MarginOutcome::Margin(_, _) => Outcome::Infeasible,
+        MarginOutcome::Undecided(st) => Outcome::Undecided(st),
+    }
+}
+
+/// The method's minimum-norm point of feasible rows, or `None` when the QP
+/// does not end `Solved` within [`QP_ITER_CAP`] iterations (`AlmostSolved`
+/// points were seen to leave samples outside their segments).
+pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option<Vec<f64>> {
+    let n = rows.n;
+    let p = identity_upper(n, |_| 1.0);
+    let q = vec![0.0; n];
+    let a = csc_neg(rows, 0, |_, _| 0.0, &[]);
+    let b: Vec<f64> = rows.margin.iter().map(|m| -m).collect();
+    let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
+    let qp_limits = Limits {
+        max_iter: limits.max_iter.min(QP_ITER_CAP),
+        ..limits
+    };
+    let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(qp_limits)).ok()?;
+    s.solve();
+    stats.solves += 1;
+    stats.iterations += s.solution.iterations as usize;
+    (s.solution.status == SolverStatus::Solved && s.solution.x.iter().all(|v| v.is_finite()))
+        .then(|| s.solution.x.clone())
+}
+
+/// Minimum-norm point if the QP solves, else the max-margin verdict.
+pub(crate) fn solve(rows: &Rows, limits: Limits, stats: &mut Stats) -> Outcome {
+    match min_norm(rows, limits, stats) {
+        Some(z) => Outcome::Point(z),
+        None => decide(rows, limits, stats),
+    }
+}
+
+enum MarginOutcome {
+    Margin(f64, Vec<f64>),
+    Undecided(Stall),
+}
+
+/// `max t s.t. r_i . z >= t m_i, -1 <= z <= 1, t <= 1` (variables `z, t`).
+fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
+    let n = rows.n;
+    let m0 = rows.len();
+    // Rows: -r_i.z + m_i t + s = 0;  z_j + s = 1;  -z_j + s = 1;  t + s = 1.
+    let mut extra = vec![];
+    for j in 0..n {
+        extra.push((m0 + 2 * j, j, 1.0));
+        extra.push((m0 + 2 * j + 1, j, -1.0));
+    }
+    extra.push((m0 + 2 * n, n, 1.0));
+    let a = csc_neg(rows, 1, |i, _| -rows.margin[i], &extra);
+    let mut b = vec![0.0; m0];
+    b.extend(std::iter::repeat(1.0).take(2 * n + 1));
+    let p = identity_upper(n + 1, |_| 0.0);
+    let mut q = vec![0.0; n + 1];
+    q[n] = -1.0;
+    let cones = [SupportedConeT::NonnegativeConeT(a.m)];
+    match DefaultSolver::new(&p, &q, &a, &b, &cones, settings(limits)) {
+        Ok(mut s) => {
+            s.solve();
+            stats.solves += 1;
+            stats.iterations += s.solution.iterations as usize;
+            match s.solution.status {
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+                    if s.solution.x.iter().all(|v| v.is_finite()) =>
+                {
+                    let t = s.solution.x[n];
+                    MarginOutcome::Margin(t, s.solution.x[..n].to_vec())
+                }
+                st => MarginOutcome::Undecided(stall_of(st)),
+            }
+        }
+        Err(_) => MarginOutcome::Undecided(Stall::NumericalError),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const L: Limits = Limits {
+        max_iter: 200,
+        time_limit: 0.0,
+    };
+
+    #[test]
+    fn min_norm_point() {
+        // z1 >= 1, z2 >= 2: minimum norm point (1, 2)
+        let mut r = Rows::new(2);
+        r.push_normalised(&[1.0, 0.0], 1.0);
+        r.push_normalised(&[0.0, 3.0], 2.0);
+        let mut st = Stats::default();
+        match solve(&r, L, &mut st) {
+            Outcome::Point(z) => {
+                assert!(
+                    (z[0] - 1.0).abs() < 1e-6 && (z[1] - 2.0).abs() < 1e-6,
+                    "{z:?}"
+                );
+            }
+            o => panic!("{o:?}"),
+        }
+    }
+
+    #[test]
+    fn infeasible_rows() {
+        // z >= 1 and -z >= 1
+        let mut r = Rows::new(1);
+        r.push_normalised(&[1.0], 1.0);
+        r.push_normalised(&[-1.0], 1.0);
+        let mut st = Stats::default();
+        assert!(matches!(solve(&r, L, &mut st), Outcome::Infeasible));
+        assert_eq!(st.solves, 2, "QP then max-margin certificate");
+    }
+}

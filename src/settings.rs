@@ -1,0 +1,339 @@
+//! Fit settings: plain structs with documented defaults, checked once by
+//! [`FitSettings::validate`] at the entry point of a fit.
+
+use crate::error::{Error, Result};
+use ratbrdf_eval::{Basis, Parametrization, Prefactor};
+use serde::{Deserialize, Serialize};
+
+/// How the half width of a sample's vertical segment is derived from `dt`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ToleranceKind {
+    /// `[y - dt, y + dt]` (default; the paper's setting with `dt = 0.5`).
+    #[default]
+    Absolute,
+    /// `[y (1 - dt), y (1 + dt)]`.
+    Relative,
+}
+
+/// Vertical segments from sample values.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tolerance {
+    /// Absolute or relative. Default: absolute.
+    pub kind: ToleranceKind,
+    /// Half width (absolute) or fraction (relative). Default: 0.5.
+    pub dt: f64,
+    /// Optional cap on the half width. Default: none.
+    pub dt_max: Option<f64>,
+    /// Clamp the lower end at 0 so fits cannot go negative at samples.
+    /// Default: true (a BRDF is non-negative).
+    pub positive: bool,
+    /// Use intervals stored in the data file (`#VS 1|2`) as they are, when
+    /// present. Default: true.
+    pub use_file_intervals: bool,
+}
+
+impl Default for Tolerance {
+    fn default() -> Self {
+        Tolerance {
+            kind: ToleranceKind::Absolute,
+            dt: 0.5,
+            dt_max: None,
+            positive: true,
+            use_file_intervals: true,
+        }
+    }
+}
+
+impl Tolerance {
+    /// The segment `[lo, hi]` of a value `y`.
+    pub fn segment(&self, y: f64) -> [f64; 2] {
+        let mut w = match self.kind {
+            ToleranceKind::Absolute => self.dt,
+            ToleranceKind::Relative => self.dt * y.abs(),
+        };
+        if let Some(m) = self.dt_max {
+            w = w.min(m);
+        }
+        let lo = y - w;
+        [if self.positive { lo.max(0.0) } else { lo }, y + w]
+    }
+}
+
+/// Which samples take part in the fit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct Selection {
+    /// Keep only the natural retroreflection half: `tv cos dphi >= 0` in the
+    /// data files' own `ISOTROPIC_TL_TV_PROJ_DPHI` coordinates (view on the
+    /// light's side). Default: false.
+    pub retro_half: bool,
+    /// Lower corner of a box in the **fitting** parametrization; samples
+    /// outside are dropped. Default: none.
+    pub min: Option<Vec<f64>>,
+    /// Upper corner of that box. Default: none.
+    pub max: Option<Vec<f64>>,
+}
+
+/// How per-dimension degree caps are chosen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DegreeCaps {
+    /// Cap each dimension at (number of distinct sample coordinates - 1),
+    /// since `k` distinct values cannot determine a degree `>= k` (three
+    /// incidences: degree 2 in `tl`). Default.
+    #[default]
+    Auto,
+    /// No cap beyond [`ratbrdf_eval::basis::MAX_DEGREE`].
+    None,
+    /// Explicit caps, one per dimension (still clamped to the automatic ones
+    /// unless larger caps are wanted on purpose, which is allowed).
+    Manual(Vec<usize>),
+}
+
+/// Which point of the feasible set a fixed-size fit returns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Objective {
+    /// Maximise the smallest normalised slack over the rows (an LP), with
+    /// `|z|_inf <= 1`. It always ends with an optimum, so it decides
+    /// feasibility without an infeasibility certificate, and its points lie
+    /// inside the segments rather than on their ends, so the active set
+    /// converges in fewer rounds.
+    MaxMargin,
+    /// The method's QP (Pacanowski et al. 2012): minimise `|z|^2` subject
+    /// to every active row holding with margin 1; rounds whose QP does not
+    /// end `Solved` are decided by the max-margin problem, and so is round
+    /// 0, where infeasible sizes show. Default: on the sparse yellow retro
+    /// half at N = 48, dt = 1.5 it took 9.7 s against 12.0 s for max-margin,
+    /// with L2 0.432 against 0.456.
+    #[default]
+    MinNorm,
+}
+
+/// Solver and active-set settings of one fixed-size fit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QpSettings {
+    /// Point returned by each solve. Default: min-norm (the method's QP).
+    pub objective: Objective,
+    /// Samples in the first active set (spread evenly over the data, plus the
+    /// largest values). Default: 200 (the paper used about 100).
+    pub initial_active: usize,
+    /// Most violated constraints added per active-set round. Default: 400.
+    pub batch: usize,
+    /// Most active-set rounds before giving up as undecided. Default: 60.
+    pub max_rounds: usize,
+    /// Points per dimension of the grid on which `Q > 0` is imposed as QP rows
+    /// from the first round (covers the whole domain box). Default: 7.
+    pub pole_grid: usize,
+    /// Points per dimension of the finer grid on which `Q > 0` is checked
+    /// after each solve; failing points become QP rows. Default: 25.
+    pub verify_grid: usize,
+    /// Interior-point iterations per QP. Default: 200.
+    pub max_iter: u32,
+    /// Wall-clock limit per QP in seconds (0 = none). Default: 30.
+    pub qp_time_limit: f64,
+}
+
+impl Default for QpSettings {
+    fn default() -> Self {
+        QpSettings {
+            objective: Objective::MinNorm,
+            initial_active: 200,
+            batch: 400,
+            max_rounds: 60,
+            pole_grid: 7,
+            verify_grid: 25,
+            max_iter: 200,
+            qp_time_limit: 30.0,
+        }
+    }
+}
+
+/// What the search looks for.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SearchMode {
+    /// Smallest coefficient count `N` in `[min_coeffs, max_coeffs]` with a
+    /// feasible split; best split by L2. Default.
+    #[default]
+    MinCoeffs,
+    /// Exactly `N` coefficients (all splits tried, best by L2).
+    Fixed(usize),
+    /// Exactly `N` coefficients and one given split `(np, nq)`.
+    Split(usize, usize),
+    /// For `N` coefficients, the smallest tolerance `dt` that is feasible
+    /// (bisection on `dt`, relative precision [`FitSettings::dt_precision`]).
+    MinDt(usize),
+}
+
+/// Everything a fit needs besides the data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FitSettings {
+    /// Fitting parametrization. Default: back vector (Belcour et al. 2014).
+    pub parametrization: Parametrization,
+    /// Polynomial basis. Default: Chebyshev.
+    pub basis: Basis,
+    /// Numerator cosine factor. Default: `cos tl cos tv` (see [`Prefactor`]).
+    pub prefactor: Prefactor,
+    /// Omit cross terms. Default: false.
+    pub separable: bool,
+    /// Degree caps per dimension. Default: automatic.
+    pub degree_caps: DegreeCaps,
+    /// Vertical segments. Default: absolute 0.5, positive.
+    pub tolerance: Tolerance,
+    /// Sample selection. Default: all samples.
+    pub selection: Selection,
+    /// Search mode. Default: minimal coefficient count.
+    pub mode: SearchMode,
+    /// Smallest `N = np + nq` tried. Default: 2.
+    pub min_coeffs: usize,
+    /// Largest `N` tried. Default: 100.
+    pub max_coeffs: usize,
+    /// Relative precision of the `dt` bisection in [`SearchMode::MinDt`]. Default: 0.01.
+    pub dt_precision: f64,
+    /// Worker threads for the splits (0 = all cores). Default: 0. The result
+    /// does not depend on it.
+    pub threads: usize,
+    /// Wall-clock limit for the whole search in seconds (0 = none). Default: 0.
+    pub time_limit: f64,
+    /// Solver settings.
+    pub qp: QpSettings,
+}
+
+impl Default for FitSettings {
+    fn default() -> Self {
+        FitSettings {
+            parametrization: Parametrization::Back,
+            basis: Basis::Chebyshev,
+            prefactor: Prefactor::default(),
+            separable: false,
+            degree_caps: DegreeCaps::Auto,
+            tolerance: Tolerance::default(),
+            selection: Selection::default(),
+            mode: SearchMode::MinCoeffs,
+            min_coeffs: 2,
+            max_coeffs: 100,
+            dt_precision: 0.01,
+            threads: 0,
+            time_limit: 0.0,
+            qp: QpSettings::default(),
+        }
+    }
+}
+
+impl FitSettings {
+    /// Checks ranges and consistency; called once by [`crate::fit`].
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Settings(m));
+        let t = &self.tolerance;
+        if !(t.dt.is_finite() && t.dt > 0.0) {
+            return bad(format!("tolerance dt must be > 0, got {}", t.dt));
+        }
+        if let Some(m) = t.dt_max {
+            if !(m.is_finite() && m > 0.0) {
+                return bad(format!("dt-max must be > 0, got {m}"));
+            }
+        }
+        if self.min_coeffs < 2 {
+            return bad(format!(
+                "min-coeffs must be at least 2 (one numerator and one denominator term), got {}",
+                self.min_coeffs
+            ));
+        }
+        if self.min_coeffs > self.max_coeffs {
+            return bad(format!(
+                "min-coeffs ({}) is larger than max-coeffs ({})",
+                self.min_coeffs, self.max_coeffs
+            ));
+        }
+        match self.mode {
+            SearchMode::Fixed(n) | SearchMode::MinDt(n) if n < 2 => {
+                return bad(format!("coefficient count must be at least 2, got {n}"))
+            }
+            SearchMode::Split(np, nq) if np < 1 || nq < 1 => {
+                return bad(format!("split needs np >= 1 and nq >= 1, got {np}/{nq}"))
+            }
+            _ => {}
+        }
+        if !(self.dt_precision > 0.0 && self.dt_precision < 1.0) {
+            return bad(format!(
+                "dt precision must be in (0, 1), got {}",
+                self.dt_precision
+            ));
+        }
+        let dim = self.parametrization.dim();
+        for (name, corner) in [("min", &self.selection.min), ("max", &self.selection.max)] {
+            if let Some(c) = corner {
+                if c.len() != dim {
+                    return bad(format!(
+                        "--{name} needs {dim} values for {}, got {}",
+                        self.parametrization.cli_name(),
+                        c.len()
+                    ));
+                }
+                if c.iter().any(|v| v.is_nan()) {
+                    return bad(format!("--{name} has a NaN"));
+                }
+            }
+        }
+        if let DegreeCaps::Manual(c) = &self.degree_caps {
+            if c.len() != dim {
+                return bad(format!("degree caps need {dim} values, got {}", c.len()));
+            }
+        }
+        let q = &self.qp;
+        if q.initial_active == 0 || q.batch == 0 || q.max_rounds == 0 {
+            return bad("initial active set, batch and rounds must be positive".into());
+        }
+        if q.pole_grid < 2 || q.verify_grid < 2 {
+            return bad("pole grids need at least 2 points per dimension".into());
+        }
+        if !(self.time_limit >= 0.0 && q.qp_time_limit >= 0.0) {
+            return bad("time limits must be >= 0".into());
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segments() {
+        let t = Tolerance::default();
+        assert_eq!(t.segment(0.2), [0.0, 0.7]);
+        let t = Tolerance {
+            kind: ToleranceKind::Relative,
+            dt: 0.1,
+            dt_max: Some(0.5),
+            ..Tolerance::default()
+        };
+        assert_eq!(t.segment(10.0), [9.5, 10.5]);
+        assert!((t.segment(1.0)[0] - 0.9).abs() < 1e-15);
+    }
+
+    #[test]
+    fn validate_rejects() {
+        let mut s = FitSettings::default();
+        assert!(s.validate().is_ok());
+        s.tolerance.dt = 0.0;
+        assert!(s
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("dt must be > 0"));
+        let mut s = FitSettings {
+            min_coeffs: 10,
+            max_coeffs: 5,
+            ..FitSettings::default()
+        };
+        assert!(s
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("larger than max-coeffs"));
+        s.min_coeffs = 1;
+        assert!(s.validate().is_err());
+    }
+}

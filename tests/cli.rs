@@ -1,0 +1,194 @@
+//! The command line: bad input gives one clear line naming file, line and
+//! problem, exit status 2, and no output file; a fit writes a model that
+//! `eval` reads back with 0 samples outside.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ratbrdf"))
+}
+
+fn tmpdir() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const HEAD: &str = "#DIM 3 1\n#VS 0\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n";
+
+fn small_data() -> String {
+    let mut s = HEAD.to_string();
+    for i in 0..3 {
+        let tl = 0.3 + 0.3 * i as f64;
+        for j in 0..12 {
+            for k in 0..6 {
+                let tv = 1.2 * j as f64 / 11.0;
+                let p = -1.5 + 3.0 * k as f64 / 5.0;
+                let y = 1.0 + 0.5 * (tl * tv).cos();
+                s += &format!("{tl} {} {} {y}\n", tv * p.cos(), tv * p.sin());
+            }
+        }
+    }
+    s
+}
+
+fn fails_cleanly(out: &Output, expect: &str, model: &Path) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(err.contains(expect), "expected '{expect}' in: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one-line error: {err}");
+    assert!(!model.exists(), "no output file may be left behind");
+}
+
+fn fit_to(data: &Path, model: &Path, extra: &[&str]) -> Output {
+    bin()
+        .arg("fit")
+        .arg(data)
+        .arg("-q")
+        .arg("-o")
+        .arg(model)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn bad_inputs_are_clear_errors() {
+    let d = tmpdir();
+    let m = d.path().join("m.json");
+    let cases: Vec<(String, &str)> = vec![
+        (
+            format!("{HEAD}0 0 0 1\n0 0 1\n"),
+            "bad.dat:5: expected 4 numbers",
+        ),
+        (
+            format!("{HEAD}0 0 zz 1\n"),
+            "bad.dat:4: column 3: 'zz' is not a number",
+        ),
+        (
+            format!("{HEAD}0 0 0 nan\n"),
+            "bad.dat:4: column 4: value 'nan' is not finite",
+        ),
+        (
+            format!("{HEAD}0 0 0 -inf\n"),
+            "bad.dat:4: column 4: value '-inf' is not finite",
+        ),
+        (
+            "#DIM 3 1\n#PARAM_IN NOPE\n0 0 0 1\n".to_string(),
+            "bad.dat:2: unknown input parametrization 'NOPE'",
+        ),
+        (HEAD.to_string(), "bad.dat: no samples in the file"),
+    ];
+    for (text, expect) in cases {
+        let f = write(d.path(), "bad.dat", &text);
+        fails_cleanly(&fit_to(&f, &m, &[]), expect, &m);
+    }
+    let missing = d.path().join("missing.dat");
+    fails_cleanly(&fit_to(&missing, &m, &[]), "missing.dat: No such file", &m);
+    let good = write(d.path(), "good.dat", &small_data());
+    fails_cleanly(
+        &fit_to(&good, &m, &["--dt", "0"]),
+        "tolerance dt must be > 0",
+        &m,
+    );
+    fails_cleanly(
+        &fit_to(&good, &m, &["--dt", "-1"]),
+        "tolerance dt must be > 0",
+        &m,
+    );
+    fails_cleanly(
+        &fit_to(&good, &m, &["--min-coeffs", "9", "--max-coeffs", "4"]),
+        "min-coeffs (9) is larger than max-coeffs (4)",
+        &m,
+    );
+    let bad_ext = d.path().join("m.txt");
+    fails_cleanly(
+        &fit_to(&good, &bad_ext, &[]),
+        "unknown model extension",
+        &bad_ext,
+    );
+    // An unknown parametrization on the command line is clap's error (exit 2).
+    let out = bin()
+        .arg("fit")
+        .arg(&good)
+        .args(["--param", "polar"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("invalid value 'polar'"));
+}
+
+#[test]
+fn fit_then_eval_every_format() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    for ext in ["json", "rbrdf"] {
+        let m = d.path().join(format!("m.{ext}"));
+        let out = fit_to(
+            &data,
+            &m,
+            &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let ev = bin()
+            .arg("eval")
+            .arg(&m)
+            .arg(&data)
+            .arg("--json")
+            .output()
+            .unwrap();
+        assert!(
+            ev.status.success(),
+            "{}",
+            String::from_utf8_lossy(&ev.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&ev.stdout).unwrap();
+        assert_eq!(v["outside"], 0, "{v}");
+        assert_eq!(v["samples"], 216);
+        assert!(v["linf"][0].as_f64().unwrap() <= 0.05);
+    }
+    let alta = d.path().join("m.func");
+    assert!(fit_to(
+        &data,
+        &alta,
+        &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]
+    )
+    .status
+    .success());
+    let text = std::fs::read_to_string(&alta).unwrap();
+    assert!(text.starts_with("#ALTA FUNC HEADER\n"));
+    assert!(text.contains("#PARAM_IN  SCHLICK_TL_TK_PROJ_DPHI"));
+    // No temporary files left in the output directory.
+    let leftovers: Vec<_> = std::fs::read_dir(d.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn no_fit_exits_1_without_model() {
+    let d = tmpdir();
+    // Conflicting duplicates: no function passes through both segments.
+    let data = write(
+        d.path(),
+        "c.dat",
+        &format!("{HEAD}0.5 0.1 0 1\n0.5 0.1 0 3\n0.7 0.2 0 1\n"),
+    );
+    let m = d.path().join("m.json");
+    let out = fit_to(&data, &m, &["--dt", "0.1", "--max-coeffs", "6"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("NoFit"));
+    assert!(!m.exists());
+}
