@@ -9,15 +9,11 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn bundled() -> ratbrdf::data::Dataset {
-    read_alta(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat"))
-        .expect("bundled data")
+    read_alta(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat")).expect("bundled data")
 }
 
 fn settings(mode: SearchMode) -> FitSettings {
-    let mut s = FitSettings {
-        mode,
-        ..FitSettings::default()
-    };
+    let mut s = FitSettings { mode, ..FitSettings::default() };
     s.selection.retro_half = true;
     s
 }
@@ -27,53 +23,40 @@ fn fixed_split(c: &mut Criterion) {
     let s = settings(SearchMode::Split(17, 31));
     let mut g = c.benchmark_group("fit");
     g.sample_size(10);
-    g.bench_function(
-        "split 17/31 (N=48), sparse yellow retro half, dt 0.5",
-        |b| b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap())),
-    );
+    g.bench_function("split 17/31 (N=48), sparse yellow retro half, dt 0.5", |b| {
+        b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap()))
+    });
     let mut s15 = settings(SearchMode::Split(17, 31));
     s15.tolerance.dt = 1.5;
-    g.bench_function(
-        "split 17/31 (N=48), sparse yellow retro half, dt 1.5 (feasible)",
-        |b| b.iter(|| black_box(fit(&data, &s15, &NoProgress).unwrap())),
-    );
+    g.bench_function("split 17/31 (N=48), sparse yellow retro half, dt 1.5 (feasible)", |b| {
+        b.iter(|| black_box(fit(&data, &s15, &NoProgress).unwrap()))
+    });
     g.finish();
 }
 
 fn full_search(c: &mut Criterion) {
-    let dense =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/retro-3M-jaune-dense.dat");
+    let dense = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/retro-3M-jaune-dense.dat");
     let data = read_alta(&dense).unwrap_or_else(|_| bundled());
     let mut s = settings(SearchMode::MinCoeffs);
     s.max_coeffs = 48;
     let mut g = c.benchmark_group("search");
     g.sample_size(10);
-    g.bench_function(
-        "min-coeffs search N = 2..48, yellow (dense if present), dt 0.5",
-        |b| b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap())),
-    );
+    g.bench_function("min-coeffs search N = 2..48, yellow (dense if present), dt 0.5", |b| {
+        b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap()))
+    });
     g.finish();
 }
 
 fn evaluation(c: &mut Criterion) {
-    let model = ratbrdf::eval::load(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/reference-model.rbrdf"),
-    )
-    .expect("committed reference model");
+    let model = ratbrdf::eval::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/reference-model.rbrdf"))
+        .expect("committed reference model");
     let ev = model.evaluator();
     let n = 4096;
     let dirs: Vec<([f64; 3], [f64; 3])> = (0..n)
         .map(|i| {
             let t = i as f64 / n as f64;
-            let (tl, tv, p) = (
-                0.2 + 0.8 * t,
-                1.2 * ((7.0 * t) % 1.0),
-                6.28 * ((13.0 * t) % 1.0),
-            );
-            (
-                [tl.sin(), 0.0, tl.cos()],
-                [tv.sin() * p.cos(), tv.sin() * p.sin(), tv.cos()],
-            )
+            let (tl, tv, p) = (0.2 + 0.8 * t, 1.2 * ((7.0 * t) % 1.0), 6.28 * ((13.0 * t) % 1.0));
+            ([tl.sin(), 0.0, tl.cos()], [tv.sin() * p.cos(), tv.sin() * p.sin(), tv.cos()])
         })
         .collect();
     let mut g = c.benchmark_group("eval");

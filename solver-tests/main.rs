@@ -1,18 +1,632 @@
-//! Certified and stiff fitting cases (the full set is being written).
+//! Solver tests: small certified problems, stiff and extreme cases.
+//!
+//! All data are synthetic, in the native coordinates
+//! `(tl, tv cos dphi, tv sin dphi)` unless a test says otherwise, with a few
+//! hundred samples so that every test runs in well under 10 s in release
+//! mode. Each test states its expected outcome in its doc comment.
 
+mod common;
+
+use common::*;
 use ratbrdf::data::parse_alta;
-use ratbrdf::{fit, ChannelStatus, FitSettings, NoProgress};
+use ratbrdf::eval::basis::{max_degrees, multi_indices, Tables, MAX_DEGREE};
+use ratbrdf::eval::{DomainMap, Poly};
+use ratbrdf::fit::SplitStatus;
+use ratbrdf::{
+    fit, Basis, ChannelStatus, DegreeCaps, Error, NoProgress, Parametrization, SearchMode, SizeVerdict, ToleranceKind,
+};
+use std::f64::consts::PI;
 use std::path::Path;
 
-/// Conflicting duplicate samples (same direction, values 1 and 3, dt 0.1):
-/// no function meets both segments, at any size: a NoFit status, not an error.
+// ---------------------------------------------------------------------------
+// 1. Exact rational recovery
+// ---------------------------------------------------------------------------
+
+/// Bounding box of row-major 3-D points.
+fn bbox(x: &[f64]) -> DomainMap {
+    let mut min = vec![f64::INFINITY; 3];
+    let mut max = vec![f64::NEG_INFINITY; 3];
+    for p in x.chunks(3) {
+        for j in 0..3 {
+            min[j] = min[j].min(p[j]);
+            max[j] = max[j].max(p[j]);
+        }
+    }
+    DomainMap { min, max }
+}
+
+const R_NP: usize = 7;
+const R_NQ: usize = 4;
+
+/// A reference rational function `r = P / Q` in the Chebyshev basis on a
+/// domain box, evaluated like the model evaluator does (map to `[-1, 1]^3`,
+/// 1-D tables, tensor terms).
+struct Reference {
+    domain: DomainMap,
+    p: Poly,
+    q: Poly,
+}
+
+impl Reference {
+    fn eval(&self, x: &[f64]) -> f64 {
+        let mut u = [0.0; 3];
+        self.domain.to_unit(x, &mut u);
+        let mut all = self.p.indices.clone();
+        all.extend(self.q.indices.iter().cloned());
+        let t = Tables::new(Basis::Chebyshev, &u, &max_degrees(&all, 3));
+        self.p.eval_tables(&t) / self.q.eval_tables(&t)
+    }
+}
+
+/// `r = P / Q` on `domain`, with the engine's term order
+/// (`multi_indices(3, caps, false, n)` with no caps): `P` has 7 terms
+/// (degree <= 1 and three of degree 2), `Q` the 4 terms of degree <= 1.
+/// `P >= 3 - 2.55 > 0` and `Q >= 1 - 0.75 > 0` on the box, so `r` lies in
+/// about `[0.26, 12]`.
+fn reference_rational(domain: DomainMap) -> Reference {
+    let caps = vec![MAX_DEGREE; 3];
+    let idx = multi_indices(3, &caps, false, R_NP.max(R_NQ)).unwrap();
+    Reference {
+        domain,
+        p: Poly { indices: idx[..R_NP].to_vec(), coeffs: vec![3.0, 0.4, -0.6, 0.8, 0.3, 0.2, -0.25] },
+        q: Poly { indices: idx[..R_NQ].to_vec(), coeffs: vec![1.0, 0.2, 0.3, -0.25] },
+    }
+}
+
+fn rational_samples() -> (ratbrdf::data::Dataset, Reference) {
+    let mut rng = Rng::new(1);
+    let x = random_native(&mut rng, 300, (0.1, 1.2), (0.0, 1.3));
+    let r = reference_rational(bbox(&x));
+    let data = dataset_from(Parametrization::Native, x, |p| r.eval(p));
+    (data, r)
+}
+
+/// Samples of a rational function `r = P / Q` of size 7/4 with a relative
+/// tolerance of 1e-6, fitted at exactly that split (`Split(7, 4)`): the
+/// split is feasible, and the fitted function matches `r` to relative 1e-5
+/// on 2000 fresh points inside the domain box.
 #[test]
-fn conflicting_duplicates_are_infeasible() {
-    let text = "#DIM 3 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0.5 0.1 0 1\n0.5 0.1 0 3\n0.7 0.2 0 1\n";
-    let data = parse_alta(text, Path::new("dup.dat"), None).unwrap();
-    let mut s = FitSettings { max_coeffs: 8, ..FitSettings::default() };
-    s.tolerance.dt = 0.1;
-    let r = fit(&data, &s, &NoProgress).unwrap();
-    assert_eq!(r.channels[0].status, ChannelStatus::NoFit);
-    assert!(r.model.is_none());
+fn exact_rational_recovery_at_its_own_size() {
+    let (data, r) = rational_samples();
+    let s = settings(ToleranceKind::Relative, 1e-6, SearchMode::Split(R_NP, R_NQ));
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let m = rep.model.as_ref().unwrap();
+    assert_eq!(m.channels[0].p.coeffs.len(), R_NP);
+    assert_eq!(m.channels[0].q.coeffs.len(), R_NQ);
+    assert_eq!(m.domain, r.domain, "the domain box is the samples' bounding box");
+    let mut rng = Rng::new(99);
+    let mut worst: f64 = 0.0;
+    let mut tested = 0;
+    while tested < 2000 {
+        let p = random_native(&mut rng, 1, (0.1, 1.2), (0.0, 1.3));
+        if (0..3).any(|j| p[j] < r.domain.min[j] || p[j] > r.domain.max[j]) {
+            continue;
+        }
+        let (want, got) = (r.eval(&p), m.eval_coords(0, &p));
+        worst = worst.max(((got - want) / want).abs());
+        tested += 1;
+    }
+    assert!(worst < 1e-5, "largest relative deviation from r on fresh points: {worst:e}\n{}", summary(&rep));
+}
+
+/// The same samples with one coefficient fewer (`Fixed(10)`, all splits
+/// 1/9 .. 9/1): every split is certified infeasible (not undecided), the
+/// size verdict is infeasible and no model is returned.
+#[test]
+fn exact_rational_one_coefficient_fewer_is_infeasible() {
+    let (data, _) = rational_samples();
+    let s = settings(ToleranceKind::Relative, 1e-6, SearchMode::Fixed(R_NP + R_NQ - 1));
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_all_infeasible(&rep);
+    assert_eq!(rep.channels[0].sizes.len(), 1);
+    assert_eq!(rep.channels[0].sizes[0].splits.len(), R_NP + R_NQ - 2);
+    assert_eq!(rep.channels[0].status, ChannelStatus::NoFit);
+}
+
+// ---------------------------------------------------------------------------
+// 2. Conflicting duplicates
+// ---------------------------------------------------------------------------
+
+/// 200 smooth samples plus two samples at the same point with values 1 and
+/// 2, absolute `dt = 0.1`: the segments `[0.9, 1.1]` and `[1.9, 2.1]` at one
+/// point cannot both hold, so every size tried (MinCoeffs, N = 2 .. 12) is
+/// certified infeasible, the report is `Ok` with status no-fit, and there is
+/// no model.
+#[test]
+fn conflicting_duplicates_are_infeasible_at_every_size() {
+    let mut rng = Rng::new(2);
+    let mut x = random_native(&mut rng, 200, (0.1, 1.2), (0.0, 1.3));
+    let mut y: Vec<f64> = x.chunks(3).map(|p| 1.5 + 0.2 * p[1]).collect();
+    let dup = native(0.6, 0.5, 0.7);
+    for v in [1.0, 2.0] {
+        x.extend_from_slice(&dup);
+        y.push(v);
+    }
+    let data = dataset(Parametrization::Native, x, y);
+    let mut s = settings(ToleranceKind::Absolute, 0.1, SearchMode::MinCoeffs);
+    s.max_coeffs = 12;
+    let rep = fit(&data, &s, &NoProgress).expect("an infeasible problem is a status, not an error");
+    assert_all_infeasible(&rep);
+    assert_eq!(rep.channels[0].status, ChannelStatus::NoFit);
+    let tried: Vec<usize> = rep.channels[0].sizes.iter().map(|z| z.n).collect();
+    assert_eq!(tried.last(), Some(&12), "the search goes up to max_coeffs: {tried:?}");
+}
+
+// ---------------------------------------------------------------------------
+// 3. Zero-width intervals
+// ---------------------------------------------------------------------------
+
+/// A `#VS 2` file whose intervals have `lo == hi` (values `exp(sin 3 tl) +
+/// cos(2 tv cos dphi)`, not a polynomial), read with `parse_alta`: a
+/// zero-width segment admits no strictly feasible point, so every size is
+/// certified infeasible; the report is `Ok` with status no-fit, no model.
+#[test]
+fn zero_width_intervals_are_infeasible_not_an_error() {
+    let mut rng = Rng::new(3);
+    let x = random_native(&mut rng, 150, (0.1, 1.2), (0.0, 1.3));
+    let mut text = String::from("#DIM 3 1\n#VS 2\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n");
+    for p in x.chunks(3) {
+        let v = (3.0 * p[0]).sin().exp() + (2.0 * p[1]).cos();
+        text += &format!("{:?} {:?} {:?} {v:?} {v:?} {v:?}\n", p[0], p[1], p[2]);
+    }
+    let data = parse_alta(&text, Path::new("zero-width.dat"), None).unwrap();
+    assert!(data.bounds.as_ref().unwrap().iter().all(|b| b[0] == b[1]));
+    let mut s = settings(ToleranceKind::Absolute, 0.5, SearchMode::MinCoeffs);
+    s.max_coeffs = 10;
+    let rep = fit(&data, &s, &NoProgress).expect("an infeasible problem is a status, not an error");
+    assert_all_infeasible(&rep);
+    assert_eq!(rep.channels[0].status, ChannelStatus::NoFit);
+}
+
+// ---------------------------------------------------------------------------
+// 4. Twelve decades of values
+// ---------------------------------------------------------------------------
+
+/// `y = 10^(12 u - 6)`, `u = (tl - 0.1) / 1.1`: values from 1e-6 to 1e6
+/// along `tl` (the other coordinates random), 300 samples.
+fn twelve_decades() -> ratbrdf::data::Dataset {
+    let mut rng = Rng::new(4);
+    let mut x = random_native(&mut rng, 298, (0.1, 1.2), (0.0, 1.3));
+    // make sure both ends of the range are sampled
+    x.extend_from_slice(&native(0.1, 0.5, 0.3));
+    x.extend_from_slice(&native(1.2, 0.5, 0.3));
+    dataset_from(Parametrization::Native, x, |p| 10f64.powf(12.0 * (p[0] - 0.1) / 1.1 - 6.0))
+}
+
+/// Twelve decades with a relative tolerance of 1 % (positive clamp on),
+/// MinCoeffs up to 30 coefficients with the `tl` degree cap raised to 31 (the
+/// other axes capped at 0, the values do not depend on them): the engine
+/// finds a verified fit (0 samples outside) at some size <= 30.
+#[test]
+fn twelve_decades_relative_tolerance() {
+    let data = twelve_decades();
+    let mut s = settings(ToleranceKind::Relative, 0.01, SearchMode::MinCoeffs);
+    s.degree_caps = DegreeCaps::Manual(vec![31, 0, 0]);
+    s.max_coeffs = 30;
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    eprintln!("{}", summary(&rep));
+    assert_verified(&rep);
+    assert!(coeffs(&rep) <= 30);
+    assert_eq!(rep.verification.as_ref().unwrap().outside, 0);
+}
+
+/// Twelve decades with an absolute tolerance of 1e4 (1 % of the largest
+/// value): a verified fit exists at some size <= 30.
+#[test]
+fn twelve_decades_absolute_tolerance() {
+    let data = twelve_decades();
+    let mut s = settings(ToleranceKind::Absolute, 1e4, SearchMode::MinCoeffs);
+    s.degree_caps = DegreeCaps::Manual(vec![31, 0, 0]);
+    s.max_coeffs = 30;
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    eprintln!("{}", summary(&rep));
+    assert_verified(&rep);
+    assert!(coeffs(&rep) <= 30);
+}
+
+// ---------------------------------------------------------------------------
+// 5. Grazing directions and the normal
+// ---------------------------------------------------------------------------
+
+/// Grid in native coordinates: `tl` in 0.1 .. 1.5690 (89.9 degrees), `tv`
+/// in 0 (the normal, once per incidence) .. 1.5690, 12 azimuths.
+fn grazing_grid() -> ratbrdf::data::Dataset {
+    let graze = 1.5690;
+    let mut x = vec![];
+    for i in 0..6 {
+        let tl = 0.1 + (graze - 0.1) * i as f64 / 5.0;
+        x.extend_from_slice(&native(tl, 0.0, 0.0));
+        for j in 1..6 {
+            let tv = graze * j as f64 / 5.0;
+            for k in 0..12 {
+                let dphi = -PI + 2.0 * PI * k as f64 / 12.0;
+                x.extend_from_slice(&native(tl, tv, dphi));
+            }
+        }
+    }
+    dataset_from(Parametrization::Native, x, |p| 1.0 + 0.5 * p[1].hypot(p[2]).cos())
+}
+
+fn grazing_case(param: Parametrization) {
+    let data = grazing_grid();
+    let conv = data.to_param(param);
+    assert!(conv.x.iter().all(|v| v.is_finite()), "{param:?} coordinates must be finite");
+    let mut s = settings(ToleranceKind::Absolute, 0.05, SearchMode::MinCoeffs);
+    s.parametrization = param;
+    s.max_coeffs = 30;
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    eprintln!("{param:?}: {}", summary(&rep));
+    assert_verified(&rep);
+    let m = rep.model.as_ref().unwrap();
+    m.check().unwrap();
+    assert!(m.domain.min.iter().chain(&m.domain.max).all(|v| v.is_finite()));
+    for i in 0..conv.len() {
+        let f = m.eval_coords(0, conv.xi(i));
+        assert!(f.is_finite(), "value at sample {i}: {f}");
+        assert!((f - conv.yi(i, 0)).abs() <= 0.05 * (1.0 + 1e-9), "sample {i}: {f} vs {}", conv.yi(i, 0));
+    }
+}
+
+/// `1 + 0.5 cos tv` sampled up to 89.9 degrees in `tl` and `tv` and at the
+/// normal, fitted in the back-vector parametrization (absolute 0.05): every
+/// converted coordinate is finite, and a verified fit is found (N <= 30)
+/// whose values at the samples are finite and inside their segments.
+#[test]
+fn grazing_and_normal_back() {
+    grazing_case(Parametrization::Back);
+}
+
+/// As [`grazing_and_normal_back`], in the light-view parametrization.
+#[test]
+fn grazing_and_normal_light_view() {
+    grazing_case(Parametrization::LightView);
+}
+
+// ---------------------------------------------------------------------------
+// 6. Degenerate data
+// ---------------------------------------------------------------------------
+
+/// A single sample (degenerate domain box): fitted with N = 2, verified.
+#[test]
+fn single_sample() {
+    let data = dataset(Parametrization::Native, native(0.5, 0.3, 1.0).to_vec(), vec![0.7]);
+    let s = settings(ToleranceKind::Absolute, 0.1, SearchMode::MinCoeffs);
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    assert_eq!(coeffs(&rep), 2);
+    let f = rep.model.as_ref().unwrap().eval_coords(0, data.xi(0));
+    assert!((f - 0.7).abs() <= 0.1, "{f}");
+}
+
+/// 300 zero samples with the positive clamp (segments `[0, dt]`,
+/// `dt = 0.1`): fitted with N = 2, verified, values in `[0, 0.1]`.
+#[test]
+fn all_zero_data() {
+    let mut rng = Rng::new(6);
+    let x = random_native(&mut rng, 300, (0.1, 1.2), (0.0, 1.3));
+    let data = dataset_from(Parametrization::Native, x, |_| 0.0);
+    let s = settings(ToleranceKind::Absolute, 0.1, SearchMode::MinCoeffs);
+    assert!(s.tolerance.positive);
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    assert_eq!(coeffs(&rep), 2);
+    let m = rep.model.as_ref().unwrap();
+    for i in 0..data.len() {
+        let f = m.eval_coords(0, data.xi(i));
+        assert!((0.0..=0.1).contains(&f), "{f}");
+    }
+}
+
+/// 300 samples of the constant 0.8 (absolute `dt = 0.1`): fitted with N = 2
+/// and an L2 error below `dt`.
+#[test]
+fn constant_data() {
+    let mut rng = Rng::new(7);
+    let x = random_native(&mut rng, 300, (0.1, 1.2), (0.0, 1.3));
+    let data = dataset_from(Parametrization::Native, x, |_| 0.8);
+    let s = settings(ToleranceKind::Absolute, 0.1, SearchMode::MinCoeffs);
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    assert_eq!(coeffs(&rep), 2);
+    let l2 = rep.verification.as_ref().unwrap().l2[0];
+    assert!(l2 < 0.1, "L2 {l2}");
+    assert!(rep.channels[0].best.as_ref().unwrap().l2 < 0.1);
+}
+
+// ---------------------------------------------------------------------------
+// 7. Thread count
+// ---------------------------------------------------------------------------
+
+/// A small MinCoeffs search run with 1 and with 2 worker threads returns
+/// the identical model (same split, same coefficients bit for bit) and the
+/// same sizes and verdicts.
+#[test]
+fn thread_count_does_not_change_the_model() {
+    let mut rng = Rng::new(8);
+    let x = random_native(&mut rng, 250, (0.1, 1.2), (0.0, 1.3));
+    let data =
+        dataset_from(Parametrization::Native, x, |p| 0.5 + (1.5 * p[0]).cos() * (1.0 + 0.3 * p[1]) + 0.2 * p[2] * p[2]);
+    let mut s = settings(ToleranceKind::Absolute, 0.02, SearchMode::MinCoeffs);
+    s.max_coeffs = 24;
+    s.threads = 1;
+    let one = fit(&data, &s, &NoProgress).unwrap();
+    s.threads = 2;
+    let two = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&one);
+    assert_verified(&two);
+    eprintln!("{}", summary(&one));
+    assert_eq!(one.model, two.model);
+    let verdicts = |r: &ratbrdf::FitReport| -> Vec<(usize, SizeVerdict)> {
+        r.channels[0].sizes.iter().map(|z| (z.n, z.verdict)).collect()
+    };
+    assert_eq!(verdicts(&one), verdicts(&two));
+}
+
+// ---------------------------------------------------------------------------
+// 8. Pole safety between incidences
+// ---------------------------------------------------------------------------
+
+/// Three incidences only (15, 30, 60 degrees), 120 random views each, of a
+/// retro lobe `0.2 + 2 exp(-|x - retro|^2 / 0.1)` (`retro = (tl, tl, 0)`).
+fn three_incidences() -> ratbrdf::data::Dataset {
+    let mut rng = Rng::new(9);
+    let mut x = vec![];
+    for tl in [15f64, 30.0, 60.0].map(f64::to_radians) {
+        x.extend(random_native(&mut rng, 120, (tl, tl), (0.0, 1.3)));
+    }
+    dataset_from(Parametrization::Native, x, |p| {
+        let d2 = (p[1] - p[0]).powi(2) + p[2] * p[2];
+        0.2 + 2.0 * (-d2 / 0.1).exp()
+    })
+}
+
+/// Panics unless `Q > 0` at every point of a uniform 41^3 grid over the
+/// model's domain box (independent of the engine's Chebyshev-Lobatto grids:
+/// they share only the coordinates 0, +-0.5 and +-1).
+fn assert_pole_free_41(rep: &ratbrdf::FitReport) {
+    let m = rep.model.as_ref().unwrap();
+    let ev = m.evaluator();
+    let k = 41;
+    let (mut qmin, mut at, mut negative) = (f64::INFINITY, [0.0; 3], 0);
+    let mut xg = [0.0; 3];
+    for a in 0..k {
+        for b in 0..k {
+            for c in 0..k {
+                let u = [a, b, c].map(|i| -1.0 + 2.0 * i as f64 / (k - 1) as f64);
+                m.domain.from_unit(&u, &mut xg);
+                let (_, q) = ev.parts_unit(0, &xg);
+                if q <= 0.0 || q.is_nan() {
+                    negative += 1;
+                }
+                if q < qmin {
+                    (qmin, at) = (q, u);
+                }
+            }
+        }
+    }
+    let ch = &m.channels[0];
+    let rel = qmin / ch.q.abs_sum();
+    assert!(
+        negative == 0,
+        "pole: Q <= 0 at {negative} of 41^3 grid points; min Q = {qmin:e} (Q / sum|b| = {rel:e}) at u = {at:?}; \
+         split {}/{}, engine's own min Q / sum|b| = {:e}",
+        ch.p.coeffs.len(),
+        ch.q.coeffs.len(),
+        rep.verification.as_ref().unwrap().q_min_rel,
+    );
+}
+
+/// Three incidences with `DegreeCaps::Manual([4, 6, 6])`, so that `Q` is
+/// not determined by the samples between incidences (the situation where
+/// poles appeared in practice), absolute 0.2, `Fixed(35)` (all 34 splits,
+/// best by L2). Expected: the returned model is verified and `Q > 0` at
+/// every point of an independent uniform 41^3 grid over the domain box.
+///
+/// Observed: the engine returns split 3/32 (its own check: min `Q / sum|b|`
+/// of about +1e-4 on the 25^3 grid) with `Q / sum|b|` of about -2e-4 at
+/// `u = (0.75, 1, 0)`, i.e. `tl` = 54 degrees, between the 30 and 60 degree
+/// incidences, at the edge of the sampled views (`tv cos dphi = 1.3`).
+#[test]
+#[ignore = "engine bug: Q > 0 is only checked on the 25^3 Chebyshev-Lobatto grid; the returned model has Q < 0 between grid points (u = (0.75, 1, 0))"]
+fn no_pole_between_incidences() {
+    let data = three_incidences();
+    let mut s = settings(ToleranceKind::Absolute, 0.2, SearchMode::Fixed(35));
+    s.degree_caps = DegreeCaps::Manual(vec![4, 6, 6]);
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    assert_pole_free_41(&rep);
+}
+
+/// As [`no_pole_between_incidences`] at one split, `Split(5, 25)` with
+/// absolute 0.1 (0.2 s): expected pole-free on the 41^3 grid.
+///
+/// Observed: `Q < 0` at 5 grid points around `u = (0.5, 0.75, 0)` (min
+/// `Q / sum|b|` about -2.5e-4; the engine's own grid minimum is +2.9e-5), i.e.
+/// `tl` = 49 degrees, `tv cos dphi` = 0.98, `tv sin dphi` = 0: inside the
+/// sampled view range, next to the retro peak, between two incidences.
+#[test]
+#[ignore = "engine bug: Q > 0 is only checked on the 25^3 Chebyshev-Lobatto grid; the returned model has Q < 0 between grid points (u = (0.5, 0.75, 0))"]
+fn no_pole_between_incidences_single_split() {
+    let data = three_incidences();
+    let mut s = settings(ToleranceKind::Absolute, 0.1, SearchMode::Split(5, 25));
+    s.degree_caps = DegreeCaps::Manual(vec![4, 6, 6]);
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    assert_pole_free_41(&rep);
+}
+
+/// The same data at the search's own answer (MinCoeffs up to 30, absolute
+/// 0.15, which settles at N = 14): verified and pole-free on the 41^3 grid.
+#[test]
+fn no_pole_between_incidences_min_coeffs() {
+    let data = three_incidences();
+    let mut s = settings(ToleranceKind::Absolute, 0.15, SearchMode::MinCoeffs);
+    s.degree_caps = DegreeCaps::Manual(vec![4, 6, 6]);
+    s.max_coeffs = 30;
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    assert_pole_free_41(&rep);
+}
+
+// ---------------------------------------------------------------------------
+// 9. High degree: monomial against Chebyshev
+// ---------------------------------------------------------------------------
+
+/// `exp(sin(3 x))` along `x = tv cos dphi` in `[-1.3, 1.3]` (tl = 0.5,
+/// `tv sin dphi = 0`), 200 evenly spaced samples.
+fn one_dimensional() -> ratbrdf::data::Dataset {
+    let n = 200;
+    let x: Vec<f64> = (0..n)
+        .flat_map(|i| {
+            let t = -1.3 + 2.6 * i as f64 / (n - 1) as f64;
+            [0.5, t, 0.0]
+        })
+        .collect();
+    dataset_from(Parametrization::Native, x, |p| (3.0 * p[1]).sin().exp())
+}
+
+/// [`one_dimensional`] data, degree caps `[0, 15, 0]` (one effective
+/// dimension, degree up to 15 in `P` and `Q`: 16 terms each), absolute
+/// tolerance `dt`, MinCoeffs up to 32 (so the gallop probes 16/16).
+fn high_degree(basis: Basis, dt: f64) -> ratbrdf::FitReport {
+    let mut s = settings(ToleranceKind::Absolute, dt, SearchMode::MinCoeffs);
+    s.basis = basis;
+    s.degree_caps = DegreeCaps::Manual(vec![0, 15, 0]);
+    s.max_coeffs = 32;
+    fit(&one_dimensional(), &s, &NoProgress).unwrap()
+}
+
+/// Monomial basis up to degree 15, absolute 1e-7: whatever the engine
+/// returns is sound: either a verified model (0 samples outside, `Q > 0` on
+/// the grid) or no model with an undecided or no-fit status, never a model
+/// with samples outside.
+///
+/// Observed: the monomial basis gives the same verdict as Chebyshev at
+/// every size probed (16/16, i.e. degree 15 over degree 15, feasible at
+/// N = 32; answer N = 24, split 12/12, Linf 7.9e-8): at degree 15 on
+/// `[-1, 1]` the monomial design is still well enough conditioned.
+#[test]
+fn high_degree_monomial_is_sound() {
+    let rep = high_degree(Basis::Monomial, 1e-7);
+    match &rep.model {
+        Some(_) => assert_verified(&rep),
+        None => {
+            let st = rep.channels[0].status;
+            assert!(matches!(st, ChannelStatus::Undecided | ChannelStatus::NoFit), "{st:?}\n{}", summary(&rep));
+            assert!(rep.verification.is_none(), "a model was assembled and withheld:\n{}", summary(&rep));
+        }
+    }
+}
+
+/// Chebyshev basis on the same data and tolerance: a verified fit is found;
+/// the search probed 16/16 (degree 15 over degree 15, N = 32) and found it
+/// feasible, and the answer needs degree >= 10 in `x`.
+#[test]
+fn high_degree_chebyshev_succeeds() {
+    let rep = high_degree(Basis::Chebyshev, 1e-7);
+    assert_verified(&rep);
+    let n32 = rep.channels[0].sizes.iter().find(|z| z.n == 32).expect("N = 32 probed");
+    assert_eq!(n32.verdict, SizeVerdict::Feasible, "{}", summary(&rep));
+    let deg = rep.model.as_ref().unwrap().degrees();
+    assert_eq!(deg[0], 0);
+    assert_eq!(deg[2], 0);
+    assert!(deg[1] >= 10, "degrees {deg:?}");
+}
+
+/// A witness for [`one_dimensional`]: the linearised least-squares rational
+/// `P / Q` of degree 15 / 15 in the Chebyshev basis on `[-1.3, 1.3]`
+/// (smallest right singular vector of `[B, -diag(y) B]`). Returns the max
+/// error over the samples and `min Q / sum|b|` over 10001 points.
+fn witness_16_16() -> (f64, f64) {
+    let data = one_dimensional();
+    let n = data.len();
+    let k = 16;
+    let basis_at = |x: f64| {
+        let mut t = vec![0.0; k];
+        Basis::Chebyshev.eval_1d(x / 1.3, &mut t);
+        t
+    };
+    let mut a = vec![0.0; n * 2 * k];
+    for i in 0..n {
+        let t = basis_at(data.xi(i)[1]);
+        for j in 0..k {
+            a[i * 2 * k + j] = t[j];
+            a[i * 2 * k + k + j] = -data.yi(i, 0) * t[j];
+        }
+    }
+    let (_, mut z) = smallest_right_singular_vector(&a, n, 2 * k);
+    if z[k] < 0.0 {
+        z.iter_mut().for_each(|v| *v = -*v);
+    }
+    let pq = |x: f64| {
+        let t = basis_at(x);
+        let p: f64 = (0..k).map(|j| z[j] * t[j]).sum();
+        let q: f64 = (0..k).map(|j| z[k + j] * t[j]).sum();
+        (p, q)
+    };
+    let err = (0..n).map(|i| {
+        let (p, q) = pq(data.xi(i)[1]);
+        (p / q - data.yi(i, 0)).abs()
+    });
+    let err = err.fold(0.0, f64::max);
+    let sum_b: f64 = z[k..].iter().map(|v| v.abs()).sum();
+    let qmin = (0..=10000).map(|i| pq(-1.3 + 2.6 * i as f64 / 10000.0).1).fold(f64::INFINITY, f64::min);
+    (err, qmin / sum_b)
+}
+
+/// Chebyshev, `Split(16, 16)` at absolute 1e-8 on [`one_dimensional`]
+/// data. The test first builds an explicit witness (degree 15 / 15
+/// least-squares rational: max error 7.3e-10 < dt / 10 at every sample, `Q /
+/// sum|b|` >= 1.8e-2 on the whole interval), so the split is strictly
+/// feasible. Expected: the engine does not certify it infeasible (feasible,
+/// or at worst undecided).
+///
+/// Observed: `Infeasible`, and a MinCoeffs search up to 32 at this
+/// tolerance reports every size certified infeasible (status no-fit). The
+/// max-margin certificate (`qp::decide`) declares infeasible whenever
+/// `t* <= MIN_FEASIBLE_MARGIN = 1e-9`, an absolute threshold, while `t*`
+/// scales with the segment width: the witness, scaled to `|z|_inf = 1`,
+/// has margin 7.2e-11 at dt = 1e-8 (7.7e-10 at 1e-7, 2.2e-12 at 1e-9).
+#[test]
+#[ignore = "engine bug: tight tolerances give a false infeasibility certificate (max-margin t* <= 1e-9 is taken as infeasible although a witness exists)"]
+fn tight_tolerance_feasible_split_is_not_certified_infeasible() {
+    let (err, qrel) = witness_16_16();
+    eprintln!("witness: max error {err:e}, min Q / sum|b| {qrel:e}");
+    let dt = 1e-8;
+    assert!(err < 0.1 * dt, "witness error {err:e}");
+    assert!(qrel > 1e-3, "witness min Q / sum|b| {qrel:e}");
+    let mut s = settings(ToleranceKind::Absolute, dt, SearchMode::Split(16, 16));
+    s.degree_caps = DegreeCaps::Manual(vec![0, 15, 0]);
+    let rep = fit(&one_dimensional(), &s, &NoProgress).unwrap();
+    let st = rep.channels[0].sizes[0].splits[0].status;
+    assert_ne!(st, SplitStatus::Infeasible, "a feasible split was certified infeasible:\n{}", summary(&rep));
+    if rep.model.is_some() {
+        assert_verified(&rep);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 10. Bad settings
+// ---------------------------------------------------------------------------
+
+/// `dt = 0`, `dt < 0`, `dt = NaN`, and `min_coeffs > max_coeffs` are
+/// rejected with `Error::Settings` before any solve.
+#[test]
+fn bad_settings_are_errors() {
+    let data = dataset(Parametrization::Native, native(0.5, 0.3, 1.0).to_vec(), vec![0.7]);
+    for dt in [0.0, -0.1, f64::NAN] {
+        let s = settings(ToleranceKind::Absolute, dt, SearchMode::MinCoeffs);
+        match fit(&data, &s, &NoProgress) {
+            Err(Error::Settings(m)) => assert!(m.contains("dt"), "{m}"),
+            other => panic!("dt = {dt}: expected a settings error, got {:?}", other.map(|r| summary(&r))),
+        }
+    }
+    let mut s = settings(ToleranceKind::Relative, 0.1, SearchMode::MinCoeffs);
+    s.min_coeffs = 10;
+    s.max_coeffs = 5;
+    match fit(&data, &s, &NoProgress) {
+        Err(Error::Settings(m)) => assert!(m.contains("max-coeffs"), "{m}"),
+        other => panic!("expected a settings error, got {:?}", other.map(|r| summary(&r))),
+    }
 }

@@ -85,8 +85,7 @@ impl Dataset {
         for i in 0..self.len() {
             if keep(i) {
                 out.x.extend_from_slice(self.xi(i));
-                out.y
-                    .extend_from_slice(&self.y[i * self.nout..(i + 1) * self.nout]);
+                out.y.extend_from_slice(&self.y[i * self.nout..(i + 1) * self.nout]);
                 if let (Some(b), Some(ob)) = (&self.bounds, out.bounds.as_mut()) {
                     ob.extend_from_slice(&b[i * self.nout..(i + 1) * self.nout]);
                 }
@@ -105,14 +104,9 @@ impl Dataset {
         let dt = to.dim();
         let mut x = vec![0.0; self.len() * dt];
         for i in 0..self.len() {
-            self.param
-                .convert(to, self.xi(i), &mut x[i * dt..(i + 1) * dt]);
+            self.param.convert(to, self.xi(i), &mut x[i * dt..(i + 1) * dt]);
         }
-        Dataset {
-            param: to,
-            x,
-            ..self.clone()
-        }
+        Dataset { param: to, x, ..self.clone() }
     }
 }
 
@@ -123,26 +117,14 @@ pub fn read_alta(path: impl AsRef<Path>) -> Result<Dataset> {
     let text = String::from_utf8(text).map_err(|e| {
         let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
         let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
-        Error::Parse {
-            path: path.into(),
-            line,
-            msg: "not valid UTF-8 text".into(),
-        }
+        Error::Parse { path: path.into(), line, msg: "not valid UTF-8 text".into() }
     })?;
     parse_alta(&text, path, None)
 }
 
 /// Parses ALTA text. `input_param` overrides (or supplies a missing) `#PARAM_IN`.
-pub fn parse_alta(
-    text: &str,
-    path: &Path,
-    input_param: Option<Parametrization>,
-) -> Result<Dataset> {
-    let perr = |line: usize, msg: String| Error::Parse {
-        path: path.to_path_buf(),
-        line,
-        msg,
-    };
+pub fn parse_alta(text: &str, path: &Path, input_param: Option<Parametrization>) -> Result<Dataset> {
+    let perr = |line: usize, msg: String| Error::Parse { path: path.to_path_buf(), line, msg };
     let mut dim: Option<(usize, usize)> = None;
     let mut vs = 0usize;
     let mut param: Option<Parametrization> = input_param;
@@ -174,13 +156,7 @@ pub fn parse_alta(
                     match parsed.as_deref() {
                         Some([i, o]) if *i > 0 && *o > 0 => dim = Some((*i, *o)),
                         _ => {
-                            return Err(perr(
-                                ln,
-                                format!(
-                                    "#DIM needs two positive integers, found '{}'",
-                                    a.join(" ")
-                                ),
-                            ))
+                            return Err(perr(ln, format!("#DIM needs two positive integers, found '{}'", a.join(" "))))
                         }
                     }
                 }
@@ -196,13 +172,7 @@ pub fn parse_alta(
                 "PARAM_IN" => {
                     let name = it.next().unwrap_or("");
                     let p = Parametrization::from_alta_name(name).ok_or_else(|| {
-                        perr(
-                            ln,
-                            format!(
-                                "unknown input parametrization '{name}' (known: {})",
-                                known_params()
-                            ),
-                        )
+                        perr(ln, format!("unknown input parametrization '{name}' (known: {})", known_params()))
                     })?;
                     if input_param.is_none() {
                         param = Some(p);
@@ -215,35 +185,17 @@ pub fn parse_alta(
         }
         let (nin, nout) = dim.ok_or_else(|| perr(ln, "data line before the #DIM header".into()))?;
         let p = param.ok_or_else(|| {
-            perr(
-                ln,
-                format!(
-                    "no #PARAM_IN line before the data: name the input parametrization ({})",
-                    known_params()
-                ),
-            )
+            perr(ln, format!("no #PARAM_IN line before the data: name the input parametrization ({})", known_params()))
         })?;
         if p.dim() != nin {
-            return Err(perr(
-                ln,
-                format!(
-                    "#DIM says {nin} inputs but {} has {}",
-                    p.alta_name(),
-                    p.dim()
-                ),
-            ));
+            return Err(perr(ln, format!("#DIM says {nin} inputs but {} has {}", p.alta_name(), p.dim())));
         }
         let ncols = nin + nout * (1 + vs);
         vals.clear();
         for (col, tok) in line.split_whitespace().enumerate() {
-            let v: f64 = tok
-                .parse()
-                .map_err(|_| perr(ln, format!("column {}: '{tok}' is not a number", col + 1)))?;
+            let v: f64 = tok.parse().map_err(|_| perr(ln, format!("column {}: '{tok}' is not a number", col + 1)))?;
             if !v.is_finite() {
-                return Err(perr(
-                    ln,
-                    format!("column {}: value '{tok}' is not finite", col + 1),
-                ));
+                return Err(perr(ln, format!("column {}: value '{tok}' is not finite", col + 1)));
             }
             vals.push(v);
         }
@@ -253,10 +205,7 @@ pub fn parse_alta(
                 1 => format!("{nin} inputs + {nout} outputs + {nout} half widths (#VS 1)"),
                 _ => format!("{nin} inputs + {nout} outputs + {nout} lower/upper pairs (#VS 2)"),
             };
-            return Err(perr(
-                ln,
-                format!("expected {ncols} numbers ({what}), found {}", vals.len()),
-            ));
+            return Err(perr(ln, format!("expected {ncols} numbers ({what}), found {}", vals.len())));
         }
         x.extend_from_slice(&vals[..nin]);
         let outs = &vals[nin..nin + nout];
@@ -275,10 +224,7 @@ pub fn parse_alta(
                 for c in 0..nout {
                     let (lo, hi) = (vals[nin + nout + 2 * c], vals[nin + nout + 2 * c + 1]);
                     if lo > hi {
-                        return Err(perr(
-                            ln,
-                            format!("interval lower bound {lo} above upper bound {hi}"),
-                        ));
+                        return Err(perr(ln, format!("interval lower bound {lo} above upper bound {hi}")));
                     }
                     bounds.push([lo, hi]);
                 }
@@ -287,15 +233,9 @@ pub fn parse_alta(
         }
         lines.push(ln);
     }
-    let (_, nout) = dim.ok_or_else(|| Error::Data {
-        path: path.into(),
-        msg: "no #DIM header and no data".into(),
-    })?;
+    let (_, nout) = dim.ok_or_else(|| Error::Data { path: path.into(), msg: "no #DIM header and no data".into() })?;
     if lines.is_empty() {
-        return Err(Error::Data {
-            path: path.into(),
-            msg: "no samples in the file".into(),
-        });
+        return Err(Error::Data { path: path.into(), msg: "no samples in the file".into() });
     }
     Ok(Dataset {
         source: path.into(),
@@ -311,11 +251,7 @@ pub fn parse_alta(
 }
 
 fn known_params() -> String {
-    Parametrization::ALL
-        .iter()
-        .map(|p| p.alta_name())
-        .collect::<Vec<_>>()
-        .join(", ")
+    Parametrization::ALL.iter().map(|p| p.alta_name()).collect::<Vec<_>>().join(", ")
 }
 
 /// Writes a dataset as ALTA text (to a temporary file, then renamed).
@@ -333,11 +269,7 @@ pub fn write_alta(data: &Dataset, path: &Path) -> Result<()> {
         }
         for i in 0..data.len() {
             let mut first = true;
-            for v in data
-                .xi(i)
-                .iter()
-                .chain(&data.y[i * data.nout..(i + 1) * data.nout])
-            {
+            for v in data.xi(i).iter().chain(&data.y[i * data.nout..(i + 1) * data.nout]) {
                 if !first {
                     write!(w, " ")?;
                 }
@@ -373,10 +305,7 @@ mod tests {
 
     #[test]
     fn reads_values_crlf_and_meta() {
-        let d = parse(&format!(
-            "#SAMPLE x\r\n{HEAD}0.1 0.2 0.3 4.0\r\n\r\n0.1 0.2 -0.3 5\n"
-        ))
-        .unwrap();
+        let d = parse(&format!("#SAMPLE x\r\n{HEAD}0.1 0.2 0.3 4.0\r\n\r\n0.1 0.2 -0.3 5\n")).unwrap();
         assert_eq!(d.len(), 2);
         assert_eq!(d.lines, vec![5, 7]);
         assert_eq!(d.y, vec![4.0, 5.0]);
@@ -385,11 +314,9 @@ mod tests {
 
     #[test]
     fn reads_intervals() {
-        let d =
-            parse("#DIM 3 1\n#VS 2\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0 0 0 1 0.5 2\n").unwrap();
+        let d = parse("#DIM 3 1\n#VS 2\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0 0 0 1 0.5 2\n").unwrap();
         assert_eq!(d.bounds.unwrap(), vec![[0.5, 2.0]]);
-        let d =
-            parse("#DIM 3 1\n#VS 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0 0 0 1 0.25\n").unwrap();
+        let d = parse("#DIM 3 1\n#VS 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0 0 0 1 0.25\n").unwrap();
         assert_eq!(d.bounds.unwrap(), vec![[0.75, 1.25]]);
     }
 
@@ -403,33 +330,17 @@ mod tests {
             err(&format!("{HEAD}0 0 0 1\n0 0 1\n")),
             "t.dat:5: expected 4 numbers (3 inputs + 1 outputs), found 3"
         );
-        assert_eq!(
-            err(&format!("{HEAD}0 0 x 1\n")),
-            "t.dat:4: column 3: 'x' is not a number"
-        );
-        assert_eq!(
-            err(&format!("{HEAD}0 0 0 NaN\n")),
-            "t.dat:4: column 4: value 'NaN' is not finite"
-        );
-        assert_eq!(
-            err(&format!("{HEAD}0 0 0 inf\n")),
-            "t.dat:4: column 4: value 'inf' is not finite"
-        );
-        assert!(err("#DIM 3 1\n#PARAM_IN FOO\n")
-            .starts_with("t.dat:2: unknown input parametrization 'FOO'"));
+        assert_eq!(err(&format!("{HEAD}0 0 x 1\n")), "t.dat:4: column 3: 'x' is not a number");
+        assert_eq!(err(&format!("{HEAD}0 0 0 NaN\n")), "t.dat:4: column 4: value 'NaN' is not finite");
+        assert_eq!(err(&format!("{HEAD}0 0 0 inf\n")), "t.dat:4: column 4: value 'inf' is not finite");
+        assert!(err("#DIM 3 1\n#PARAM_IN FOO\n").starts_with("t.dat:2: unknown input parametrization 'FOO'"));
         assert_eq!(err(HEAD), "t.dat: no samples in the file");
-        assert_eq!(
-            err("1 2 3 4\n"),
-            "t.dat:1: data line before the #DIM header"
-        );
+        assert_eq!(err("1 2 3 4\n"), "t.dat:1: data line before the #DIM header");
         assert!(err("#DIM 3 1\n0 0 0 1\n").starts_with("t.dat:2: no #PARAM_IN line"));
         assert_eq!(
             err("#DIM 3 1\n#VS 2\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0 0 0 1 3 2\n"),
             "t.dat:4: interval lower bound 3 above upper bound 2"
         );
-        assert_eq!(
-            err("#DIM 3\n"),
-            "t.dat:1: #DIM needs two positive integers, found '3'"
-        );
+        assert_eq!(err("#DIM 3\n"), "t.dat:1: #DIM needs two positive integers, found '3'");
     }
 }

@@ -194,9 +194,7 @@ impl Prepared {
 /// Chebyshev-Lobatto points per dimension (endpoints included, denser near
 /// the box faces where polynomials move most), tensor grid, row-major.
 pub fn grid_points(dim: usize, m: usize) -> Vec<f64> {
-    let nodes: Vec<f64> = (0..m)
-        .map(|i| -(std::f64::consts::PI * i as f64 / (m - 1) as f64).cos())
-        .collect();
+    let nodes: Vec<f64> = (0..m).map(|i| -(std::f64::consts::PI * i as f64 / (m - 1) as f64).cos()).collect();
     let total = m.pow(dim as u32);
     let mut out = Vec::with_capacity(total * dim);
     for mut idx in 0..total {
@@ -322,13 +320,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
             grid_violations.push((rel, g));
         }
     }
-    Check {
-        violations,
-        grid_violations,
-        linf,
-        l2: (sum2 / n as f64).sqrt(),
-        q_min_rel,
-    }
+    Check { violations, grid_violations, linf, l2: (sum2 / n as f64).sqrt(), q_min_rel }
 }
 
 /// Deadline of a whole search, checked between rounds.
@@ -363,13 +355,7 @@ fn initial_samples(prep: &Prepared, count: usize) -> Vec<usize> {
 }
 
 /// Fits `np + nq` coefficients. Deterministic for given inputs.
-pub fn fit_split(
-    prep: &Prepared,
-    np: usize,
-    nq: usize,
-    qs: &QpSettings,
-    deadline: Deadline,
-) -> SplitResult {
+pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadline: Deadline) -> SplitResult {
     let start = Instant::now();
     let nvar = np + nq;
     let k = prep.k();
@@ -412,10 +398,7 @@ pub fn fit_split(
     let gf = prep.pole_fine.len() / k;
     let mut grid_in = vec![false; gf];
 
-    let limits = Limits {
-        max_iter: qs.max_iter,
-        time_limit: qs.qp_time_limit,
-    };
+    let limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit };
     let mut result = SplitResult {
         np,
         nq,
@@ -477,11 +460,7 @@ pub fn fit_split(
             if added >= qs.batch {
                 break;
             }
-            let flag = if upper {
-                &mut upper_in[i]
-            } else {
-                &mut lower_in[i]
-            };
+            let flag = if upper { &mut upper_in[i] } else { &mut lower_in[i] };
             if !*flag {
                 *flag = true;
                 push_sample(&mut rows, &mut r, i, upper);

@@ -33,9 +33,5 @@ pub mod settings;
 pub use error::{Error, Result};
 pub use ratbrdf_eval as eval;
 pub use ratbrdf_eval::{Basis, Model, Parametrization, Prefactor};
-pub use search::{
-    fit, ChannelReport, ChannelStatus, FitReport, NoProgress, Progress, ProgressEvent, SizeVerdict,
-};
-pub use settings::{
-    DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind,
-};
+pub use search::{fit, ChannelReport, ChannelStatus, FitReport, NoProgress, Progress, ProgressEvent, SizeVerdict};
+pub use settings::{DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind};

@@ -5,8 +5,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use ratbrdf::data::{read_alta, Dataset};
 use ratbrdf::search::{ProgressEvent, Verification};
 use ratbrdf::{
-    models, Basis, ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, Parametrization,
-    Prefactor, Progress, QpSettings, SearchMode, SizeVerdict, ToleranceKind,
+    models, Basis, ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, Parametrization, Prefactor, Progress,
+    QpSettings, SearchMode, SizeVerdict, ToleranceKind,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -15,11 +15,7 @@ use std::process::ExitCode;
 const DEFAULT_DATA: &str = "data/retro-3M-jaune.dat";
 
 #[derive(Parser)]
-#[command(
-    name = "ratbrdf",
-    version,
-    about = "Fit measured BRDFs with verified, pole-free rational functions"
-)]
+#[command(name = "ratbrdf", version, about = "Fit measured BRDFs with verified, pole-free rational functions")]
 struct Cli {
     #[command(subcommand)]
     cmd: Option<Cmd>,
@@ -156,8 +152,8 @@ struct FitArgs {
     /// Time limit for the whole search, seconds (0 = none).
     #[arg(long, default_value_t = 0.0)]
     time_limit: f64,
-    /// Point each solve returns: min-norm (the method's QP, default) or max-margin (LP).
-    #[arg(long, value_enum, default_value = "min-norm")]
+    /// Point each solve returns: max-margin (LP, default) or min-norm (the method's QP).
+    #[arg(long, value_enum, default_value = "max-margin")]
     objective: ObjectiveArg,
     /// Samples in the first active set.
     #[arg(long, default_value_t = QpSettings::default().initial_active)]
@@ -180,6 +176,9 @@ struct FitArgs {
     /// Output model (.json, .rbrdf, .brdf/.func by extension).
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Ignore intervals stored in the data file (#VS 1|2) and derive segments from --dt.
+    #[arg(long)]
+    ignore_file_intervals: bool,
     /// No progress bar.
     #[arg(short, long)]
     quiet: bool,
@@ -225,14 +224,7 @@ fn run_default() -> Result<ExitCode, ratbrdf::Error> {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_DATA);
     eprintln!("ratbrdf: no command given; fitting the bundled sample {DEFAULT_DATA} (retro half, back parametrization, dt 0.5).");
     eprintln!("         `ratbrdf --help` lists the commands.");
-    match Cli::parse_from([
-        "ratbrdf",
-        "fit",
-        data.to_str().unwrap_or(DEFAULT_DATA),
-        "--retro-half",
-    ])
-    .cmd
-    {
+    match Cli::parse_from(["ratbrdf", "fit", data.to_str().unwrap_or(DEFAULT_DATA), "--retro-half"]).cmd {
         Some(Cmd::Fit(a)) => run_fit(&a),
         _ => unreachable!("the default command is a fit"),
     }
@@ -244,13 +236,9 @@ fn load_data(path: &Path, input_param: Option<&str>) -> Result<Dataset, ratbrdf:
         Some(name) => {
             let p = Parametrization::from_alta_name(name)
                 .or_else(|| Parametrization::from_cli_name(name))
-                .ok_or_else(|| {
-                    ratbrdf::Error::Settings(format!("unknown --input-param '{name}'"))
-                })?;
-            let text = std::fs::read_to_string(path).map_err(|e| ratbrdf::Error::Io {
-                path: path.into(),
-                source: e,
-            })?;
+                .ok_or_else(|| ratbrdf::Error::Settings(format!("unknown --input-param '{name}'")))?;
+            let text =
+                std::fs::read_to_string(path).map_err(|e| ratbrdf::Error::Io { path: path.into(), source: e })?;
             ratbrdf::data::parse_alta(&text, path, Some(p))
         }
     }
@@ -277,13 +265,10 @@ fn settings_of(a: &FitArgs) -> FitSettings {
     s.qp.pole_grid = a.pole_grid;
     s.qp.verify_grid = a.verify_grid;
     s.tolerance.dt = a.dt;
-    s.tolerance.kind = if a.relative {
-        ToleranceKind::Relative
-    } else {
-        ToleranceKind::Absolute
-    };
+    s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
     s.tolerance.dt_max = a.dt_max;
     s.tolerance.positive = !a.no_positive;
+    s.tolerance.use_file_intervals = !a.ignore_file_intervals;
     s.selection.retro_half = a.retro_half;
     s.selection.min = a.min.clone();
     s.selection.max = a.max.clone();
@@ -309,16 +294,10 @@ struct Bar(ProgressBar);
 impl Progress for Bar {
     fn event(&self, e: ProgressEvent) {
         match e {
-            ProgressEvent::SizeStarted {
-                channel,
-                n,
-                dt,
-                splits,
-            } => {
+            ProgressEvent::SizeStarted { channel, n, dt, splits } => {
                 self.0.set_length(splits as u64);
                 self.0.set_position(0);
-                self.0
-                    .set_message(format!("channel {channel}: N = {n}, dt = {dt:.4}"));
+                self.0.set_message(format!("channel {channel}: N = {n}, dt = {dt:.4}"));
             }
             ProgressEvent::SplitDone => self.0.inc(1),
             ProgressEvent::SizeDone { n, verdict } => {
@@ -335,25 +314,17 @@ fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
     if let Some(o) = &a.output {
         models::ModelFormat::from_path(o)?;
     }
-    let bar = if a.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(0)
-    };
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} splits  {msg}",
-        )
-        .expect("static template"),
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} splits  {msg}")
+            .expect("static template"),
     );
     let report = ratbrdf::fit(&data, &s, &Bar(bar.clone()))?;
     bar.finish_and_clear();
     print_report(&report);
     if let Some(p) = &a.report_json {
-        let text = serde_json::to_string_pretty(&report).map_err(|e| ratbrdf::Error::Encode {
-            path: p.clone(),
-            msg: e.to_string(),
-        })?;
+        let text = serde_json::to_string_pretty(&report)
+            .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?;
         ratbrdf::io::write_bytes_atomic(p, text.as_bytes())?;
     }
     match (&report.model, &a.output) {
@@ -381,9 +352,7 @@ fn print_report(r: &FitReport) {
             println!("  note: {note}");
         }
         for sz in &c.sizes {
-            let count = |f: &dyn Fn(&ratbrdf::fit::SplitResult) -> bool| {
-                sz.splits.iter().filter(|s| f(s)).count()
-            };
+            let count = |f: &dyn Fn(&ratbrdf::fit::SplitResult) -> bool| sz.splits.iter().filter(|s| f(s)).count();
             println!(
                 "  N = {:3}  dt = {:.4}  {:10}  feasible {:2}  infeasible {:2}  undecided {:2}  {:.2} s",
                 sz.n,
@@ -407,17 +376,10 @@ fn print_report(r: &FitReport) {
             );
         }
         if !c.undecided_sizes.is_empty() {
-            println!(
-                "  undecided sizes (not counted as infeasible): {:?}",
-                c.undecided_sizes
-            );
+            println!("  undecided sizes (not counted as infeasible): {:?}", c.undecided_sizes);
         }
         if c.status != ChannelStatus::Fitted {
-            let last = c
-                .sizes
-                .iter()
-                .rev()
-                .find(|s| s.verdict != SizeVerdict::Feasible);
+            let last = c.sizes.iter().rev().find(|s| s.verdict != SizeVerdict::Feasible);
             if let Some(l) = last {
                 println!("  no fit up to N = {}", l.n);
             }
@@ -439,27 +401,14 @@ fn print_verification(v: &Verification) {
 fn run_eval(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     let model = models::load(&a.model)?;
     let data = read_alta(&a.data)?;
-    let mut s = FitSettings {
-        parametrization: model.parametrization,
-        ..FitSettings::default()
-    };
+    let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
     s.selection.retro_half = a.retro_half;
-    let meta = |k: &str| {
-        model
-            .meta
-            .iter()
-            .find(|(kk, _)| kk == k)
-            .map(|(_, v)| v.clone())
-    };
+    let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());
     // Tolerance: explicit, else the model's own ("absolute 0.5").
     match a.dt {
         Some(dt) => {
             s.tolerance.dt = dt;
-            s.tolerance.kind = if a.relative {
-                ToleranceKind::Relative
-            } else {
-                ToleranceKind::Absolute
-            };
+            s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
         }
         None => {
             if let Some(t) = meta("tolerance") {
@@ -495,10 +444,7 @@ fn run_eval(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
         .collect();
     let v = ratbrdf::search::verify(&model, &sel.data, &segs, s.qp.verify_grid);
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&v).expect("plain struct")
-        );
+        println!("{}", serde_json::to_string_pretty(&v).expect("plain struct"));
     } else {
         print_verification(&v);
     }

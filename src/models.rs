@@ -24,12 +24,7 @@ pub enum ModelFormat {
 impl ModelFormat {
     /// The format named by a path's extension.
     pub fn from_path(path: &Path) -> Result<ModelFormat> {
-        match path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(|e| e.to_ascii_lowercase())
-            .as_deref()
-        {
+        match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
             Some("json") => Ok(ModelFormat::Json),
             Some("rbrdf") => Ok(ModelFormat::Binary),
             Some("brdf") | Some("func") => Ok(ModelFormat::Alta),
@@ -44,10 +39,7 @@ impl ModelFormat {
 
 /// Writes `model` to `path` (atomically) in the format of its extension.
 pub fn save(model: &Model, path: &Path) -> Result<()> {
-    let enc = |e: ratbrdf_eval::FormatError| Error::Encode {
-        path: path.into(),
-        msg: e.to_string(),
-    };
+    let enc = |e: ratbrdf_eval::FormatError| Error::Encode { path: path.into(), msg: e.to_string() };
     match ModelFormat::from_path(path)? {
         ModelFormat::Json => write_bytes_atomic(path, encode_json(model).map_err(enc)?.as_bytes()),
         ModelFormat::Binary => write_bytes_atomic(path, &encode_binary(model).map_err(enc)?),
@@ -79,12 +71,7 @@ pub fn write_alta_function(m: &Model, w: &mut dyn Write) -> std::io::Result<()> 
     writeln!(w, "#FUNC {func}")?;
     writeln!(w, "#BASIS {}", m.basis.name().to_uppercase())?;
     writeln!(w, "#PREFACTOR {}", m.prefactor.name())?;
-    let f = |v: &[f64]| {
-        v.iter()
-            .map(|x| format!("{x:e}"))
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
+    let f = |v: &[f64]| v.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(" ");
     writeln!(w, "#MIN {}", f(&m.domain.min))?;
     writeln!(w, "#MAX {}", f(&m.domain.max))?;
     for ch in &m.channels {

@@ -16,13 +16,13 @@
 //!    decides infeasible rows in about 30 iterations where the QP ran to its
 //!    iteration limit.
 //!
-//! The active-set loop ([`crate::fit`]) uses (2) in every round and (1) to
-//! polish the final, verified active set.
+//! The active-set loop ([`crate::fit`]) uses (2) in every round by default
+//! ([`crate::settings::Objective::MaxMargin`]); with
+//! [`crate::settings::Objective::MinNorm`] it uses (2) in round 0 and (1),
+//! falling back to (2), in later rounds.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 /// Clarabel's infeasibility tolerances, tightened from the defaults (1e-8):
 /// with the defaults Clarabel 0.11 reported `PrimalInfeasible` for QPs of the
@@ -53,11 +53,7 @@ pub(crate) struct Rows {
 
 impl Rows {
     pub fn new(n: usize) -> Self {
-        Rows {
-            n,
-            a: vec![],
-            margin: vec![],
-        }
+        Rows { n, a: vec![], margin: vec![] }
     }
 
     pub fn len(&self) -> usize {
@@ -113,58 +109,33 @@ fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(l.max_iter)
-        .time_limit(if l.time_limit > 0.0 {
-            l.time_limit
-        } else {
-            f64::INFINITY
-        })
+        .time_limit(if l.time_limit > 0.0 { l.time_limit } else { f64::INFINITY })
         .tol_infeas_abs(TOL_INFEAS)
         .tol_infeas_rel(TOL_INFEAS)
         .build()
         .expect("static settings are valid")
 }
 
-/// Dense row-major `m x n` block (plus optional extra columns) as CSC, negated.
-fn csc_neg(
-    rows: &Rows,
-    extra_cols: usize,
-    extra: impl Fn(usize, usize) -> f64,
-    extra_rows: &[(usize, usize, f64)],
-) -> CscMatrix<f64> {
-    let m0 = rows.len();
-    let n0 = rows.n;
-    let m = extra_rows
-        .iter()
-        .map(|r| r.0 + 1)
-        .max()
-        .unwrap_or(0)
-        .max(m0);
-    let n = n0 + extra_cols;
-    let mut colptr = Vec::with_capacity(n + 1);
-    let mut rowval = vec![];
-    let mut nzval = vec![];
-    colptr.push(0);
-    for j in 0..n {
-        for i in 0..m0 {
-            let v = if j < n0 {
-                rows.a[i * n0 + j]
-            } else {
-                extra(i, j - n0)
-            };
+/// Assembles `A` of Clarabel's `A z + s = b` from triplets (sprs sums and
+/// sorts them), then hands the CSC arrays to Clarabel's own type.
+fn to_clarabel(tri: sprs::TriMat<f64>) -> CscMatrix<f64> {
+    let (m, n) = tri.shape();
+    let csc: sprs::CsMat<f64> = tri.to_csc();
+    let (indptr, indices, data) = csc.into_raw_storage();
+    CscMatrix::new(m, n, indptr, indices, data)
+}
+
+/// `-R` for the rows (the block of `r_i . z >= m_i`), plus room for more.
+fn neg_rows(rows: &Rows, m: usize, n: usize) -> sprs::TriMat<f64> {
+    let mut tri = sprs::TriMat::with_capacity((m, n), rows.a.len() + 2 * n + 2);
+    for i in 0..rows.len() {
+        for (j, &v) in rows.a[i * rows.n..(i + 1) * rows.n].iter().enumerate() {
             if v != 0.0 {
-                rowval.push(i);
-                nzval.push(-v);
+                tri.add_triplet(i, j, -v);
             }
         }
-        for &(i, jj, v) in extra_rows {
-            if jj == j && v != 0.0 {
-                rowval.push(i);
-                nzval.push(v);
-            }
-        }
-        colptr.push(rowval.len());
     }
-    CscMatrix::new(m, n, colptr, rowval, nzval)
+    tri
 }
 
 fn identity_upper(n: usize, diag: impl Fn(usize) -> f64) -> CscMatrix<f64> {
@@ -196,9 +167,7 @@ fn stall_of(s: SolverStatus) -> Stall {
 /// infeasibility, or undecided.
 pub(crate) fn decide(rows: &Rows, limits: Limits, stats: &mut Stats) -> Outcome {
     match max_margin(rows, limits, stats) {
-        MarginOutcome::Margin(t, z) if t > MIN_FEASIBLE_MARGIN => {
-            Outcome::Point(z.iter().map(|v| v / t).collect())
-        }
+        MarginOutcome::Margin(t, z) if t > MIN_FEASIBLE_MARGIN => Outcome::Point(z.iter().map(|v| v / t).collect()),
         MarginOutcome::Margin(_, _) => Outcome::Infeasible,
         MarginOutcome::Undecided(st) => Outcome::Undecided(st),
     }
@@ -211,13 +180,10 @@ pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option
     let n = rows.n;
     let p = identity_upper(n, |_| 1.0);
     let q = vec![0.0; n];
-    let a = csc_neg(rows, 0, |_, _| 0.0, &[]);
+    let a = to_clarabel(neg_rows(rows, rows.len(), n));
     let b: Vec<f64> = rows.margin.iter().map(|m| -m).collect();
     let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
-    let qp_limits = Limits {
-        max_iter: limits.max_iter.min(QP_ITER_CAP),
-        ..limits
-    };
+    let qp_limits = Limits { max_iter: limits.max_iter.min(QP_ITER_CAP), ..limits };
     let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(qp_limits)).ok()?;
     s.solve();
     stats.solves += 1;
@@ -244,13 +210,16 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
     let n = rows.n;
     let m0 = rows.len();
     // Rows: -r_i.z + m_i t + s = 0;  z_j + s = 1;  -z_j + s = 1;  t + s = 1.
-    let mut extra = vec![];
-    for j in 0..n {
-        extra.push((m0 + 2 * j, j, 1.0));
-        extra.push((m0 + 2 * j + 1, j, -1.0));
+    let mut tri = neg_rows(rows, m0 + 2 * n + 1, n + 1);
+    for (i, &m) in rows.margin.iter().enumerate() {
+        tri.add_triplet(i, n, m);
     }
-    extra.push((m0 + 2 * n, n, 1.0));
-    let a = csc_neg(rows, 1, |i, _| -rows.margin[i], &extra);
+    for j in 0..n {
+        tri.add_triplet(m0 + 2 * j, j, 1.0);
+        tri.add_triplet(m0 + 2 * j + 1, j, -1.0);
+    }
+    tri.add_triplet(m0 + 2 * n, n, 1.0);
+    let a = to_clarabel(tri);
     let mut b = vec![0.0; m0];
     b.extend(std::iter::repeat(1.0).take(2 * n + 1));
     let p = identity_upper(n + 1, |_| 0.0);
@@ -263,9 +232,7 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
             stats.solves += 1;
             stats.iterations += s.solution.iterations as usize;
             match s.solution.status {
-                SolverStatus::Solved | SolverStatus::AlmostSolved
-                    if s.solution.x.iter().all(|v| v.is_finite()) =>
-                {
+                SolverStatus::Solved | SolverStatus::AlmostSolved if s.solution.x.iter().all(|v| v.is_finite()) => {
                     let t = s.solution.x[n];
                     MarginOutcome::Margin(t, s.solution.x[..n].to_vec())
                 }
@@ -280,10 +247,7 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
 mod tests {
     use super::*;
 
-    const L: Limits = Limits {
-        max_iter: 200,
-        time_limit: 0.0,
-    };
+    const L: Limits = Limits { max_iter: 200, time_limit: 0.0 };
 
     #[test]
     fn min_norm_point() {
@@ -294,10 +258,7 @@ mod tests {
         let mut st = Stats::default();
         match solve(&r, L, &mut st) {
             Outcome::Point(z) => {
-                assert!(
-                    (z[0] - 1.0).abs() < 1e-6 && (z[1] - 2.0).abs() < 1e-6,
-                    "{z:?}"
-                );
+                assert!((z[0] - 1.0).abs() < 1e-6 && (z[1] - 2.0).abs() < 1e-6, "{z:?}");
             }
             o => panic!("{o:?}"),
         }

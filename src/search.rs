@@ -66,11 +66,7 @@ impl SizeReport {
         self.splits
             .iter()
             .filter(|s| s.status == SplitStatus::Feasible)
-            .min_by(|a, b| {
-                a.l2.total_cmp(&b.l2)
-                    .then(a.linf.total_cmp(&b.linf))
-                    .then(a.np.cmp(&b.np))
-            })
+            .min_by(|a, b| a.l2.total_cmp(&b.l2).then(a.linf.total_cmp(&b.linf)).then(a.np.cmp(&b.np)))
     }
 }
 
@@ -103,6 +99,10 @@ pub struct ChannelReport {
     pub notes: Vec<String>,
     /// The chosen split, if any.
     pub best: Option<SplitResult>,
+    /// Numerator coefficients of the chosen split (in the basis' term order).
+    pub p_coeffs: Vec<f64>,
+    /// Denominator coefficients of the chosen split.
+    pub q_coeffs: Vec<f64>,
     /// Tolerance of the chosen fit (the smallest feasible one in min-dt mode).
     pub dt: f64,
     /// Every size probed, in the order probed.
@@ -199,11 +199,7 @@ pub struct Selected {
 
 /// Applies the selection of `settings` and converts to the fitting parametrization.
 pub fn select(data: &Dataset, s: &FitSettings) -> Result<Selected> {
-    let native = if s.selection.retro_half {
-        Some(data.to_param(Parametrization::Native))
-    } else {
-        None
-    };
+    let native = if s.selection.retro_half { Some(data.to_param(Parametrization::Native)) } else { None };
     let fitp = data.to_param(s.parametrization);
     let dim = s.parametrization.dim();
     let keep: Vec<usize> = (0..data.len())
@@ -215,24 +211,16 @@ pub fn select(data: &Dataset, s: &FitSettings) -> Result<Selected> {
             }
             let x = fitp.xi(i);
             let inside = |corner: &Option<Vec<f64>>, ge: bool| {
-                corner
-                    .as_ref()
-                    .is_none_or(|c| (0..dim).all(|j| if ge { x[j] >= c[j] } else { x[j] <= c[j] }))
+                corner.as_ref().is_none_or(|c| (0..dim).all(|j| if ge { x[j] >= c[j] } else { x[j] <= c[j] }))
             };
             inside(&s.selection.min, true) && inside(&s.selection.max, false)
         })
         .collect();
     if keep.is_empty() {
-        return Err(Error::Data {
-            path: data.source.clone(),
-            msg: "the selection keeps no sample".into(),
-        });
+        return Err(Error::Data { path: data.source.clone(), msg: "the selection keeps no sample".into() });
     }
     let set: std::collections::HashSet<usize> = keep.iter().copied().collect();
-    Ok(Selected {
-        data: fitp.filter(|i| set.contains(&i)),
-        original: keep,
-    })
+    Ok(Selected { data: fitp.filter(|i| set.contains(&i)), original: keep })
 }
 
 /// Number of distinct values per dimension (values closer than 1e-9 of the
@@ -284,10 +272,7 @@ fn segments(sel: &Dataset, c: usize, s: &FitSettings, dt: f64) -> (Vec<f64>, Vec
     let n = sel.len();
     let mut lo = Vec::with_capacity(n);
     let mut hi = Vec::with_capacity(n);
-    let tol = crate::settings::Tolerance {
-        dt,
-        ..s.tolerance.clone()
-    };
+    let tol = crate::settings::Tolerance { dt, ..s.tolerance.clone() };
     for i in 0..n {
         let [l, h] = match (&sel.bounds, s.tolerance.use_file_intervals) {
             (Some(b), true) => {
@@ -321,28 +306,13 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// Runs every split of size `n` (skipping those dominated by a certified
     /// infeasible split in `known_infeasible`).
-    fn size(
-        &self,
-        prep: &Prepared,
-        n: usize,
-        dt: f64,
-        known_infeasible: &mut Vec<(usize, usize)>,
-    ) -> SizeReport {
+    fn size(&self, prep: &Prepared, n: usize, dt: f64, known_infeasible: &mut Vec<(usize, usize)>) -> SizeReport {
         let start = Instant::now();
         let k = prep.indices.len();
-        let splits: Vec<(usize, usize)> = (1..n)
-            .map(|np| (np, n - np))
-            .filter(|&(np, nq)| np <= k && nq <= k)
-            .collect();
-        self.progress.event(ProgressEvent::SizeStarted {
-            channel: self.channel,
-            n,
-            dt,
-            splits: splits.len(),
-        });
-        let dominated = |np: usize, nq: usize, known: &[(usize, usize)]| {
-            known.iter().any(|&(a, b)| np <= a && nq <= b)
-        };
+        let splits: Vec<(usize, usize)> =
+            (1..n).map(|np| (np, n - np)).filter(|&(np, nq)| np <= k && nq <= k).collect();
+        self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: splits.len() });
+        let dominated = |np: usize, nq: usize, known: &[(usize, usize)]| known.iter().any(|&(a, b)| np <= a && nq <= b);
         let known = known_infeasible.clone();
         let results: Vec<SplitResult> = self.pool.install(|| {
             splits
@@ -378,20 +348,13 @@ impl Ctx<'_> {
         }
         let verdict = if results.iter().any(|r| r.status == SplitStatus::Feasible) {
             SizeVerdict::Feasible
-        } else if !results.is_empty() && results.iter().all(|r| r.status == SplitStatus::Infeasible)
-        {
+        } else if !results.is_empty() && results.iter().all(|r| r.status == SplitStatus::Infeasible) {
             SizeVerdict::Infeasible
         } else {
             SizeVerdict::Undecided
         };
         self.progress.event(ProgressEvent::SizeDone { n, verdict });
-        SizeReport {
-            n,
-            dt,
-            verdict,
-            splits: results,
-            seconds: start.elapsed().as_secs_f64(),
-        }
+        SizeReport { n, dt, verdict, splits: results, seconds: start.elapsed().as_secs_f64() }
     }
 }
 
@@ -406,7 +369,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
     if let SearchMode::MinDt(_) = settings.mode {
         if data.bounds.is_some() && settings.tolerance.use_file_intervals {
             return Err(Error::Settings(
-                "the smallest-tolerance search needs tolerance-derived segments; this file brings its own intervals (disable them to use --min-dt)".into(),
+                "the smallest-tolerance search needs tolerance-derived segments; this file brings its own intervals (pass --ignore-file-intervals to use --min-dt)".into(),
             ));
         }
     }
@@ -415,17 +378,9 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         .num_threads(settings.threads)
         .build()
         .map_err(|e| Error::Settings(format!("cannot start {} threads: {e}", settings.threads)))?;
-    let deadline = Deadline(
-        (settings.time_limit > 0.0)
-            .then(|| start + std::time::Duration::from_secs_f64(settings.time_limit)),
-    );
-    let mut ctx = Ctx {
-        s: settings,
-        pool,
-        progress,
-        deadline,
-        channel: 0,
-    };
+    let deadline =
+        Deadline((settings.time_limit > 0.0).then(|| start + std::time::Duration::from_secs_f64(settings.time_limit)));
+    let mut ctx = Ctx { s: settings, pool, progress, deadline, channel: 0 };
     let dim = settings.parametrization.dim();
     let mut channels = vec![];
     let mut model_channels = vec![];
@@ -443,10 +398,12 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         };
         let kmax = avail.min(max_n.saturating_sub(1)).max(1);
         if 2 * avail < max_n {
-            notes.push(format!("only {avail} basis terms exist under the degree caps: sizes above {} cannot be tried", 2 * avail));
+            notes.push(format!(
+                "only {avail} basis terms exist under the degree caps: sizes above {} cannot be tried",
+                2 * avail
+            ));
         }
-        let indices =
-            multi_indices(dim, &caps, settings.separable, kmax).expect("kmax <= available");
+        let indices = multi_indices(dim, &caps, settings.separable, kmax).expect("kmax <= available");
         let (lo, hi) = segments(&sel.data, c, settings, settings.tolerance.dt);
         let y: Vec<f64> = (0..sel.data.len()).map(|i| sel.data.yi(i, c)).collect();
         let mut prep = Prepared::new(
@@ -479,13 +436,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
                     SplitStatus::Infeasible => SizeVerdict::Infeasible,
                     _ => SizeVerdict::Undecided,
                 };
-                sizes.push(SizeReport {
-                    n: np + nq,
-                    dt: dt_used,
-                    verdict,
-                    seconds: r.seconds,
-                    splits: vec![r],
-                });
+                sizes.push(SizeReport { n: np + nq, dt: dt_used, verdict, seconds: r.seconds, splits: vec![r] });
                 if verdict == SizeVerdict::Feasible {
                     best_size = Some(0);
                 }
@@ -532,19 +483,16 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
                             lo_bad = mid;
                         }
                     }
-                    best_size = sizes
-                        .iter()
-                        .position(|r| r.n == h && r.verdict == SizeVerdict::Feasible);
+                    best_size = sizes.iter().position(|r| r.n == h && r.verdict == SizeVerdict::Feasible);
                 }
             }
             SearchMode::MinDt(n) => {
-                let feasible_at =
-                    |ctx: &Ctx, prep: &mut Prepared, dt: f64, known: &mut Vec<(usize, usize)>| {
-                        let (lo, hi) = segments(&sel.data, c, settings, dt);
-                        prep.lo = lo;
-                        prep.hi = hi;
-                        ctx.size(prep, n, dt, known)
-                    };
+                let feasible_at = |ctx: &Ctx, prep: &mut Prepared, dt: f64, known: &mut Vec<(usize, usize)>| {
+                    let (lo, hi) = segments(&sel.data, c, settings, dt);
+                    prep.lo = lo;
+                    prep.hi = hi;
+                    ctx.size(prep, n, dt, known)
+                };
                 // `known` infeasible splits are only valid at one dt: reset per probe.
                 let mut good: Option<f64> = None;
                 let mut bad: Option<f64> = None;
@@ -588,9 +536,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
                 }
                 if let Some(g) = good {
                     dt_used = g;
-                    best_size = sizes
-                        .iter()
-                        .rposition(|r| r.dt == g && r.verdict == SizeVerdict::Feasible);
+                    best_size = sizes.iter().rposition(|r| r.dt == g && r.verdict == SizeVerdict::Feasible);
                     let (lo, hi) = segments(&sel.data, c, settings, g);
                     prep.lo = lo;
                     prep.hi = hi;
@@ -598,11 +544,8 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
             }
         }
         let best = best_size.and_then(|i| sizes[i].best().cloned());
-        let undecided_sizes: Vec<usize> = sizes
-            .iter()
-            .filter(|r| r.verdict == SizeVerdict::Undecided)
-            .map(|r| r.n)
-            .collect();
+        let undecided_sizes: Vec<usize> =
+            sizes.iter().filter(|r| r.verdict == SizeVerdict::Undecided).map(|r| r.n).collect();
         let status = if best.is_some() {
             ChannelStatus::Fitted
         } else if deadline.passed() {
@@ -613,32 +556,20 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
             ChannelStatus::Undecided
         };
         if let Some(b) = &best {
-            let (a, bb) = b
-                .coeffs
-                .clone()
-                .expect("feasible splits carry coefficients");
+            let (a, bb) = b.coeffs.clone().expect("feasible splits carry coefficients");
             model_channels.push((
                 Channel {
                     name: channel_name(data, c),
-                    p: Poly {
-                        indices: prep.indices[..b.np].to_vec(),
-                        coeffs: a,
-                    },
-                    q: Poly {
-                        indices: prep.indices[..b.nq].to_vec(),
-                        coeffs: bb,
-                    },
-                    stats: ChannelStats {
-                        linf: b.linf,
-                        l2: b.l2,
-                        samples: prep.len(),
-                    },
+                    p: Poly { indices: prep.indices[..b.np].to_vec(), coeffs: a },
+                    q: Poly { indices: prep.indices[..b.nq].to_vec(), coeffs: bb },
+                    stats: ChannelStats { linf: b.linf, l2: b.l2, samples: prep.len() },
                 },
                 prep.lo.clone(),
                 prep.hi.clone(),
             ));
         }
         domain = Some(prep.domain.clone());
+        let (p_coeffs, q_coeffs) = best.as_ref().and_then(|b| b.coeffs.clone()).unwrap_or_default();
         let qps = sizes.iter().flat_map(|s| &s.splits).map(|s| s.qps).sum();
         channels.push(ChannelReport {
             name: channel_name(data, c),
@@ -647,6 +578,8 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
             degree_caps: caps,
             notes,
             best,
+            p_coeffs,
+            q_coeffs,
             dt: dt_used,
             sizes,
             undecided_sizes,
@@ -664,33 +597,25 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
     };
     if model_channels.len() == sel.data.nout {
         let mut meta = vec![
-            (
-                "generator".to_string(),
-                format!("ratbrdf {}", env!("CARGO_PKG_VERSION")),
-            ),
+            ("generator".to_string(), format!("ratbrdf {}", env!("CARGO_PKG_VERSION"))),
             ("source".to_string(), data.source.display().to_string()),
             (
                 "tolerance".to_string(),
                 format!("{:?} {}", settings.tolerance.kind, report.channels[0].dt).to_lowercase(),
             ),
-            (
-                "retro_half".to_string(),
-                settings.selection.retro_half.to_string(),
-            ),
+            ("retro_half".to_string(), settings.selection.retro_half.to_string()),
             ("separable".to_string(), settings.separable.to_string()),
         ];
         if let Some(po) = &data.param_out {
             meta.push(("param_out".to_string(), po.clone()));
         }
-        let segs: Vec<(Vec<f64>, Vec<f64>)> = model_channels
-            .iter()
-            .map(|(_, l, h)| (l.clone(), h.clone()))
-            .collect();
+        let segs: Vec<(Vec<f64>, Vec<f64>)> = model_channels.iter().map(|(_, l, h)| (l.clone(), h.clone())).collect();
         let model = Model {
             parametrization: settings.parametrization,
             basis: settings.basis,
             prefactor: settings.prefactor,
             domain: domain.expect("at least one channel"),
+            output: data.param_out.as_deref().and_then(ratbrdf_eval::OutputUnit::from_alta_name).unwrap_or_default(),
             channels: model_channels.into_iter().map(|(c, _, _)| c).collect(),
             meta,
         };
@@ -700,8 +625,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         } else {
             for ch in &mut report.channels {
                 ch.status = ChannelStatus::Undecided;
-                ch.notes
-                    .push("post-fit verification failed: model withheld".into());
+                ch.notes.push("post-fit verification failed: model withheld".into());
             }
         }
         report.verification = Some(v);
@@ -713,12 +637,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
 /// Checks `model` against the samples of `data` (in the model's
 /// parametrization) and their segments `segs[c] = (lo, hi)`, through the
 /// renderer's evaluator, and `Q` on a `grid^dim` grid over the domain box.
-pub fn verify(
-    model: &Model,
-    data: &Dataset,
-    segs: &[(Vec<f64>, Vec<f64>)],
-    grid: usize,
-) -> Verification {
+pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid: usize) -> Verification {
     let ev = model.evaluator();
     let dim = model.dim();
     let mut outside = 0;
@@ -751,11 +670,5 @@ pub fn verify(
             qmin = qmin.min(q / s);
         }
     }
-    Verification {
-        samples: data.len(),
-        outside,
-        q_min_rel: qmin,
-        linf,
-        l2,
-    }
+    Verification { samples: data.len(), outside, q_min_rel: qmin, linf, l2 }
 }

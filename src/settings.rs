@@ -35,13 +35,7 @@ pub struct Tolerance {
 
 impl Default for Tolerance {
     fn default() -> Self {
-        Tolerance {
-            kind: ToleranceKind::Absolute,
-            dt: 0.5,
-            dt_max: None,
-            positive: true,
-            use_file_intervals: true,
-        }
+        Tolerance { kind: ToleranceKind::Absolute, dt: 0.5, dt_max: None, positive: true, use_file_intervals: true }
     }
 }
 
@@ -85,8 +79,8 @@ pub enum DegreeCaps {
     Auto,
     /// No cap beyond [`ratbrdf_eval::basis::MAX_DEGREE`].
     None,
-    /// Explicit caps, one per dimension (still clamped to the automatic ones
-    /// unless larger caps are wanted on purpose, which is allowed).
+    /// Explicit caps, one per dimension, used as given (larger than the
+    /// automatic ones is allowed: `Q > 0` is still imposed between samples).
     Manual(Vec<usize>),
 }
 
@@ -98,25 +92,29 @@ pub enum Objective {
     /// `|z|_inf <= 1`. It always ends with an optimum, so it decides
     /// feasibility without an infeasibility certificate, and its points lie
     /// inside the segments rather than on their ends, so the active set
-    /// converges in fewer rounds.
+    /// converges in fewer rounds. Default: on the yellow dense retro half
+    /// (N = 48, split 17/31, dt 1.0) it took 3.8 s against 7.0 s for
+    /// min-norm, whose QP often missed its iteration cap on the larger
+    /// active sets, at the same L2 (0.250 against 0.248).
+    #[default]
     MaxMargin,
     /// The method's QP (Pacanowski et al. 2012): minimise `|z|^2` subject
     /// to every active row holding with margin 1; rounds whose QP does not
     /// end `Solved` are decided by the max-margin problem, and so is round
-    /// 0, where infeasible sizes show. Default: on the sparse yellow retro
-    /// half at N = 48, dt = 1.5 it took 9.7 s against 12.0 s for max-margin,
-    /// with L2 0.432 against 0.456.
-    #[default]
+    /// 0, where infeasible sizes show. On the sparse yellow retro half at
+    /// N = 48, dt = 1.5 it took 9.7 s against 12.0 s for max-margin, with L2
+    /// 0.432 against 0.456: faster where the QPs converge.
     MinNorm,
 }
 
 /// Solver and active-set settings of one fixed-size fit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct QpSettings {
-    /// Point returned by each solve. Default: min-norm (the method's QP).
+    /// Point returned by each solve. Default: max-margin.
     pub objective: Objective,
     /// Samples in the first active set (spread evenly over the data, plus the
-    /// largest values). Default: 200 (the paper used about 100).
+    /// largest values). Default: 400 (the paper used about 100; on the
+    /// yellow dense retro half 400 took 6 rounds where 200 took 11).
     pub initial_active: usize,
     /// Most violated constraints added per active-set round. Default: 400.
     pub batch: usize,
@@ -137,8 +135,8 @@ pub struct QpSettings {
 impl Default for QpSettings {
     fn default() -> Self {
         QpSettings {
-            objective: Objective::MinNorm,
-            initial_active: 200,
+            objective: Objective::MaxMargin,
+            initial_active: 400,
             batch: 400,
             max_rounds: 60,
             pole_grid: 7,
@@ -241,10 +239,7 @@ impl FitSettings {
             ));
         }
         if self.min_coeffs > self.max_coeffs {
-            return bad(format!(
-                "min-coeffs ({}) is larger than max-coeffs ({})",
-                self.min_coeffs, self.max_coeffs
-            ));
+            return bad(format!("min-coeffs ({}) is larger than max-coeffs ({})", self.min_coeffs, self.max_coeffs));
         }
         match self.mode {
             SearchMode::Fixed(n) | SearchMode::MinDt(n) if n < 2 => {
@@ -256,10 +251,7 @@ impl FitSettings {
             _ => {}
         }
         if !(self.dt_precision > 0.0 && self.dt_precision < 1.0) {
-            return bad(format!(
-                "dt precision must be in (0, 1), got {}",
-                self.dt_precision
-            ));
+            return bad(format!("dt precision must be in (0, 1), got {}", self.dt_precision));
         }
         let dim = self.parametrization.dim();
         for (name, corner) in [("min", &self.selection.min), ("max", &self.selection.max)] {
@@ -303,12 +295,7 @@ mod tests {
     fn segments() {
         let t = Tolerance::default();
         assert_eq!(t.segment(0.2), [0.0, 0.7]);
-        let t = Tolerance {
-            kind: ToleranceKind::Relative,
-            dt: 0.1,
-            dt_max: Some(0.5),
-            ..Tolerance::default()
-        };
+        let t = Tolerance { kind: ToleranceKind::Relative, dt: 0.1, dt_max: Some(0.5), ..Tolerance::default() };
         assert_eq!(t.segment(10.0), [9.5, 10.5]);
         assert!((t.segment(1.0)[0] - 0.9).abs() < 1e-15);
     }
@@ -318,21 +305,9 @@ mod tests {
         let mut s = FitSettings::default();
         assert!(s.validate().is_ok());
         s.tolerance.dt = 0.0;
-        assert!(s
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("dt must be > 0"));
-        let mut s = FitSettings {
-            min_coeffs: 10,
-            max_coeffs: 5,
-            ..FitSettings::default()
-        };
-        assert!(s
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("larger than max-coeffs"));
+        assert!(s.validate().unwrap_err().to_string().contains("dt must be > 0"));
+        let mut s = FitSettings { min_coeffs: 10, max_coeffs: 5, ..FitSettings::default() };
+        assert!(s.validate().unwrap_err().to_string().contains("larger than max-coeffs"));
         s.min_coeffs = 1;
         assert!(s.validate().is_err());
     }

@@ -47,15 +47,7 @@ fn fails_cleanly(out: &Output, expect: &str, model: &Path) {
 }
 
 fn fit_to(data: &Path, model: &Path, extra: &[&str]) -> Output {
-    bin()
-        .arg("fit")
-        .arg(data)
-        .arg("-q")
-        .arg("-o")
-        .arg(model)
-        .args(extra)
-        .output()
-        .unwrap()
+    bin().arg("fit").arg(data).arg("-q").arg("-o").arg(model).args(extra).output().unwrap()
 }
 
 #[test]
@@ -63,26 +55,11 @@ fn bad_inputs_are_clear_errors() {
     let d = tmpdir();
     let m = d.path().join("m.json");
     let cases: Vec<(String, &str)> = vec![
-        (
-            format!("{HEAD}0 0 0 1\n0 0 1\n"),
-            "bad.dat:5: expected 4 numbers",
-        ),
-        (
-            format!("{HEAD}0 0 zz 1\n"),
-            "bad.dat:4: column 3: 'zz' is not a number",
-        ),
-        (
-            format!("{HEAD}0 0 0 nan\n"),
-            "bad.dat:4: column 4: value 'nan' is not finite",
-        ),
-        (
-            format!("{HEAD}0 0 0 -inf\n"),
-            "bad.dat:4: column 4: value '-inf' is not finite",
-        ),
-        (
-            "#DIM 3 1\n#PARAM_IN NOPE\n0 0 0 1\n".to_string(),
-            "bad.dat:2: unknown input parametrization 'NOPE'",
-        ),
+        (format!("{HEAD}0 0 0 1\n0 0 1\n"), "bad.dat:5: expected 4 numbers"),
+        (format!("{HEAD}0 0 zz 1\n"), "bad.dat:4: column 3: 'zz' is not a number"),
+        (format!("{HEAD}0 0 0 nan\n"), "bad.dat:4: column 4: value 'nan' is not finite"),
+        (format!("{HEAD}0 0 0 -inf\n"), "bad.dat:4: column 4: value '-inf' is not finite"),
+        ("#DIM 3 1\n#PARAM_IN NOPE\n0 0 0 1\n".to_string(), "bad.dat:2: unknown input parametrization 'NOPE'"),
         (HEAD.to_string(), "bad.dat: no samples in the file"),
     ];
     for (text, expect) in cases {
@@ -92,34 +69,17 @@ fn bad_inputs_are_clear_errors() {
     let missing = d.path().join("missing.dat");
     fails_cleanly(&fit_to(&missing, &m, &[]), "missing.dat: No such file", &m);
     let good = write(d.path(), "good.dat", &small_data());
-    fails_cleanly(
-        &fit_to(&good, &m, &["--dt", "0"]),
-        "tolerance dt must be > 0",
-        &m,
-    );
-    fails_cleanly(
-        &fit_to(&good, &m, &["--dt", "-1"]),
-        "tolerance dt must be > 0",
-        &m,
-    );
+    fails_cleanly(&fit_to(&good, &m, &["--dt", "0"]), "tolerance dt must be > 0", &m);
+    fails_cleanly(&fit_to(&good, &m, &["--dt", "-1"]), "tolerance dt must be > 0", &m);
     fails_cleanly(
         &fit_to(&good, &m, &["--min-coeffs", "9", "--max-coeffs", "4"]),
         "min-coeffs (9) is larger than max-coeffs (4)",
         &m,
     );
     let bad_ext = d.path().join("m.txt");
-    fails_cleanly(
-        &fit_to(&good, &bad_ext, &[]),
-        "unknown model extension",
-        &bad_ext,
-    );
+    fails_cleanly(&fit_to(&good, &bad_ext, &[]), "unknown model extension", &bad_ext);
     // An unknown parametrization on the command line is clap's error (exit 2).
-    let out = bin()
-        .arg("fit")
-        .arg(&good)
-        .args(["--param", "polar"])
-        .output()
-        .unwrap();
+    let out = bin().arg("fit").arg(&good).args(["--param", "polar"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("invalid value 'polar'"));
 }
@@ -130,41 +90,17 @@ fn fit_then_eval_every_format() {
     let data = write(d.path(), "s.dat", &small_data());
     for ext in ["json", "rbrdf"] {
         let m = d.path().join(format!("m.{ext}"));
-        let out = fit_to(
-            &data,
-            &m,
-            &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"],
-        );
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let ev = bin()
-            .arg("eval")
-            .arg(&m)
-            .arg(&data)
-            .arg("--json")
-            .output()
-            .unwrap();
-        assert!(
-            ev.status.success(),
-            "{}",
-            String::from_utf8_lossy(&ev.stderr)
-        );
+        let out = fit_to(&data, &m, &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let ev = bin().arg("eval").arg(&m).arg(&data).arg("--json").output().unwrap();
+        assert!(ev.status.success(), "{}", String::from_utf8_lossy(&ev.stderr));
         let v: serde_json::Value = serde_json::from_slice(&ev.stdout).unwrap();
         assert_eq!(v["outside"], 0, "{v}");
         assert_eq!(v["samples"], 216);
         assert!(v["linf"][0].as_f64().unwrap() <= 0.05);
     }
     let alta = d.path().join("m.func");
-    assert!(fit_to(
-        &data,
-        &alta,
-        &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]
-    )
-    .status
-    .success());
+    assert!(fit_to(&data, &alta, &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]).status.success());
     let text = std::fs::read_to_string(&alta).unwrap();
     assert!(text.starts_with("#ALTA FUNC HEADER\n"));
     assert!(text.contains("#PARAM_IN  SCHLICK_TL_TK_PROJ_DPHI"));
@@ -181,11 +117,7 @@ fn fit_then_eval_every_format() {
 fn no_fit_exits_1_without_model() {
     let d = tmpdir();
     // Conflicting duplicates: no function passes through both segments.
-    let data = write(
-        d.path(),
-        "c.dat",
-        &format!("{HEAD}0.5 0.1 0 1\n0.5 0.1 0 3\n0.7 0.2 0 1\n"),
-    );
+    let data = write(d.path(), "c.dat", &format!("{HEAD}0.5 0.1 0 1\n0.5 0.1 0 3\n0.7 0.2 0 1\n"));
     let m = d.path().join("m.json");
     let out = fit_to(&data, &m, &["--dt", "0.1", "--max-coeffs", "6"]);
     assert_eq!(out.status.code(), Some(1));

@@ -43,9 +43,7 @@ pub const MAX_DEGREE: usize = 31;
 pub const MAX_DIM: usize = 6;
 
 /// A family of 1-D polynomials, combined into tensor products.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Basis {
     /// Chebyshev polynomials of the first kind (default: best conditioned of the three).
@@ -107,12 +105,7 @@ impl Basis {
 /// The first `count` multi-indices in `dim` dimensions, in the order described
 /// in the module documentation, with `k_j <= caps[j]` (caps are clamped to
 /// [`MAX_DEGREE`]). Returns `None` when fewer than `count` exist.
-pub fn multi_indices(
-    dim: usize,
-    caps: &[usize],
-    separable: bool,
-    count: usize,
-) -> Option<Vec<Vec<u32>>> {
+pub fn multi_indices(dim: usize, caps: &[usize], separable: bool, count: usize) -> Option<Vec<Vec<u32>>> {
     assert_eq!(caps.len(), dim, "one degree cap per dimension");
     let caps: Vec<usize> = caps.iter().map(|&c| c.min(MAX_DEGREE)).collect();
     let max_total: usize = caps.iter().sum();

@@ -21,7 +21,7 @@
 //! ```
 
 use crate::basis::Basis;
-use crate::model::{Channel, ChannelStats, DomainMap, Model, Poly, Prefactor};
+use crate::model::{Channel, ChannelStats, DomainMap, Model, OutputUnit, Poly, Prefactor};
 use crate::param::Parametrization;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -96,6 +96,8 @@ pub struct ModelFileV1 {
     pub domain_min: Vec<f64>,
     /// Domain box upper corner.
     pub domain_max: Vec<f64>,
+    /// What the fitted values are.
+    pub output: OutputUnit,
     /// Channels.
     pub channels: Vec<ChannelV1>,
     /// Provenance key/value pairs (tolerance, source, tool version...).
@@ -104,10 +106,7 @@ pub struct ModelFileV1 {
 
 impl From<&Model> for ModelFileV1 {
     fn from(m: &Model) -> Self {
-        let poly = |p: &Poly| PolyV1 {
-            indices: p.indices.clone(),
-            coeffs: p.coeffs.clone(),
-        };
+        let poly = |p: &Poly| PolyV1 { indices: p.indices.clone(), coeffs: p.coeffs.clone() };
         ModelFileV1 {
             format: JSON_FORMAT_TAG.into(),
             version: 1,
@@ -116,6 +115,7 @@ impl From<&Model> for ModelFileV1 {
             prefactor: m.prefactor,
             domain_min: m.domain.min.clone(),
             domain_max: m.domain.max.clone(),
+            output: m.output,
             channels: m
                 .channels
                 .iter()
@@ -139,18 +139,13 @@ impl ModelFileV1 {
         if self.version != 1 {
             return Err(FormatError::Version(self.version));
         }
-        let poly = |p: PolyV1| Poly {
-            indices: p.indices,
-            coeffs: p.coeffs,
-        };
+        let poly = |p: PolyV1| Poly { indices: p.indices, coeffs: p.coeffs };
         let m = Model {
             parametrization: self.parametrization,
             basis: self.basis,
             prefactor: self.prefactor,
-            domain: DomainMap {
-                min: self.domain_min,
-                max: self.domain_max,
-            },
+            domain: DomainMap { min: self.domain_min, max: self.domain_max },
+            output: self.output,
             channels: self
                 .channels
                 .into_iter()
@@ -158,11 +153,7 @@ impl ModelFileV1 {
                     name: c.name,
                     p: poly(c.p),
                     q: poly(c.q),
-                    stats: ChannelStats {
-                        linf: c.linf,
-                        l2: c.l2,
-                        samples: c.samples as usize,
-                    },
+                    stats: ChannelStats { linf: c.linf, l2: c.l2, samples: c.samples as usize },
                 })
                 .collect(),
             meta: self.meta,
@@ -202,10 +193,7 @@ pub fn decode(bytes: &[u8]) -> Result<Model, FormatError> {
             bincode::serde::decode_from_slice(&rest[2..], bincode::config::standard())
                 .map_err(|e| FormatError::Binary(e.to_string()))?;
         if used != rest.len() - 2 {
-            return Err(FormatError::Binary(format!(
-                "{} trailing bytes",
-                rest.len() - 2 - used
-            )));
+            return Err(FormatError::Binary(format!("{} trailing bytes", rest.len() - 2 - used)));
         }
         return file.into_model();
     }
@@ -238,25 +226,13 @@ mod tests {
             parametrization: Parametrization::Back,
             basis: Basis::Legendre,
             prefactor: Prefactor::CosLCosV,
-            domain: DomainMap {
-                min: vec![0.2, -1.0, -1.0],
-                max: vec![1.1, 1.0, 1.0],
-            },
+            domain: DomainMap { min: vec![0.2, -1.0, -1.0], max: vec![1.1, 1.0, 1.0] },
+            output: OutputUnit::InvSteradianCosineFactor,
             channels: vec![Channel {
                 name: "0".into(),
-                p: Poly {
-                    indices: vec![vec![0, 0, 0], vec![0, 0, 1]],
-                    coeffs: vec![1.5, -0.25],
-                },
-                q: Poly {
-                    indices: vec![vec![0, 0, 0]],
-                    coeffs: vec![2.0],
-                },
-                stats: ChannelStats {
-                    linf: 0.4,
-                    l2: 0.1,
-                    samples: 10,
-                },
+                p: Poly { indices: vec![vec![0, 0, 0], vec![0, 0, 1]], coeffs: vec![1.5, -0.25] },
+                q: Poly { indices: vec![vec![0, 0, 0]], coeffs: vec![2.0] },
+                stats: ChannelStats { linf: 0.4, l2: 0.1, samples: 10 },
             }],
             meta: vec![("dt".into(), "0.5".into())],
         }
@@ -277,9 +253,7 @@ mod tests {
         assert!(matches!(decode(&b), Err(FormatError::Version(9))));
         let b = encode_binary(&toy()).unwrap();
         assert!(decode(&b[..b.len() - 3]).is_err());
-        let j = encode_json(&toy())
-            .unwrap()
-            .replace("\"version\": 1", "\"version\": 7");
+        let j = encode_json(&toy()).unwrap().replace("\"version\": 1", "\"version\": 7");
         assert!(matches!(decode(j.as_bytes()), Err(FormatError::Version(7))));
     }
 }

@@ -23,7 +23,7 @@ pub mod param;
 
 pub use basis::Basis;
 pub use format::FormatError;
-pub use model::{Channel, ChannelStats, DomainMap, Evaluator, Model, Poly, Prefactor};
+pub use model::{Channel, ChannelStats, DomainMap, Evaluator, Model, OutputUnit, Poly, Prefactor};
 pub use param::{Dirs, Parametrization};
 
 use std::path::{Path, PathBuf};
@@ -52,12 +52,6 @@ pub enum LoadError {
 /// Loads a model file (JSON or binary, recognised by content).
 pub fn load(path: impl AsRef<Path>) -> Result<Model, LoadError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
-        path: path.into(),
-        source,
-    })?;
-    format::decode(&bytes).map_err(|source| LoadError::Format {
-        path: path.into(),
-        source,
-    })
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io { path: path.into(), source })?;
+    format::decode(&bytes).map_err(|source| LoadError::Format { path: path.into(), source })
 }

@@ -17,9 +17,13 @@
 //! directions): evaluation is identical by construction.
 //!
 //! # Renderer convention
-//! [`Model::eval`] returns the BRDF value `f_r(wi, wo)` as fitted to the data
-//! (pbrt-v4's convention); [`Model::eval_cos`] returns `f_r * cos(theta_o)`
-//! (Mitsuba's measured BSDF convention), with `cos(theta_o) = wo.z`.
+//! [`Model::eval`] returns the BRDF value `f_r(wi, wo)` (pbrt-v4's
+//! convention); [`Model::eval_cos`] returns `f_r * cos(theta_o)` (Mitsuba's
+//! measured BSDF convention), with `cos(theta_o) = wo.z`. The fitted function
+//! itself is what the data held ([`Model::output`]): when the data were
+//! `f_r cos(theta_v)` ([`OutputUnit::InvSteradianCosineFactor`]), `eval`
+//! divides that cosine out and `eval_cos` returns the fitted value as is.
+//! [`Model::eval_coords`] always returns the fitted function.
 //! Directions are unit vectors in the local shading frame (normal `+z`),
 //! `wi` the light direction, `wo` the view direction, both pointing away
 //! from the surface. Directions below the surface give 0.
@@ -29,9 +33,7 @@ use crate::param::{Dirs, Parametrization};
 use serde::{Deserialize, Serialize};
 
 /// Cosine factor multiplying the numerator: `f = c * P / Q`.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Prefactor {
     /// `c = 1`.
@@ -71,6 +73,30 @@ impl Prefactor {
     }
 }
 
+/// What the fitted values are, as the data file's `#PARAM_OUT` said.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutputUnit {
+    /// BRDF values `f_r` in 1/sr (ALTA `INV_STERADIAN`, and the default
+    /// when the file does not say).
+    #[default]
+    InvSteradian,
+    /// `f_r cos(theta_v)` (ALTA `INV_STERADIAN_COSINE_FACTOR`: the value is
+    /// weighted by the cosine of the view direction).
+    InvSteradianCosineFactor,
+}
+
+impl OutputUnit {
+    /// From an ALTA `#PARAM_OUT` name (`None` for names without a unit meaning).
+    pub fn from_alta_name(s: &str) -> Option<OutputUnit> {
+        match s.trim().to_ascii_uppercase().as_str() {
+            "INV_STERADIAN" => Some(OutputUnit::InvSteradian),
+            "INV_STERADIAN_COSINE_FACTOR" => Some(OutputUnit::InvSteradianCosineFactor),
+            _ => None,
+        }
+    }
+}
+
 /// Affine map of the fitting domain box onto `[-1, 1]^d`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DomainMap {
@@ -87,11 +113,7 @@ impl DomainMap {
     pub fn to_unit(&self, x: &[f64], u: &mut [f64]) {
         for j in 0..u.len() {
             let w = self.max[j] - self.min[j];
-            u[j] = if w > 0.0 {
-                (2.0 * (x[j] - self.min[j]) / w - 1.0).clamp(-1.0, 1.0)
-            } else {
-                0.0
-            };
+            u[j] = if w > 0.0 { (2.0 * (x[j] - self.min[j]) / w - 1.0).clamp(-1.0, 1.0) } else { 0.0 };
         }
     }
 
@@ -172,6 +194,8 @@ pub struct Model {
     pub prefactor: Prefactor,
     /// Fitting domain box.
     pub domain: DomainMap,
+    /// What the fitted values are (f_r or f_r cos theta_v).
+    pub output: OutputUnit,
     /// Output channels.
     pub channels: Vec<Channel>,
     /// Free-form provenance (source file, tolerance, tool version...).
@@ -210,13 +234,7 @@ impl Model {
         if self.domain.min.len() != dim || self.domain.max.len() != dim {
             return Err(format!("domain box must have {dim} entries per corner"));
         }
-        if self
-            .domain
-            .min
-            .iter()
-            .chain(&self.domain.max)
-            .any(|v| !v.is_finite())
-        {
+        if self.domain.min.iter().chain(&self.domain.max).any(|v| !v.is_finite()) {
             return Err("domain box has a non-finite value".into());
         }
         if self.channels.is_empty() {
@@ -234,23 +252,14 @@ impl Model {
                 }
                 for k in &poly.indices {
                     if k.len() != dim {
-                        return Err(format!(
-                            "channel {}: {name} multi-index {k:?} is not {dim}-D",
-                            ch.name
-                        ));
+                        return Err(format!("channel {}: {name} multi-index {k:?} is not {dim}-D", ch.name));
                     }
                     if k.iter().any(|&kj| kj as usize > MAX_DEGREE) {
-                        return Err(format!(
-                            "channel {}: {name} degree above {MAX_DEGREE}",
-                            ch.name
-                        ));
+                        return Err(format!("channel {}: {name} degree above {MAX_DEGREE}", ch.name));
                     }
                 }
                 if poly.coeffs.iter().any(|c| !c.is_finite()) {
-                    return Err(format!(
-                        "channel {}: {name} has a non-finite coefficient",
-                        ch.name
-                    ));
+                    return Err(format!("channel {}: {name} has a non-finite coefficient", ch.name));
                 }
             }
             if ch.q.coeffs.is_empty() {
@@ -262,10 +271,7 @@ impl Model {
 
     /// Builds a reusable evaluator (precomputes degrees).
     pub fn evaluator(&self) -> Evaluator<'_> {
-        Evaluator {
-            model: self,
-            degrees: self.degrees(),
-        }
+        Evaluator { model: self, degrees: self.degrees() }
     }
 
     /// Value of channel `ch` at coordinates `x` of the model's parametrization.
@@ -324,7 +330,8 @@ impl<'a> Evaluator<'a> {
         p / q
     }
 
-    /// BRDF value `f_r(wi, wo)`; 0 below the surface.
+    /// BRDF value `f_r(wi, wo)`; 0 below the surface (see the module docs
+    /// for the cosine convention).
     #[inline]
     pub fn eval(&self, ch: usize, wi: [f64; 3], wo: [f64; 3]) -> f64 {
         if wi[2] <= 0.0 || wo[2] <= 0.0 {
@@ -336,13 +343,25 @@ impl<'a> Evaluator<'a> {
         self.model.parametrization.from_dirs(&d, &mut x[..dim]);
         let c = self.model.prefactor.value(&d);
         let (p, q) = self.parts_unit(ch, &x[..dim]);
-        c * p / q
+        let f = c * p / q;
+        match self.model.output {
+            OutputUnit::InvSteradian => f,
+            OutputUnit::InvSteradianCosineFactor => f / wo[2],
+        }
     }
 
-    /// `f_r(wi, wo) * cos(theta_o)`.
+    /// `f_r(wi, wo) * cos(theta_o)`; 0 below the surface.
     #[inline]
     pub fn eval_cos(&self, ch: usize, wi: [f64; 3], wo: [f64; 3]) -> f64 {
-        self.eval(ch, wi, wo) * wo[2].max(0.0)
+        match self.model.output {
+            OutputUnit::InvSteradian => self.eval(ch, wi, wo) * wo[2],
+            OutputUnit::InvSteradianCosineFactor => {
+                if wi[2] <= 0.0 || wo[2] <= 0.0 {
+                    return 0.0;
+                }
+                self.eval(ch, wi, wo) * wo[2]
+            }
+        }
     }
 
     /// Batch form of [`Evaluator::eval`]: `out[i] = f_r(wi[i], wo[i])`.
@@ -362,20 +381,12 @@ mod tests {
             parametrization: Parametrization::Native,
             basis: Basis::Chebyshev,
             prefactor: Prefactor::None,
-            domain: DomainMap {
-                min: vec![0.0, -1.0, -1.0],
-                max: vec![1.0, 1.0, 1.0],
-            },
+            domain: DomainMap { min: vec![0.0, -1.0, -1.0], max: vec![1.0, 1.0, 1.0] },
+            output: OutputUnit::InvSteradian,
             channels: vec![Channel {
                 name: "0".into(),
-                p: Poly {
-                    indices: vec![vec![0, 0, 0], vec![0, 1, 0]],
-                    coeffs: vec![2.0, 1.0],
-                },
-                q: Poly {
-                    indices: vec![vec![0, 0, 0]],
-                    coeffs: vec![4.0],
-                },
+                p: Poly { indices: vec![vec![0, 0, 0], vec![0, 1, 0]], coeffs: vec![2.0, 1.0] },
+                q: Poly { indices: vec![vec![0, 0, 0]], coeffs: vec![4.0] },
                 stats: ChannelStats::default(),
             }],
             meta: vec![],

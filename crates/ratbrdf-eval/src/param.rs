@@ -140,10 +140,7 @@ fn canon(l: [f64; 3], v: [f64; 3]) -> ([f64; 3], [f64; 3]) {
         return (l, v);
     }
     let (c, sn) = (l[0] / s, l[1] / s);
-    (
-        [s, 0.0, l[2]],
-        [c * v[0] + sn * v[1], -sn * v[0] + c * v[1], v[2]],
-    )
+    ([s, 0.0, l[2]], [c * v[0] + sn * v[1], -sn * v[0] + c * v[1], v[2]])
 }
 
 /// Projected polar coordinates `theta * (x, y) / |(x, y)|` of a unit vector.
@@ -210,9 +207,7 @@ impl Parametrization {
 
     /// Parse an ALTA name (ASCII case-insensitive); `None` if unknown.
     pub fn from_alta_name(s: &str) -> Option<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|p| p.alta_name().eq_ignore_ascii_case(s))
+        Self::ALL.into_iter().find(|p| p.alta_name().eq_ignore_ascii_case(s))
     }
 
     /// Command-line / serde name: `"native"`, `"light-view"`, `"back"`, `"rusinkiewicz"`, `"cartesian"`.
@@ -228,9 +223,7 @@ impl Parametrization {
 
     /// Parse a command-line name (ASCII case-insensitive); `None` if unknown.
     pub fn from_cli_name(s: &str) -> Option<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|p| p.cli_name().eq_ignore_ascii_case(s))
+        Self::ALL.into_iter().find(|p| p.cli_name().eq_ignore_ascii_case(s))
     }
 
     /// Coordinate names for reports, e.g. `["tl", "tb cos pb", "tb sin pb"]`; length `dim()`.
@@ -281,11 +274,7 @@ impl Parametrization {
                 let h = normalize([l[0] + v[0], l[1] + v[1], l[2] + v[2]]).unwrap_or(N);
                 let sh = h[0].hypot(h[1]);
                 let th = sh.atan2(h[2]);
-                let (cp, sp) = if sh > 0.0 {
-                    (h[0] / sh, h[1] / sh)
-                } else {
-                    (1.0, 0.0)
-                };
+                let (cp, sp) = if sh > 0.0 { (h[0] / sh, h[1] / sh) } else { (1.0, 0.0) };
                 let t = [h[2] * cp, h[2] * sp, -sh];
                 let bi = [-sp, cp, 0.0];
                 let dd = [dot(l, t), dot(l, bi), dot(l, h)];
@@ -311,30 +300,20 @@ impl Parametrization {
             Parametrization::Native => {
                 let (tv, c, s) = unproj(g(1), g(2), FRAC_PI_2);
                 let st = tv.sin();
-                Dirs {
-                    l,
-                    v: hemi([st * c, -st * s, tv.cos()]),
-                }
+                Dirs { l, v: hemi([st * c, -st * s, tv.cos()]) }
             }
             Parametrization::Back => {
                 let (tb, c, s) = unproj(g(1), g(2), FRAC_PI_2);
                 let b = [tb.sin() * c, tb.sin() * s, tb.cos()];
                 let k = 2.0 * dot(l, b);
                 let vp = [k * b[0] - l[0], k * b[1] - l[1], k * b[2] - l[2]];
-                Dirs {
-                    l,
-                    v: hemi([-vp[0], -vp[1], vp[2]]),
-                }
+                Dirs { l, v: hemi([-vp[0], -vp[1], vp[2]]) }
             }
             Parametrization::LightView => {
                 let (tvl, c, s) = unproj(g(1), g(2), PI);
                 let (ct, st) = (tvl.cos(), tvl.sin());
                 let e1 = [-tl.cos(), 0.0, tl.sin()];
-                let v = [
-                    ct * l[0] + st * c * e1[0],
-                    -st * s,
-                    ct * l[2] + st * c * e1[2],
-                ];
+                let v = [ct * l[0] + st * c * e1[0], -st * s, ct * l[2] + st * c * e1[2]];
                 Dirs { l, v: hemi(v) }
             }
             Parametrization::Rusinkiewicz => {
@@ -350,10 +329,7 @@ impl Parametrization {
                 let (l, v) = canon(hemi(lr), hemi(vr));
                 Dirs { l, v }
             }
-            Parametrization::Cartesian => Dirs {
-                l: hemi([g(0), g(1), g(2)]),
-                v: hemi([g(3), g(4), g(5)]),
-            },
+            Parametrization::Cartesian => Dirs { l: hemi([g(0), g(1), g(2)]), v: hemi([g(3), g(4), g(5)]) },
         }
     }
 
@@ -399,10 +375,7 @@ mod tests {
         [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()]
     }
     fn pair(tl: f64, tv: f64, pv: f64) -> Dirs {
-        Dirs {
-            l: light(tl),
-            v: sph(tv, pv),
-        }
+        Dirs { l: light(tl), v: sph(tv, pv) }
     }
     fn fwd(p: Parametrization, d: &Dirs) -> Vec<f64> {
         let mut o = vec![f64::NAN; p.dim()];
@@ -424,10 +397,7 @@ mod tests {
     }
     fn finite_f64() -> impl Strategy<Value = f64> {
         use proptest::num::f64 as f;
-        prop_oneof![
-            -4.0..4.0f64,
-            f::POSITIVE | f::NEGATIVE | f::NORMAL | f::SUBNORMAL | f::ZERO
-        ]
+        prop_oneof![-4.0..4.0f64, f::POSITIVE | f::NEGATIVE | f::NORMAL | f::SUBNORMAL | f::ZERO]
     }
 
     /// coords -> dirs -> coords on valid coordinates; a clamped view has v.z == 0
@@ -436,14 +406,7 @@ mod tests {
         let d = p.to_dirs(&x);
         prop_assume!(d.v[2] > 1e-3);
         let y = fwd(p, &d);
-        prop_assert!(
-            close(&y, &x, 1e-9),
-            "{:?}: {:?} -> {:?} -> {:?}",
-            p,
-            x,
-            d,
-            y
-        );
+        prop_assert!(close(&y, &x, 1e-9), "{:?}: {:?} -> {:?} -> {:?}", p, x, d, y);
         Ok(())
     }
 
@@ -451,15 +414,9 @@ mod tests {
     fn names_and_dims() {
         for p in Parametrization::ALL {
             assert_eq!(Parametrization::from_alta_name(p.alta_name()), Some(p));
-            assert_eq!(
-                Parametrization::from_alta_name(&p.alta_name().to_lowercase()),
-                Some(p)
-            );
+            assert_eq!(Parametrization::from_alta_name(&p.alta_name().to_lowercase()), Some(p));
             assert_eq!(Parametrization::from_cli_name(p.cli_name()), Some(p));
-            assert_eq!(
-                Parametrization::from_cli_name(&p.cli_name().to_uppercase()),
-                Some(p)
-            );
+            assert_eq!(Parametrization::from_cli_name(&p.cli_name().to_uppercase()), Some(p));
             assert_eq!(p.coord_names().len(), p.dim());
             let json = serde_json::to_string(&p).unwrap();
             assert_eq!(json, format!("\"{}\"", p.cli_name()));
@@ -480,37 +437,18 @@ mod tests {
             let d = Native.to_dirs(&[tl, tl, 0.0]);
             assert!(close(&d.v, &d.l, 1e-15), "retro: v == l at {tl}");
             let m = Native.to_dirs(&[tl, -tl, 0.0]);
-            assert!(
-                close(&m.v, &[-m.l[0], -m.l[1], m.l[2]], 1e-15),
-                "mirror at {tl}"
-            );
-            assert!(close(
-                &fwd(
-                    Native,
-                    &Dirs {
-                        l: light(tl),
-                        v: light(tl)
-                    }
-                ),
-                &[tl, tl, 0.0],
-                1e-15
-            ));
+            assert!(close(&m.v, &[-m.l[0], -m.l[1], m.l[2]], 1e-15), "mirror at {tl}");
+            assert!(close(&fwd(Native, &Dirs { l: light(tl), v: light(tl) }), &[tl, tl, 0.0], 1e-15));
         }
         // sign convention dphi = pl - pv: a view at azimuth +0.5 has negative sin coordinate
         let x = fwd(Native, &pair(0.4, 0.6, 0.5));
-        assert!(
-            close(&x, &[0.4, 0.6 * 0.5f64.cos(), -0.6 * 0.5f64.sin()], 1e-14),
-            "{x:?}"
-        );
+        assert!(close(&x, &[0.4, 0.6 * 0.5f64.cos(), -0.6 * 0.5f64.sin()], 1e-14), "{x:?}");
     }
 
     #[test]
     fn retro_maps() {
         for tl in [0.0, 0.26, 0.52, 1.05, TMAX] {
-            let d = Dirs {
-                l: light(tl),
-                v: light(tl),
-            };
+            let d = Dirs { l: light(tl), v: light(tl) };
             assert!(close(&fwd(Back, &d), &[tl, 0.0, 0.0], 1e-15));
             assert!(close(&fwd(LightView, &d), &[tl, 0.0, 0.0], 1e-15));
             // phi_d is undefined at theta_d = 0: check theta_h = tl, theta_d = 0 only
@@ -527,10 +465,7 @@ mod tests {
     fn mirror_maps() {
         for tl in [0.1, 0.52, 1.05, 1.4] {
             let l = light(tl);
-            let d = Dirs {
-                l,
-                v: [-l[0], 0.0, l[2]],
-            };
+            let d = Dirs { l, v: [-l[0], 0.0, l[2]] };
             // b = l in the mirror direction (v' = l), not tangent unless grazing
             assert!(close(&back_vector(&d), &l, 1e-15));
             assert!(close(&fwd(Back, &d), &[tl, tl, 0.0], 1e-14));
@@ -538,18 +473,11 @@ mod tests {
             assert!(close(&fwd(Rusinkiewicz, &d), &[0.0, tl, 0.0], 1e-14));
         }
         // grazing mirror: b tangent (b.z == 0), light-view at the antipode
-        let d = Dirs {
-            l: [1.0, 0.0, 0.0],
-            v: [-1.0, 0.0, 0.0],
-        };
+        let d = Dirs { l: [1.0, 0.0, 0.0], v: [-1.0, 0.0, 0.0] };
         assert!(back_vector(&d)[2].abs() < 1e-15);
         assert!(close(&fwd(Back, &d), &[FRAC_PI_2, FRAC_PI_2, 0.0], 1e-15));
         assert!(close(&fwd(LightView, &d), &[FRAC_PI_2, PI, 0.0], 1e-15));
-        assert!(dirs_close(
-            &LightView.to_dirs(&[FRAC_PI_2, PI, 0.0]),
-            &d,
-            1e-15
-        ));
+        assert!(dirs_close(&LightView.to_dirs(&[FRAC_PI_2, PI, 0.0]), &d, 1e-15));
     }
 
     #[test]
@@ -557,47 +485,25 @@ mod tests {
         let g = [1.0, 0.0, 0.0];
         let cases = [
             Dirs { l: N, v: N },
-            Dirs {
-                l: N,
-                v: sph(0.7, 2.0),
-            },
-            Dirs { l: g, v: g }, // grazing retro: v' + l = 0
-            Dirs {
-                l: g,
-                v: [-1.0, 0.0, 0.0],
-            }, // grazing mirror
-            Dirs {
-                l: g,
-                v: [0.0, 1.0, 0.0],
-            }, // both grazing
-            Dirs {
-                l: [0.0; 3],
-                v: [0.0, 0.0, -1.0],
-            }, // zero and below horizon
-            Dirs {
-                l: [-0.0, -0.0, 1.0],
-                v: [0.3, -0.2, 0.5],
-            }, // signed zeros
+            Dirs { l: N, v: sph(0.7, 2.0) },
+            Dirs { l: g, v: g },                                // grazing retro: v' + l = 0
+            Dirs { l: g, v: [-1.0, 0.0, 0.0] },                 // grazing mirror
+            Dirs { l: g, v: [0.0, 1.0, 0.0] },                  // both grazing
+            Dirs { l: [0.0; 3], v: [0.0, 0.0, -1.0] },          // zero and below horizon
+            Dirs { l: [-0.0, -0.0, 1.0], v: [0.3, -0.2, 0.5] }, // signed zeros
         ];
         for d in &cases {
             for p in Parametrization::ALL {
                 let x = fwd(p, d);
                 assert!(x.iter().all(|c| c.is_finite()), "{p:?} {d:?} -> {x:?}");
                 let e = p.to_dirs(&x);
-                assert!(
-                    is_unit_hemi(e.l) && is_unit_hemi(e.v),
-                    "{p:?} {x:?} -> {e:?}"
-                );
+                assert!(is_unit_hemi(e.l) && is_unit_hemi(e.v), "{p:?} {x:?} -> {e:?}");
             }
         }
         // grazing retro falls back to b = n, i.e. coords (pi/2, 0, 0)
         assert!(close(&fwd(Back, &cases[2]), &[FRAC_PI_2, 0.0, 0.0], 1e-15));
         // signed-zero light at the pole is not rotated by pi
-        assert!(close(
-            &fwd(Native, &cases[6]),
-            &fwd(Native, &Dirs { l: N, ..cases[6] }),
-            0.0
-        ));
+        assert!(close(&fwd(Native, &cases[6]), &fwd(Native, &Dirs { l: N, ..cases[6] }), 0.0));
         // slices of the wrong length neither panic nor write out of range
         let mut short = [7.0; 2];
         Native.from_dirs(&cases[1], &mut short);
@@ -713,10 +619,7 @@ mod tests {
         assert!((cos_theta([0.0, 3.0, 4.0]) - 0.8).abs() < 1e-15);
         assert!((cos_theta([0.0, 0.0, -2.0]) + 1.0).abs() < 1e-15);
         assert_eq!(cos_theta([0.0; 3]), 1.0);
-        let d = Dirs {
-            l: light(1.0),
-            v: [-light(1.0)[0], 0.0, -light(1.0)[2]],
-        };
+        let d = Dirs { l: light(1.0), v: [-light(1.0)[0], 0.0, -light(1.0)[2]] };
         assert_eq!(cos_r(&d), 0.0);
         let e = pair(0.5, 0.3, 2.0);
         let b = back_vector(&e);

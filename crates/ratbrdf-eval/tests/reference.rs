@@ -4,9 +4,7 @@
 use std::path::Path;
 
 fn path(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data")
-        .join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name)
 }
 
 #[test]
@@ -23,10 +21,5 @@ fn reference_files_decode_identically() {
     let f = j.eval(0, l, l);
     assert!(f.is_finite() && f > 1.0, "retro value {f}");
     // The binary form is compact.
-    assert!(
-        std::fs::metadata(path("reference-model.rbrdf"))
-            .unwrap()
-            .len()
-            < 1024
-    );
+    assert!(std::fs::metadata(path("reference-model.rbrdf")).unwrap().len() < 1024);
 }
