@@ -428,7 +428,6 @@ fn assert_pole_free_41(rep: &ratbrdf::FitReport) {
 /// `u = (0.75, 1, 0)`, i.e. `tl` = 54 degrees, between the 30 and 60 degree
 /// incidences, at the edge of the sampled views (`tv cos dphi = 1.3`).
 #[test]
-#[ignore = "engine bug: Q > 0 is only checked on the 25^3 Chebyshev-Lobatto grid; the returned model has Q < 0 between grid points (u = (0.75, 1, 0))"]
 fn no_pole_between_incidences() {
     let data = three_incidences();
     let mut s = settings(ToleranceKind::Absolute, 0.2, SearchMode::Fixed(35));
@@ -446,7 +445,6 @@ fn no_pole_between_incidences() {
 /// `tl` = 49 degrees, `tv cos dphi` = 0.98, `tv sin dphi` = 0: inside the
 /// sampled view range, next to the retro peak, between two incidences.
 #[test]
-#[ignore = "engine bug: Q > 0 is only checked on the 25^3 Chebyshev-Lobatto grid; the returned model has Q < 0 between grid points (u = (0.5, 0.75, 0))"]
 fn no_pole_between_incidences_single_split() {
     let data = three_incidences();
     let mut s = settings(ToleranceKind::Absolute, 0.1, SearchMode::Split(5, 25));
@@ -589,7 +587,6 @@ fn witness_16_16() -> (f64, f64) {
 /// scales with the segment width: the witness, scaled to `|z|_inf = 1`,
 /// has margin 7.2e-11 at dt = 1e-8 (7.7e-10 at 1e-7, 2.2e-12 at 1e-9).
 #[test]
-#[ignore = "engine bug: tight tolerances give a false infeasibility certificate (max-margin t* <= 1e-9 is taken as infeasible although a witness exists)"]
 fn tight_tolerance_feasible_split_is_not_certified_infeasible() {
     let (err, qrel) = witness_16_16();
     eprintln!("witness: max error {err:e}, min Q / sum|b| {qrel:e}");

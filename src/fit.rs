@@ -20,14 +20,17 @@
 //! pole-grid row. After each solve every sample is checked exactly
 //! (`lo <= c P / Q <= hi`, `Q > 0`), and `Q` on a finer grid; up to
 //! `batch` of the most violated rows (only the violated side of a sample)
-//! and the worst grid points join the active set. The loop ends when
+//! and the worst grid points join the active set. When samples and grid
+//! pass, [`crate::poles::certify`] tries to prove `Q > 0` on the whole box;
+//! a witness point where it is not joins the pole rows. The loop ends when
 //! nothing is violated (a verified fit), when the active subproblem is
 //! infeasible (then the full problem is too: a certificate), or undecided.
 
+use crate::poles::{certify, Positivity};
 use crate::qp::{self, Limits, Outcome, Rows, Stall};
 use crate::settings::{Objective, QpSettings};
 use ratbrdf_eval::basis::{max_degrees, Tables};
-use ratbrdf_eval::{Basis, DomainMap, Parametrization, Prefactor};
+use ratbrdf_eval::{Basis, DomainMap, Parametrization, Poly, Prefactor};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -47,6 +50,23 @@ pub const POLE_MIN_REL: f64 = 1e-9;
 
 /// Grid points that fail the check and join the pole rows per round.
 const POLE_BATCH: usize = 64;
+
+/// Floor of the relative segment width used to scale sample margins, so
+/// that a zero-width segment still demands a strictly positive margin (and
+/// is therefore infeasible, as no smooth function meets it exactly in
+/// floating point).
+const MIN_RELATIVE_WIDTH: f64 = 1e-12;
+
+/// Relative width `(hi - lo) / (|hi| + |lo|)` of a segment, in `(0, 1]`.
+/// Sample rows require the margin `SAMPLE_MARGIN * w`: a fit whose error is
+/// a fixed fraction of every segment then has a max-margin value of order 1
+/// whatever the tolerance, so the infeasibility threshold of the
+/// max-margin problem means "no fit uses more than 1e-9 of its segments'
+/// room" on tight and loose tolerances alike (with unit margins a provably
+/// feasible fit at dt = 1e-8 had margin 7e-11 and was called infeasible).
+fn relative_width(lo: f64, hi: f64) -> f64 {
+    ((hi - lo) / (hi.abs() + lo.abs() + f64::MIN_POSITIVE)).clamp(MIN_RELATIVE_WIDTH, 1.0)
+}
 
 /// A channel ready to fit: samples in the fitting parametrization, their
 /// segments, and the basis evaluated at every sample.
@@ -224,6 +244,9 @@ pub enum SplitStatus {
     Inaccurate,
     /// The active-set round limit was reached.
     MaxRounds,
+    /// Every sample fits, but `Q > 0` on the whole box could not be proven
+    /// within the certificate's budget.
+    PoleUnproven,
 }
 
 impl SplitStatus {
@@ -268,6 +291,8 @@ pub struct SplitResult {
     pub active_rows: usize,
     /// Wall time in seconds.
     pub seconds: f64,
+    /// Last outcome of the positivity certificate of `Q`, if it ran.
+    pub positivity: Option<Positivity>,
     /// Coefficients `(a, b)` of a feasible fit.
     #[serde(skip)]
     pub coeffs: Option<(Vec<f64>, Vec<f64>)>,
@@ -377,7 +402,7 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
         for j in 0..nq {
             r[np + j] = -s * bound * row[j];
         }
-        rows.push_normalised(r, SAMPLE_MARGIN);
+        rows.push_normalised(r, SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]));
     };
     let push_grid = |rows: &mut Rows, r: &mut Vec<f64>, vals: &[f64]| {
         r[..np].iter_mut().for_each(|v| *v = 0.0);
@@ -412,7 +437,9 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
         active_rows: 0,
         seconds: 0.0,
         coeffs: None,
+        positivity: None,
     };
+    let mut cert_rows: Vec<Vec<f64>> = vec![];
     let mut viol: Vec<(f64, usize, bool)>;
     let mut gviol: Vec<(f64, usize)>;
     for round in 0..qs.max_rounds {
@@ -441,6 +468,39 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
             }
         };
         let check = check_point(prep, &z, np);
+        let mut cert_point = None;
+        if check.violations.is_empty() && check.grid_violations.is_empty() {
+            // Samples and grid pass: prove Q > 0 on the whole box.
+            let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: z[np..].to_vec() };
+            let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
+            match &pos {
+                Positivity::Proven { .. } => {}
+                Positivity::Witness { at, .. } => cert_point = Some(at.clone()),
+                Positivity::Unresolved { at, .. } => cert_point = Some(vec![at.clone()]),
+            }
+            result.positivity = Some(pos);
+        }
+        if let Some(points) = cert_point {
+            // Points where Q is (nearly) non-positive between grid points:
+            // they join the pole rows.
+            let degs = max_degrees(&prep.indices, prep.dim);
+            let mut added = 0;
+            for at in points {
+                if cert_rows.contains(&at) {
+                    continue;
+                }
+                let t = Tables::new(prep.basis, &at, &degs);
+                let vals: Vec<f64> = prep.indices.iter().map(|k| t.term(k)).collect();
+                push_grid(&mut rows, &mut r, &vals);
+                cert_rows.push(at);
+                added += 1;
+            }
+            if added == 0 {
+                result.status = SplitStatus::PoleUnproven;
+                break;
+            }
+            continue;
+        }
         if check.violations.is_empty() && check.grid_violations.is_empty() {
             let c = check;
             result.status = SplitStatus::Feasible;

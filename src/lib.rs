@@ -26,6 +26,7 @@ mod error;
 pub mod fit;
 pub mod io;
 pub mod models;
+pub mod poles;
 mod qp;
 pub mod search;
 pub mod settings;

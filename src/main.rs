@@ -276,12 +276,13 @@ fn settings_of(a: &FitArgs) -> FitSettings {
         s.degree_caps = DegreeCaps::Manual(c.clone());
     }
     s.mode = match (a.coeffs, a.np, a.min_dt) {
-        (Some(n), _, true) => SearchMode::MinDt(n),
+        (Some(n), Some(np), true) => SearchMode::MinDtSplit(np, n.saturating_sub(np)),
+        (Some(n), None, true) => SearchMode::MinDt(n),
         (Some(n), Some(np), false) => SearchMode::Split(np, n.saturating_sub(np)),
         (Some(n), None, false) => SearchMode::Fixed(n),
         (None, _, _) => SearchMode::MinCoeffs,
     };
-    if let SearchMode::Fixed(n) | SearchMode::MinDt(n) = s.mode {
+    if let Some(n) = a.coeffs {
         s.max_coeffs = s.max_coeffs.max(n);
         s.min_coeffs = s.min_coeffs.min(n);
     }
@@ -393,8 +394,13 @@ fn print_report(r: &FitReport) {
 
 fn print_verification(v: &Verification) {
     println!(
-        "verification: {} samples, {} outside their segments, min Q/sum|b| on the domain grid {:.3e}, Linf {:?}, L2 {:?}",
-        v.samples, v.outside, v.q_min_rel, v.linf, v.l2
+        "verification: {} samples, {} outside their segments, min Q/sum|b| on the domain grid {:.3e}, Q > 0 on the box: {}, Linf {:?}, L2 {:?}",
+        v.samples,
+        v.outside,
+        v.q_min_rel,
+        if v.positivity.iter().all(|p| p.is_proven()) { "proven" } else { "NOT proven" },
+        v.linf,
+        v.l2
     );
 }
 

@@ -144,6 +144,8 @@ pub struct Verification {
     pub outside: usize,
     /// Smallest `Q / sum |b|` on the verification grid over the channels.
     pub q_min_rel: f64,
+    /// Per channel, the certificate that `Q > 0` on the whole domain box.
+    pub positivity: Vec<crate::poles::Positivity>,
     /// Per channel Linf.
     pub linf: Vec<f64>,
     /// Per channel L2 (RMS).
@@ -332,6 +334,7 @@ impl Ctx<'_> {
                             active_rows: 0,
                             seconds: 0.0,
                             coeffs: None,
+                            positivity: None,
                         }
                     } else {
                         fit_split(prep, np, nq, &self.s.qp, self.deadline)
@@ -366,7 +369,7 @@ impl Ctx<'_> {
 pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> Result<FitReport> {
     settings.validate()?;
     let start = Instant::now();
-    if let SearchMode::MinDt(_) = settings.mode {
+    if let SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _) = settings.mode {
         if data.bounds.is_some() && settings.tolerance.use_file_intervals {
             return Err(Error::Settings(
                 "the smallest-tolerance search needs tolerance-derived segments; this file brings its own intervals (pass --ignore-file-intervals to use --min-dt)".into(),
@@ -394,7 +397,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         let max_n = match settings.mode {
             SearchMode::MinCoeffs => settings.max_coeffs,
             SearchMode::Fixed(n) | SearchMode::MinDt(n) => n,
-            SearchMode::Split(np, nq) => np + nq,
+            SearchMode::Split(np, nq) | SearchMode::MinDtSplit(np, nq) => np + nq,
         };
         let kmax = avail.min(max_n.saturating_sub(1)).max(1);
         if 2 * avail < max_n {
@@ -486,7 +489,8 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
                     best_size = sizes.iter().position(|r| r.n == h && r.verdict == SizeVerdict::Feasible);
                 }
             }
-            SearchMode::MinDt(n) => {
+            SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _) => {
+                let n = max_n;
                 let feasible_at = |ctx: &Ctx, prep: &mut Prepared, dt: f64, known: &mut Vec<(usize, usize)>| {
                     let (lo, hi) = segments(&sel.data, c, settings, dt);
                     prep.lo = lo;
@@ -620,7 +624,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
             meta,
         };
         let v = verify(&model, &sel.data, &segs, settings.qp.verify_grid);
-        if v.outside == 0 && v.q_min_rel >= crate::fit::POLE_MIN_REL {
+        if v.outside == 0 && v.q_min_rel >= crate::fit::POLE_MIN_REL && v.positivity.iter().all(|p| p.is_proven()) {
             report.model = Some(model);
         } else {
             for ch in &mut report.channels {
@@ -636,7 +640,8 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
 
 /// Checks `model` against the samples of `data` (in the model's
 /// parametrization) and their segments `segs[c] = (lo, hi)`, through the
-/// renderer's evaluator, and `Q` on a `grid^dim` grid over the domain box.
+/// renderer's evaluator, `Q` on a `grid^dim` grid over the domain box, and
+/// the positivity certificate of each denominator.
 pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid: usize) -> Verification {
     let ev = model.evaluator();
     let dim = model.dim();
@@ -670,5 +675,10 @@ pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid
             qmin = qmin.min(q / s);
         }
     }
-    Verification { samples: data.len(), outside, q_min_rel: qmin, linf, l2 }
+    let positivity = model
+        .channels
+        .iter()
+        .map(|c| crate::poles::certify(model.basis, &c.q, dim, crate::poles::DEFAULT_CELL_BUDGET))
+        .collect();
+    Verification { samples: data.len(), outside, q_min_rel: qmin, positivity, linf, l2 }
 }

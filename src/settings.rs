@@ -126,6 +126,9 @@ pub struct QpSettings {
     /// Points per dimension of the finer grid on which `Q > 0` is checked
     /// after each solve; failing points become QP rows. Default: 25.
     pub verify_grid: usize,
+    /// Cells the positivity certificate may examine per candidate fit.
+    /// Default: [`crate::poles::DEFAULT_CELL_BUDGET`].
+    pub pole_cells: usize,
     /// Interior-point iterations per QP. Default: 200.
     pub max_iter: u32,
     /// Wall-clock limit per QP in seconds (0 = none). Default: 30.
@@ -141,6 +144,7 @@ impl Default for QpSettings {
             max_rounds: 60,
             pole_grid: 7,
             verify_grid: 25,
+            pole_cells: crate::poles::DEFAULT_CELL_BUDGET,
             max_iter: 200,
             qp_time_limit: 30.0,
         }
@@ -162,6 +166,8 @@ pub enum SearchMode {
     /// For `N` coefficients, the smallest tolerance `dt` that is feasible
     /// (bisection on `dt`, relative precision [`FitSettings::dt_precision`]).
     MinDt(usize),
+    /// As [`SearchMode::MinDt`] for one split `(np, nq)` only.
+    MinDtSplit(usize, usize),
 }
 
 /// Everything a fit needs besides the data.

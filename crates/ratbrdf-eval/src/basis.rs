@@ -102,6 +102,34 @@ impl Basis {
     }
 }
 
+impl Basis {
+    /// Fills `val[k] = p_k(u)` and `der[k] = p_k'(u)` by the differentiated
+    /// recurrences (`T'_{k+1} = 2 T_k + 2u T'_k - T'_{k-1}`;
+    /// `(k+1) P'_{k+1} = (2k+1)(P_k + u P'_k) - k P'_{k-1}`; `(u^k)' = k u^(k-1)`).
+    pub fn eval_1d_with_derivative(self, u: f64, val: &mut [f64], der: &mut [f64]) {
+        let n = val.len().min(der.len());
+        self.eval_1d(u, &mut val[..n]);
+        if n == 0 {
+            return;
+        }
+        der[0] = 0.0;
+        if n == 1 {
+            return;
+        }
+        der[1] = 1.0;
+        for k in 2..n {
+            der[k] = match self {
+                Basis::Chebyshev => 2.0 * val[k - 1] + 2.0 * u * der[k - 1] - der[k - 2],
+                Basis::Legendre => {
+                    let kf = k as f64;
+                    ((2.0 * kf - 1.0) * (val[k - 1] + u * der[k - 1]) - (kf - 1.0) * der[k - 2]) / kf
+                }
+                Basis::Monomial => k as f64 * val[k - 1],
+            };
+        }
+    }
+}
+
 /// The first `count` multi-indices in `dim` dimensions, in the order described
 /// in the module documentation, with `k_j <= caps[j]` (caps are clamped to
 /// [`MAX_DEGREE`]). Returns `None` when fewer than `count` exist.
@@ -268,6 +296,24 @@ mod tests {
             if n > 1 {
                 let pre = multi_indices(3, &caps, sep, n - 1).unwrap();
                 prop_assert_eq!(&pre[..], &all[..n - 1]);
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn derivative_matches_finite_difference(u in -0.99f64..0.99, deg in 0usize..12) {
+            for basis in Basis::ALL {
+                let (mut v, mut d) = (vec![0.0; deg + 1], vec![0.0; deg + 1]);
+                basis.eval_1d_with_derivative(u, &mut v, &mut d);
+                let h = 1e-6;
+                let (mut a, mut b) = (vec![0.0; deg + 1], vec![0.0; deg + 1]);
+                basis.eval_1d(u + h, &mut a);
+                basis.eval_1d(u - h, &mut b);
+                for k in 0..=deg {
+                    let fd = (a[k] - b[k]) / (2.0 * h);
+                    prop_assert!((d[k] - fd).abs() <= 1e-5 * (1.0 + fd.abs()), "{basis:?} k={k}: {} vs {fd}", d[k]);
+                }
             }
         }
     }
