@@ -440,6 +440,7 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
         positivity: None,
     };
     let mut cert_rows: Vec<Vec<f64>> = vec![];
+    let mut qp_converges = true;
     let mut viol: Vec<(f64, usize, bool)>;
     let mut gviol: Vec<(f64, usize)>;
     for round in 0..qs.max_rounds {
@@ -452,9 +453,17 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
             Objective::MaxMargin => qp::decide(&rows, limits, &mut stats),
             // Round 0 is where infeasible sizes show (the first active set
             // already conflicts); the max-margin problem decides those in a
-            // third of the QP's iterations. Later rounds use the QP.
-            Objective::MinNorm if round == 0 => qp::decide(&rows, limits, &mut stats),
-            Objective::MinNorm => qp::solve(&rows, limits, &mut stats),
+            // third of the QP's iterations. Later rounds use the QP until it
+            // fails once: on the dense data it failed every round, so going
+            // on trying it only doubled the time.
+            Objective::MinNorm if round == 0 || !qp_converges => qp::decide(&rows, limits, &mut stats),
+            Objective::MinNorm => match qp::min_norm(&rows, limits, &mut stats) {
+                Some(z) => Outcome::Point(z),
+                None => {
+                    qp_converges = false;
+                    qp::decide(&rows, limits, &mut stats)
+                }
+            },
         };
         let z = match outcome {
             Outcome::Point(z) => z,

@@ -16,10 +16,10 @@
 //!    decides infeasible rows in about 30 iterations where the QP ran to its
 //!    iteration limit.
 //!
-//! The active-set loop ([`crate::fit`]) uses (2) in every round by default
-//! ([`crate::settings::Objective::MaxMargin`]); with
-//! [`crate::settings::Objective::MinNorm`] it uses (2) in round 0 and (1),
-//! falling back to (2), in later rounds.
+//! The active-set loop ([`crate::fit`]) uses (2) in every round
+//! with [`crate::settings::Objective::MaxMargin`]; with
+//! [`crate::settings::Objective::MinNorm`] (the default) it uses (2) in
+//! round 0 and (1) in later rounds until (1) fails once, then (2).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -190,14 +190,6 @@ pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option
     stats.iterations += s.solution.iterations as usize;
     (s.solution.status == SolverStatus::Solved && s.solution.x.iter().all(|v| v.is_finite()))
         .then(|| s.solution.x.clone())
-}
-
-/// Minimum-norm point if the QP solves, else the max-margin verdict.
-pub(crate) fn solve(rows: &Rows, limits: Limits, stats: &mut Stats) -> Outcome {
-    match min_norm(rows, limits, stats) {
-        Some(z) => Outcome::Point(z),
-        None => decide(rows, limits, stats),
-    }
 }
 
 enum MarginOutcome {

@@ -548,6 +548,15 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
             }
         }
         let best = best_size.and_then(|i| sizes[i].best().cloned());
+        if deadline.passed() {
+            notes.push(match &best {
+                Some(b) => format!(
+                    "time limit reached: N = {} is the smallest size found feasible, not proven minimal, and its best split is the best of the splits that finished",
+                    b.np + b.nq
+                ),
+                None => "time limit reached before any size was found feasible".to_string(),
+            });
+        }
         let undecided_sizes: Vec<usize> =
             sizes.iter().filter(|r| r.verdict == SizeVerdict::Undecided).map(|r| r.n).collect();
         let status = if best.is_some() {

@@ -92,25 +92,27 @@ pub enum Objective {
     /// `|z|_inf <= 1`. It always ends with an optimum, so it decides
     /// feasibility without an infeasibility certificate, and its points lie
     /// inside the segments rather than on their ends, so the active set
-    /// converges in fewer rounds. Default: on the yellow dense retro half
-    /// (N = 48, split 17/31, dt 1.0) it took 3.8 s against 7.0 s for
-    /// min-norm, whose QP often missed its iteration cap on the larger
-    /// active sets, at the same L2 (0.250 against 0.248).
-    #[default]
+    /// converges in fewer rounds on some problems; its coefficients tend
+    /// to the box bounds, which makes the denominator dip between
+    /// constrained points (more pole-certificate rounds).
     MaxMargin,
     /// The method's QP (Pacanowski et al. 2012): minimise `|z|^2` subject
     /// to every active row holding with margin 1; rounds whose QP does not
     /// end `Solved` are decided by the max-margin problem, and so is round
-    /// 0, where infeasible sizes show. On the sparse yellow retro half at
-    /// N = 48, dt = 1.5 it took 9.7 s against 12.0 s for max-margin, with L2
-    /// 0.432 against 0.456: faster where the QPs converge.
+    /// 0, where infeasible sizes show; after one QP failure the rest of the
+    /// fit uses the max-margin problem only. Default: on the sparse yellow
+    /// retro half (N = 48, split 17/31, dt 1.5) it needed 16 rounds against
+    /// 27 for max-margin, with L2 0.431 against 0.508; on the yellow dense
+    /// file (dt 1.0) its QPs did not converge after round 0, and it then
+    /// gives the max-margin result at the max-margin cost.
+    #[default]
     MinNorm,
 }
 
 /// Solver and active-set settings of one fixed-size fit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct QpSettings {
-    /// Point returned by each solve. Default: max-margin.
+    /// Point returned by each solve. Default: min-norm.
     pub objective: Objective,
     /// Samples in the first active set (spread evenly over the data, plus the
     /// largest values). Default: 400 (the paper used about 100; on the
@@ -138,7 +140,7 @@ pub struct QpSettings {
 impl Default for QpSettings {
     fn default() -> Self {
         QpSettings {
-            objective: Objective::MaxMargin,
+            objective: Objective::MinNorm,
             initial_active: 400,
             batch: 400,
             max_rounds: 60,

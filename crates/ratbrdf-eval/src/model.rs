@@ -269,9 +269,31 @@ impl Model {
         Ok(())
     }
 
-    /// Builds a reusable evaluator (precomputes degrees).
+    /// Builds a reusable evaluator (precomputes degrees and flattened terms).
     pub fn evaluator(&self) -> Evaluator<'_> {
-        Evaluator { model: self, degrees: self.degrees() }
+        let dim = self.dim();
+        let terms = self
+            .channels
+            .iter()
+            .map(|c| {
+                let (long, short) = if c.p.indices.len() >= c.q.indices.len() { (&c.p, &c.q) } else { (&c.q, &c.p) };
+                let shared = long.indices.starts_with(&short.indices);
+                let flat = |poly: &Poly| -> Vec<[u8; MAX_DIM]> {
+                    poly.indices
+                        .iter()
+                        .map(|k| {
+                            let mut f = [0u8; MAX_DIM];
+                            for j in 0..dim {
+                                f[j] = k[j] as u8;
+                            }
+                            f
+                        })
+                        .collect()
+                };
+                ChannelTerms { shared, long: flat(long), p: flat(&c.p), q: flat(&c.q) }
+            })
+            .collect();
+        Evaluator { model: self, degrees: self.degrees(), terms }
     }
 
     /// Value of channel `ch` at coordinates `x` of the model's parametrization.
@@ -291,10 +313,35 @@ impl Model {
 }
 
 /// A model ready for repeated evaluation: zero allocation per call, `Send + Sync`.
+///
+/// The 1-D basis tables are computed once per point and shared by `P` and
+/// `Q`; when one polynomial's terms are a prefix of the other's (always the
+/// case for fitted models), each tensor term is also computed once for both.
 #[derive(Clone, Debug)]
 pub struct Evaluator<'a> {
     model: &'a Model,
     degrees: Vec<usize>,
+    terms: Vec<ChannelTerms>,
+}
+
+/// Multi-indices of one channel, flattened (degrees fit in `u8`: at most
+/// [`MAX_DEGREE`]).
+#[derive(Clone, Debug)]
+struct ChannelTerms {
+    /// P's and Q's terms are prefixes of `long`.
+    shared: bool,
+    long: Vec<[u8; MAX_DIM]>,
+    p: Vec<[u8; MAX_DIM]>,
+    q: Vec<[u8; MAX_DIM]>,
+}
+
+#[inline]
+fn term(t: &Tables, k: &[u8; MAX_DIM], dim: usize) -> f64 {
+    let mut v = t.t[0][k[0] as usize];
+    for j in 1..dim {
+        v *= t.t[j][k[j] as usize];
+    }
+    v
 }
 
 impl<'a> Evaluator<'a> {
@@ -320,7 +367,26 @@ impl<'a> Evaluator<'a> {
         self.model.domain.to_unit(&x[..dim], &mut u[..dim]);
         let t = Tables::new(self.model.basis, &u[..dim], &self.degrees);
         let c = &self.model.channels[ch];
-        (c.p.eval_tables(&t), c.q.eval_tables(&t))
+        let tm = &self.terms[ch];
+        let (a, b) = (&c.p.coeffs, &c.q.coeffs);
+        if tm.shared {
+            // Same summation order as Poly::eval_tables: results are identical.
+            let (mut p, mut q) = (0.0, 0.0);
+            for (k, idx) in tm.long.iter().enumerate() {
+                let v = term(&t, idx, dim);
+                if k < a.len() {
+                    p += a[k] * v;
+                }
+                if k < b.len() {
+                    q += b[k] * v;
+                }
+            }
+            (p, q)
+        } else {
+            let p: f64 = tm.p.iter().zip(a).fold(0.0, |s, (idx, c)| s + c * term(&t, idx, dim));
+            let q: f64 = tm.q.iter().zip(b).fold(0.0, |s, (idx, c)| s + c * term(&t, idx, dim));
+            (p, q)
+        }
     }
 
     /// Value of channel `ch` at coordinates `x`.
