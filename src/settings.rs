@@ -261,6 +261,9 @@ impl FitSettings {
         if !(self.dt_precision > 0.0 && self.dt_precision < 1.0) {
             return bad(format!("dt precision must be in (0, 1), got {}", self.dt_precision));
         }
+        if self.parametrization == Parametrization::Cartesian {
+            return bad("fitting in the 6-D Cartesian parametrization is not supported (its pole grid alone would hold 7^6 rows): fit in back, light-view, native or rusinkiewicz; Cartesian is for conversion".into());
+        }
         let dim = self.parametrization.dim();
         for (name, corner) in [("min", &self.selection.min), ("max", &self.selection.max)] {
             if let Some(c) = corner {

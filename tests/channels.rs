@@ -1,0 +1,72 @@
+//! Several output channels are fitted channel by channel into one model;
+//! selections (retro half, a box in the fitting parametrization) keep the
+//! right samples; Cartesian fitting is refused with a clear error.
+
+use ratbrdf::data::parse_alta;
+use ratbrdf::search::select;
+use ratbrdf::{fit, FitSettings, NoProgress, Parametrization, Prefactor};
+use std::path::Path;
+
+fn rgb_data() -> String {
+    let mut s = "#DIM 3 3\n#VS 0\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n#PARAM_OUT INV_STERADIAN\n".to_string();
+    for i in 0..3 {
+        let tl = 0.3 + 0.3 * i as f64;
+        for j in 0..10 {
+            for k in 0..5 {
+                let tv = 1.1 * j as f64 / 9.0;
+                let p = -1.4 + 2.8 * k as f64 / 4.0;
+                let base = 1.0 + 0.4 * (tl * tv).cos();
+                s += &format!("{tl} {} {} {} {} {}\n", tv * p.cos(), tv * p.sin(), base, 2.0 * base, 0.5 + tv * 0.1);
+            }
+        }
+    }
+    s
+}
+
+#[test]
+fn rgb_channels_fit_into_one_model() {
+    let data = parse_alta(&rgb_data(), Path::new("rgb.dat"), None).unwrap();
+    assert_eq!(data.nout, 3);
+    let mut s = FitSettings { prefactor: Prefactor::None, max_coeffs: 20, ..FitSettings::default() };
+    s.tolerance.dt = 0.05;
+    let r = fit(&data, &s, &NoProgress).unwrap();
+    let m = r.model.as_ref().expect("all three channels fit");
+    let names: Vec<&str> = m.channels.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["r", "g", "b"]);
+    let v = r.verification.unwrap();
+    assert_eq!(v.outside, 0);
+    assert_eq!(v.linf.len(), 3);
+    assert!(v.linf.iter().all(|&e| e <= 0.05));
+    // Channels are independent fits: the doubled channel needs no more terms
+    // than a different function would, and each has its own coefficients.
+    assert_ne!(m.channels[0].p.coeffs, m.channels[1].p.coeffs);
+}
+
+#[test]
+fn selections_keep_the_right_samples() {
+    let data = parse_alta(&rgb_data(), Path::new("rgb.dat"), None).unwrap();
+    let mut s = FitSettings::default();
+    s.selection.retro_half = true;
+    let sel = select(&data, &s).unwrap();
+    let native = sel.data.to_param(Parametrization::Native);
+    assert!((0..native.len()).all(|i| native.xi(i)[1] >= -1e-12));
+    let expected = (0..data.len()).filter(|&i| data.xi(i)[1] >= 0.0).count();
+    assert_eq!(sel.data.len(), expected);
+    // A box in the fitting parametrization (back): tl <= 0.7 keeps two incidences.
+    let mut s = FitSettings::default();
+    s.selection.max = Some(vec![0.7, 10.0, 10.0]);
+    let sel = select(&data, &s).unwrap();
+    assert_eq!(sel.data.len(), 100);
+    // A box that keeps nothing is an error naming the file.
+    s.selection.max = Some(vec![0.0, 10.0, 10.0]);
+    let e = select(&data, &s).unwrap_err().to_string();
+    assert_eq!(e, "rgb.dat: the selection keeps no sample");
+}
+
+#[test]
+fn cartesian_fitting_is_refused() {
+    let data = parse_alta(&rgb_data(), Path::new("rgb.dat"), None).unwrap();
+    let s = FitSettings { parametrization: Parametrization::Cartesian, ..FitSettings::default() };
+    let e = fit(&data, &s, &NoProgress).unwrap_err().to_string();
+    assert!(e.contains("Cartesian parametrization is not supported"), "{e}");
+}
