@@ -344,6 +344,8 @@ impl Ctx<'_> {
                 })
                 .collect()
         });
+        let mut results = results;
+        results.sort_by_key(|r| r.np);
         for r in &results {
             if r.status == SplitStatus::Infeasible && r.qps > 0 {
                 known_infeasible.push((r.np, r.nq));
