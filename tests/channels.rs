@@ -70,3 +70,18 @@ fn cartesian_fitting_is_refused() {
     let e = fit(&data, &s, &NoProgress).unwrap_err().to_string();
     assert!(e.contains("Cartesian parametrization is not supported"), "{e}");
 }
+
+#[test]
+fn separable_models_have_no_cross_terms() {
+    let data = parse_alta(&rgb_data(), Path::new("rgb.dat"), None).unwrap();
+    let mut s = FitSettings { prefactor: Prefactor::None, separable: true, max_coeffs: 24, ..FitSettings::default() };
+    s.tolerance.dt = 0.1;
+    let r = fit(&data, &s, &NoProgress).unwrap();
+    let m = r.model.as_ref().expect("a separable fit exists at dt 0.1");
+    for c in &m.channels {
+        for k in c.p.indices.iter().chain(&c.q.indices) {
+            assert!(k.iter().filter(|&&e| e > 0).count() <= 1, "cross term {k:?}");
+        }
+    }
+    assert_eq!(r.verification.unwrap().outside, 0);
+}
