@@ -298,6 +298,27 @@ pub struct SplitResult {
     pub coeffs: Option<(Vec<f64>, Vec<f64>)>,
 }
 
+impl SplitResult {
+    /// A result with no solve behind it (yet): no errors, no statistics.
+    pub fn empty(np: usize, nq: usize, status: SplitStatus) -> SplitResult {
+        SplitResult {
+            np,
+            nq,
+            status,
+            linf: f64::NAN,
+            l2: f64::NAN,
+            q_min_rel: f64::NAN,
+            qps: 0,
+            iterations: 0,
+            rounds: 0,
+            active_rows: 0,
+            seconds: 0.0,
+            coeffs: None,
+            positivity: None,
+        }
+    }
+}
+
 /// Exact check of a candidate point against every sample and the pole grid.
 struct Check {
     /// (normalised violation, sample, upper side)
@@ -424,21 +445,7 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
     let mut grid_in = vec![false; gf];
 
     let limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit };
-    let mut result = SplitResult {
-        np,
-        nq,
-        status: SplitStatus::MaxRounds,
-        linf: f64::NAN,
-        l2: f64::NAN,
-        q_min_rel: f64::NAN,
-        qps: 0,
-        iterations: 0,
-        rounds: 0,
-        active_rows: 0,
-        seconds: 0.0,
-        coeffs: None,
-        positivity: None,
-    };
+    let mut result = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
     let mut cert_rows: Vec<Vec<f64>> = vec![];
     let mut qp_converges = true;
     let mut viol: Vec<(f64, usize, bool)>;

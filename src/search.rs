@@ -320,22 +320,9 @@ impl Ctx<'_> {
             splits
                 .par_iter()
                 .map(|&(np, nq)| {
+                    // Implied by a certified infeasible split that dominates it.
                     let r = if dominated(np, nq, &known) {
-                        SplitResult {
-                            np,
-                            nq,
-                            status: SplitStatus::Infeasible,
-                            linf: f64::NAN,
-                            l2: f64::NAN,
-                            q_min_rel: f64::NAN,
-                            qps: 0,
-                            iterations: 0,
-                            rounds: 0,
-                            active_rows: 0,
-                            seconds: 0.0,
-                            coeffs: None,
-                            positivity: None,
-                        }
+                        SplitResult::empty(np, nq, SplitStatus::Infeasible)
                     } else {
                         fit_split(prep, np, nq, &self.s.qp, self.deadline)
                     };
