@@ -21,13 +21,19 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod analysis;
+pub mod convert;
 pub mod data;
 mod error;
+pub mod export;
 pub mod fit;
 pub mod io;
+pub mod merl;
 pub mod models;
 pub mod poles;
 mod qp;
+pub mod report;
+pub mod scene;
 pub mod search;
 pub mod settings;
 

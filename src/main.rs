@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use ratbrdf::data::{read_alta, Dataset};
+use ratbrdf::data::Dataset;
 use ratbrdf::search::{ProgressEvent, Verification};
 use ratbrdf::{
     models, Basis, ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, Parametrization, Prefactor, Progress,
@@ -10,6 +10,13 @@ use ratbrdf::{
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+mod cmd_compare;
+mod cmd_convert;
+mod cmd_export;
+mod cmd_moments;
+mod cmd_pack;
+mod cmd_report;
 
 /// Bundled default data set (sparse 3M yellow tape, see data/README.md).
 const DEFAULT_DATA: &str = "data/retro-3M-jaune.dat";
@@ -27,6 +34,18 @@ enum Cmd {
     Fit(FitArgs),
     /// Evaluate a model against a data file: Linf, L2, samples outside the tolerance.
     Eval(EvalArgs),
+    /// Error against run time and coefficient count over configurations: CSV, Markdown, SVG plots.
+    Report(cmd_report::Args),
+    /// Export a model as shader code (GLSL, WGSL).
+    Export(cmd_export::Args),
+    /// Pack the materials and channels a scene uses into one bundle.
+    Pack(cmd_pack::Args),
+    /// Convert data between formats and parametrizations.
+    Convert(cmd_convert::Args),
+    /// Compare parametric models with the rational fit (Table 1 of the paper).
+    Compare(cmd_compare::Args),
+    /// Moment analysis of the lobe per incidence (Figure 6 of the paper).
+    Moments(cmd_moments::Args),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -90,7 +109,7 @@ enum ObjectiveArg {
 
 #[derive(Args, Clone)]
 struct FitArgs {
-    /// ALTA text data file.
+    /// Data file: ALTA text (.dat/.txt or any other extension), CSV (.csv), .rbdata, or MERL (.binary).
     data: PathBuf,
     /// Fitting parametrization.
     #[arg(long, value_enum, default_value = "back")]
@@ -152,8 +171,8 @@ struct FitArgs {
     /// Time limit for the whole search, seconds (0 = none).
     #[arg(long, default_value_t = 0.0)]
     time_limit: f64,
-    /// Point each solve returns: max-margin (LP, default) or min-norm (the method's QP).
-    #[arg(long, value_enum, default_value = "max-margin")]
+    /// Point each solve returns: min-norm (the method's QP, default) or max-margin (LP).
+    #[arg(long, value_enum, default_value = "min-norm")]
     objective: ObjectiveArg,
     /// Samples in the first active set.
     #[arg(long, default_value_t = QpSettings::default().initial_active)]
@@ -209,6 +228,12 @@ fn main() -> ExitCode {
     let result = match cli.cmd {
         Some(Cmd::Fit(a)) => run_fit(&a),
         Some(Cmd::Eval(a)) => run_eval(&a),
+        Some(Cmd::Report(a)) => cmd_report::run(&a),
+        Some(Cmd::Export(a)) => cmd_export::run(&a),
+        Some(Cmd::Pack(a)) => cmd_pack::run(&a),
+        Some(Cmd::Convert(a)) => cmd_convert::run(&a),
+        Some(Cmd::Compare(a)) => cmd_compare::run(&a),
+        Some(Cmd::Moments(a)) => cmd_moments::run(&a),
         None => run_default(),
     };
     match result {
@@ -222,26 +247,28 @@ fn main() -> ExitCode {
 
 fn run_default() -> Result<ExitCode, ratbrdf::Error> {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_DATA);
-    eprintln!("ratbrdf: no command given; fitting the bundled sample {DEFAULT_DATA} (retro half, back parametrization, dt 0.5).");
-    eprintln!("         `ratbrdf --help` lists the commands.");
-    match Cli::parse_from(["ratbrdf", "fit", data.to_str().unwrap_or(DEFAULT_DATA), "--retro-half"]).cmd {
+    eprintln!("ratbrdf: no command given; fitting the bundled sample {DEFAULT_DATA}");
+    eprintln!("         (retro half, back parametrization, absolute tolerance 1.5: next to the 15 degree");
+    eprintln!("         retro peak this raw file has samples 0.01 rad apart whose values differ by 2.7, so");
+    eprintln!("         no smooth function comes within 0.5 of all of them). `ratbrdf --help` lists the commands.");
+    match Cli::parse_from(["ratbrdf", "fit", data.to_str().unwrap_or(DEFAULT_DATA), "--retro-half", "--dt", "1.5"]).cmd
+    {
         Some(Cmd::Fit(a)) => run_fit(&a),
         _ => unreachable!("the default command is a fit"),
     }
 }
 
 fn load_data(path: &Path, input_param: Option<&str>) -> Result<Dataset, ratbrdf::Error> {
-    match input_param {
-        None => read_alta(path),
-        Some(name) => {
-            let p = Parametrization::from_alta_name(name)
+    let p = match input_param {
+        None => None,
+        Some(name) => Some(
+            Parametrization::from_alta_name(name)
                 .or_else(|| Parametrization::from_cli_name(name))
-                .ok_or_else(|| ratbrdf::Error::Settings(format!("unknown --input-param '{name}'")))?;
-            let text =
-                std::fs::read_to_string(path).map_err(|e| ratbrdf::Error::Io { path: path.into(), source: e })?;
-            ratbrdf::data::parse_alta(&text, path, Some(p))
-        }
-    }
+                .ok_or_else(|| ratbrdf::Error::Settings(format!("unknown --input-param '{name}'")))?,
+        ),
+    };
+    // ALTA text, CSV, .rbdata or MERL, by extension (see docs/format.md).
+    ratbrdf::convert::read_data_with(path, p)
 }
 
 fn settings_of(a: &FitArgs) -> FitSettings {
@@ -406,7 +433,7 @@ fn print_verification(v: &Verification) {
 
 fn run_eval(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     let model = models::load(&a.model)?;
-    let data = read_alta(&a.data)?;
+    let data = load_data(&a.data, None)?;
     let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
     s.selection.retro_half = a.retro_half;
     let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());

@@ -248,10 +248,11 @@ mod tests {
         r.push_normalised(&[1.0, 0.0], 1.0);
         r.push_normalised(&[0.0, 3.0], 2.0);
         let mut st = Stats::default();
-        match solve(&r, L, &mut st) {
-            Outcome::Point(z) => {
-                assert!((z[0] - 1.0).abs() < 1e-6 && (z[1] - 2.0).abs() < 1e-6, "{z:?}");
-            }
+        let z = min_norm(&r, L, &mut st).expect("a feasible QP solves");
+        assert!((z[0] - 1.0).abs() < 1e-6 && (z[1] - 2.0).abs() < 1e-6, "{z:?}");
+        // The max-margin point satisfies every row with its margin.
+        match decide(&r, L, &mut st) {
+            Outcome::Point(z) => assert!(z[0] >= 1.0 - 1e-7 && 3.0 * z[1] / 3.0 >= 2.0 - 1e-7, "{z:?}"),
             o => panic!("{o:?}"),
         }
     }
@@ -263,7 +264,8 @@ mod tests {
         r.push_normalised(&[1.0], 1.0);
         r.push_normalised(&[-1.0], 1.0);
         let mut st = Stats::default();
-        assert!(matches!(solve(&r, L, &mut st), Outcome::Infeasible));
-        assert_eq!(st.solves, 2, "QP then max-margin certificate");
+        assert!(matches!(decide(&r, L, &mut st), Outcome::Infeasible));
+        assert_eq!(st.solves, 1);
+        assert!(min_norm(&r, L, &mut st).is_none(), "no QP point for infeasible rows");
     }
 }

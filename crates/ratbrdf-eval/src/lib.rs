@@ -19,6 +19,7 @@
 pub mod basis;
 pub mod format;
 pub mod model;
+pub mod pack;
 pub mod param;
 
 pub use basis::Basis;

@@ -1,0 +1,125 @@
+//! `ratbrdf compare`: every parametric model of the paper in both retro
+//! cosines and the rational fit in both parametrizations, by L2 and Linf
+//! (the paper's Table 1). The maths is in `ratbrdf::analysis` and
+//! `docs/analysis.md`.
+
+use ratbrdf::analysis::compare::{compare, CompareSettings};
+use ratbrdf::analysis::nlfit::NlFitSettings;
+use ratbrdf::{FitSettings, Progress, ProgressEvent};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `ratbrdf compare`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// ALTA text data file.
+    data: PathBuf,
+    /// Keep only the retroreflection half (tv cos dphi >= 0 in the file's coordinates).
+    #[arg(long)]
+    retro_half: bool,
+    /// Absolute tolerance of the rational fits.
+    #[arg(long, default_value_t = 0.5)]
+    dt: f64,
+    /// Largest coefficient count of the rational fits.
+    #[arg(long, default_value_t = 100)]
+    max_coeffs: usize,
+    /// Time limit of each rational fit, seconds (0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    time_limit: f64,
+    /// Worker threads of the rational fits (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Skip the rational fits.
+    #[arg(long)]
+    no_rational: bool,
+    /// Blinn, Beckmann and ABC without the retro Fresnel term.
+    #[arg(long)]
+    no_fresnel: bool,
+    /// Blinn, Beckmann and ABC without Smith shadowing.
+    #[arg(long)]
+    no_shadowing: bool,
+    /// Use at most this many starting points per parametric model (0 = all).
+    #[arg(long, default_value_t = 0)]
+    starts: usize,
+    /// Evaluation budget factor of each start (evaluations = patience * (parameters + 1)).
+    #[arg(long, default_value_t = NlFitSettings::default().patience)]
+    patience: usize,
+    /// Output channel compared.
+    #[arg(long, default_value_t = 0)]
+    channel: usize,
+    /// Print the paper's published Table 1 values beside ours (yellow, gray, orange; by file name).
+    #[arg(long)]
+    paper: bool,
+    /// Write the table as Markdown.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
+    /// Write the full report as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// No progress lines on stderr.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// Prints one line per rational size tried, on stderr.
+struct Lines(bool);
+
+impl Progress for Lines {
+    fn event(&self, e: ProgressEvent) {
+        if let (false, ProgressEvent::SizeDone { n, verdict }) = (self.0, e) {
+            eprintln!("  rational N = {n:3}: {verdict:?}");
+        }
+    }
+}
+
+/// Runs `ratbrdf compare`.
+pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    let data = ratbrdf::data::read_alta(&a.data)?;
+    let mut fit = FitSettings {
+        max_coeffs: a.max_coeffs,
+        time_limit: a.time_limit,
+        threads: a.threads,
+        ..FitSettings::default()
+    };
+    fit.tolerance.dt = a.dt;
+    fit.selection.retro_half = a.retro_half;
+    fit.validate()?;
+    let s = CompareSettings {
+        fit,
+        nl: NlFitSettings {
+            max_starts: a.starts,
+            patience: a.patience,
+            channel: a.channel,
+            ..NlFitSettings::default()
+        },
+        fresnel: !a.no_fresnel,
+        shadowing: !a.no_shadowing,
+        rational: !a.no_rational,
+    };
+    if !a.quiet {
+        eprintln!(
+            "fitting 7 parametric models{}",
+            if s.rational { ", then the rational fits (back, light-view)" } else { "" }
+        );
+    }
+    let report = compare(&data, &s, &Lines(a.quiet))?;
+    if a.paper && report.paper.is_none() {
+        eprintln!(
+            "note: --paper: no published values for this file (names with jaune/yellow, gray or orange have them)"
+        );
+    }
+    let table = report.markdown(a.paper);
+    print!("{table}");
+    if let Some(p) = &a.markdown {
+        ratbrdf::io::write_bytes_atomic(p, table.as_bytes())?;
+        println!("table written to {}", p.display());
+    }
+    if let Some(p) = &a.json {
+        let text = serde_json::to_string_pretty(&report)
+            .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?;
+        ratbrdf::io::write_bytes_atomic(p, text.as_bytes())?;
+        println!("report written to {}", p.display());
+    }
+    println!("total {:.1} s", report.seconds);
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,53 @@
+//! `ratbrdf convert IN OUT [--param P] [--input-param P]`: data between ALTA
+//! text (.dat/.txt), CSV (.csv), binary (.rbdata) and MERL (.binary, read only), and between
+//! parametrizations (see `ratbrdf::convert`).
+
+use ratbrdf::Parametrization;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `ratbrdf convert`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Input data file (.dat/.txt, .csv, .rbdata, or .binary for MERL).
+    pub input: PathBuf,
+    /// Output data file (.dat/.txt, .csv, .rbdata). Written atomically.
+    pub output: PathBuf,
+    /// Output parametrization (native, light-view, back, rusinkiewicz, cartesian, or an ALTA name);
+    /// default: the input's.
+    #[arg(long)]
+    pub param: Option<String>,
+    /// Input parametrization of an ALTA text file without #PARAM_IN (replaces it if present).
+    #[arg(long)]
+    pub input_param: Option<String>,
+}
+
+fn param(name: &str, flag: &str) -> Result<Parametrization, ratbrdf::Error> {
+    Parametrization::from_cli_name(name).or_else(|| Parametrization::from_alta_name(name)).ok_or_else(|| {
+        ratbrdf::Error::Settings(format!(
+            "unknown {flag} '{name}' (known: native, light-view, back, rusinkiewicz, cartesian, or an ALTA name)"
+        ))
+    })
+}
+
+/// Runs `ratbrdf convert`.
+pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    let to = a.param.as_deref().map(|p| param(p, "--param")).transpose()?;
+    let from = a.input_param.as_deref().map(|p| param(p, "--input-param")).transpose()?;
+    let r = ratbrdf::convert::convert(&a.input, &a.output, to, from)?;
+    println!(
+        "{} samples x {} channel(s): {} ({}, {}) -> {} ({}, {})",
+        r.samples,
+        r.nout,
+        r.input.display(),
+        r.from.name(),
+        r.param_from.cli_name(),
+        r.output.display(),
+        r.to.name(),
+        r.param_to.cli_name()
+    );
+    for n in &r.notes {
+        eprintln!("note: {n}");
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,54 @@
+//! `ratbrdf pack SCENE.toml -o BUNDLE.rbpack`: the materials and channels a
+//! scene uses in one bundle (see `ratbrdf::scene` for the manifest).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `ratbrdf pack`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene manifest (TOML, one [[material]] table per material).
+    pub manifest: PathBuf,
+    /// Output bundle (.rbpack). Written atomically.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write the pack report as JSON.
+    #[arg(long)]
+    pub report_json: Option<PathBuf>,
+}
+
+/// Runs `ratbrdf pack`.
+pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    let (pack, report) = ratbrdf::scene::build_pack(&a.manifest)?;
+    ratbrdf::scene::write_pack(&pack, &a.output)?;
+    for m in &report.materials {
+        println!("material {} ({})", m.name, m.model.display());
+        for c in &m.channels {
+            print!("  channel {} (model channel {}): {} coefficients", c.name, c.source_index, c.coeffs_after);
+            if let (Some(b), Some(before), Some(after)) = (m.max_error, c.linf_before, c.linf_after) {
+                print!(
+                    ", {} dropped of {}; max |error| {before:.4e} -> {after:.4e} on {} samples (budget {b:e}); \
+                     largest change on a {}^{} grid of the domain {:.4e}; Q > 0: {}",
+                    c.dropped.len(),
+                    c.coeffs_before,
+                    c.samples,
+                    ratbrdf::scene::change_grid(pack.get(&m.name).map_or(3, |x| x.dim())),
+                    pack.get(&m.name).map_or(3, |x| x.dim()),
+                    c.grid_change.unwrap_or(0.0),
+                    if c.positivity.as_ref().is_some_and(|p| p.is_proven()) { "proven" } else { "NOT proven" }
+                );
+            }
+            println!();
+            for d in &c.dropped {
+                println!("    dropped {} {:?} {:e}", d.poly, d.index, d.coeff);
+            }
+        }
+    }
+    if let Some(p) = &a.report_json {
+        let text = serde_json::to_string_pretty(&report)
+            .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?;
+        ratbrdf::io::write_bytes_atomic(p, text.as_bytes())?;
+    }
+    println!("{} material(s) written to {}", pack.len(), a.output.display());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,226 @@
+//! `ratbrdf report`: the coefficient-count search over several
+//! configurations (bases, parametrizations, separable or not), written as
+//! tables and SVG plots into a directory (see `docs/report.md`).
+
+use clap::ValueEnum;
+use indicatif::{ProgressBar, ProgressStyle};
+use ratbrdf::report::{self, Config, ConfigRun, FitOptions, ReportProgress};
+use ratbrdf::search::ProgressEvent;
+use ratbrdf::{Basis, Parametrization};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Bases offered by `--bases`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BasisArg {
+    Chebyshev,
+    Legendre,
+    Monomial,
+}
+
+impl From<BasisArg> for Basis {
+    fn from(b: BasisArg) -> Self {
+        match b {
+            BasisArg::Chebyshev => Basis::Chebyshev,
+            BasisArg::Legendre => Basis::Legendre,
+            BasisArg::Monomial => Basis::Monomial,
+        }
+    }
+}
+
+/// Parametrizations offered by `--params`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ParamArg {
+    Back,
+    LightView,
+    Native,
+    Rusinkiewicz,
+}
+
+impl From<ParamArg> for Parametrization {
+    fn from(p: ParamArg) -> Self {
+        match p {
+            ParamArg::Back => Parametrization::Back,
+            ParamArg::LightView => Parametrization::LightView,
+            ParamArg::Native => Parametrization::Native,
+            ParamArg::Rusinkiewicz => Parametrization::Rusinkiewicz,
+        }
+    }
+}
+
+/// `--separable`: which variants to fit.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SeparableArg {
+    /// Only with cross terms.
+    No,
+    /// Only without cross terms.
+    Yes,
+    /// Both.
+    Both,
+}
+
+/// Arguments of `ratbrdf report`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// ALTA text data file.
+    data: PathBuf,
+    /// Output directory (created if missing; existing report files are replaced).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Polynomial bases to compare (comma separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_values = ["chebyshev"])]
+    bases: Vec<BasisArg>,
+    /// Fitting parametrizations to compare (comma separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_values = ["back", "light-view"])]
+    params: Vec<ParamArg>,
+    /// Fit with cross terms (no), without (yes), or both.
+    #[arg(long, value_enum, default_value = "no")]
+    separable: SeparableArg,
+    /// Tolerance: half width (absolute) or fraction (relative).
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    dt: f64,
+    /// Relative tolerance instead of absolute.
+    #[arg(long)]
+    relative: bool,
+    /// Keep only the retroreflection half (tv cos dphi >= 0 in the file's coordinates).
+    #[arg(long)]
+    retro_half: bool,
+    /// Smallest coefficient count tried.
+    #[arg(long, default_value_t = 2)]
+    min_coeffs: usize,
+    /// Largest coefficient count tried.
+    #[arg(long, default_value_t = 100)]
+    max_coeffs: usize,
+    /// Time limit of each configuration's search, seconds (0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    time_limit: f64,
+    /// Worker threads (0 = all cores); the results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Incidence plots: samples with |tv sin dphi| up to this (radians) count as in the plane.
+    #[arg(long, default_value_t = report::DEFAULT_PLANE_TOL)]
+    plane_tol: f64,
+    /// No progress bar and no per-configuration lines.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// Progress bar plus one line per configuration.
+struct Bar {
+    bar: ProgressBar,
+    quiet: bool,
+}
+
+impl Bar {
+    /// A line on stderr, above the bar (also when the bar is hidden).
+    fn say(&self, line: impl AsRef<str>) {
+        self.bar.suspend(|| eprintln!("{}", line.as_ref()));
+    }
+}
+
+impl ReportProgress for Bar {
+    fn config_started(&self, index: usize, count: usize, config: &Config) {
+        if !self.quiet {
+            self.say(format!("[{}/{count}] {}", index + 1, config.name()));
+        }
+    }
+
+    fn fit_event(&self, e: ProgressEvent) {
+        match e {
+            ProgressEvent::SizeStarted { channel, n, dt, splits } => {
+                self.bar.set_length(splits as u64);
+                self.bar.set_position(0);
+                self.bar.set_message(format!("channel {channel}: N = {n}, dt = {dt:.4}"));
+            }
+            ProgressEvent::SplitDone => self.bar.inc(1),
+            ProgressEvent::SizeDone { n, verdict } => {
+                if !self.quiet {
+                    self.say(format!("    N = {n:3}: {verdict:?}"));
+                }
+            }
+        }
+    }
+
+    fn config_done(&self, _: usize, run: &ConfigRun) {
+        if self.quiet {
+            return;
+        }
+        for c in &run.report.channels {
+            let line = match &c.best {
+                Some(b) => format!(
+                    "  channel {}: {:?}, N = {} (np {}, nq {}), Linf {:.4}, L2 {:.4}, {} sizes, {:.1} s",
+                    c.name,
+                    c.status,
+                    b.np + b.nq,
+                    b.np,
+                    b.nq,
+                    b.linf,
+                    b.l2,
+                    c.sizes.len(),
+                    c.seconds
+                ),
+                None => format!("  channel {}: {:?}, {} sizes, {:.1} s", c.name, c.status, c.sizes.len(), c.seconds),
+            };
+            self.say(line);
+        }
+        if run.report.model.is_none() {
+            self.say("  no verified model");
+        }
+    }
+}
+
+/// Runs `ratbrdf report`.
+pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    if !(a.plane_tol.is_finite() && a.plane_tol >= 0.0) {
+        return Err(ratbrdf::Error::Settings(format!("--plane-tol must be >= 0, got {}", a.plane_tol)));
+    }
+    let data = ratbrdf::data::read_alta(&a.data)?;
+    let base = FitOptions {
+        dt: a.dt,
+        relative: a.relative,
+        retro_half: a.retro_half,
+        min_coeffs: a.min_coeffs,
+        max_coeffs: a.max_coeffs,
+        time_limit: a.time_limit,
+        threads: a.threads,
+    }
+    .settings();
+    let bases: Vec<Basis> = a.bases.iter().map(|&b| b.into()).collect();
+    let params: Vec<Parametrization> = a.params.iter().map(|&p| p.into()).collect();
+    let separable: &[bool] = match a.separable {
+        SeparableArg::No => &[false],
+        SeparableArg::Yes => &[true],
+        SeparableArg::Both => &[false, true],
+    };
+    let configs = report::configurations(&bases, &params, separable);
+    for c in &configs {
+        c.settings(&base).validate()?;
+    }
+    std::fs::create_dir_all(&a.output).map_err(|e| ratbrdf::Error::Io { path: a.output.clone(), source: e })?;
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} splits  {msg}")
+            .expect("static template"),
+    );
+    let progress = Bar { bar: bar.clone(), quiet: a.quiet };
+    let rep = report::run(&data, &base, &configs, &progress)?;
+    bar.finish_and_clear();
+    let written = report::write(&rep, &data, &a.output, a.plane_tol)?;
+    if rep.best.is_none() {
+        eprintln!("no configuration gave a verified model: no model written");
+    }
+    if !a.quiet {
+        if let Some(b) = rep.best {
+            println!("best configuration: {}", rep.runs[b].config.name());
+        }
+        println!(
+            "{} sizes in {} configurations, {} on the Pareto front; {} files written to {}",
+            rep.rows.len(),
+            rep.runs.len(),
+            rep.pareto.len(),
+            written.len(),
+            a.output.display()
+        );
+    }
+    Ok(if rep.best.is_some() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

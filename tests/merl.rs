@@ -1,0 +1,130 @@
+//! MERL input: a synthetic MERL file written from an analytic BRDF reads
+//! back into a Rusinkiewicz dataset whose grid points reproduce the analytic
+//! values; wrong sizes are clear errors naming the file.
+
+use ratbrdf::convert::read_data;
+use ratbrdf::merl::{cell_of, encode_merl, flat, grid_point, read_merl, CELLS, DIMS, FILE_BYTES, SCALE};
+use ratbrdf::Parametrization;
+use std::path::Path;
+
+/// An analytic, anisotropic-in-phi_d test BRDF (r, g, b in 1/sr).
+fn analytic(x: [f64; 3]) -> [f64; 3] {
+    let [h, d, p] = x;
+    [
+        0.05 + 3.0 * h.cos().powi(12) * (1.0 + 0.2 * p.cos()),
+        0.04 + 1.5 * (-4.0 * h * h).exp() + 0.1 * d.sin(),
+        0.03 + 0.5 * (h + d).cos().abs() + 0.01 * (2.0 * p).sin().abs(),
+    ]
+}
+
+/// Cells left unmeasured: theta_d index 85 and above, and every 97th cell.
+fn unmeasured(ih: usize, id: usize, ip: usize) -> bool {
+    id >= 85 || flat(ih, id, ip) % 97 == 3
+}
+
+fn write_synthetic(path: &Path) -> usize {
+    let mut raw = vec![0.0; 3 * CELLS];
+    let mut measured = 0;
+    for ih in 0..DIMS[0] {
+        for id in 0..DIMS[1] {
+            for ip in 0..DIMS[2] {
+                let i = flat(ih, id, ip);
+                if unmeasured(ih, id, ip) {
+                    for c in 0..3 {
+                        raw[i + c * CELLS] = -1.0;
+                    }
+                } else {
+                    let f = analytic(grid_point(ih, id, ip));
+                    for c in 0..3 {
+                        raw[i + c * CELLS] = f[c] / SCALE[c];
+                    }
+                    measured += 1;
+                }
+            }
+        }
+    }
+    std::fs::write(path, encode_merl(&raw)).unwrap();
+    measured
+}
+
+#[test]
+fn grid_points_reproduce_the_analytic_brdf() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synthetic.binary");
+    let measured = write_synthetic(&path);
+    assert_eq!(std::fs::metadata(&path).unwrap().len() as usize, FILE_BYTES);
+    let merl = read_merl(&path).unwrap();
+    let d = read_data(&path).unwrap();
+    assert_eq!(d.param, Parametrization::Rusinkiewicz);
+    assert_eq!(d.nout, 3);
+    assert_eq!(d.len(), measured);
+    assert_eq!(d.param_out.as_deref(), Some("INV_STERADIAN"));
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    for i in 0..d.len() {
+        let x = d.xi(i);
+        let want = analytic([x[0], x[1], x[2]]);
+        for (c, &w) in want.iter().enumerate() {
+            assert!(rel(d.yi(i, c), w) < 1e-14, "sample {i} channel {c}: {} vs {w}", d.yi(i, c));
+        }
+        // the sample sits at its cell's grid point, and the lookup finds it
+        let (ih, id, ip) = cell_of(x[0], x[1], x[2]);
+        assert_eq!(grid_point(ih, id, ip), [x[0], x[1], x[2]]);
+        assert_eq!(flat(ih, id, ip) + 1, d.lines[i]);
+        assert_eq!(merl.lookup(x[0], x[1], x[2]), Some([d.yi(i, 0), d.yi(i, 1), d.yi(i, 2)]));
+    }
+    // unmeasured cells are absent and look up as None
+    let [h, t, p] = grid_point(10, 86, 5);
+    assert_eq!(merl.lookup(h, t, p), None);
+    // a direction pair looks up the cell of its Rusinkiewicz coordinates
+    let l = [0.4f64.sin(), 0.0, 0.4f64.cos()];
+    let v = [-(0.7f64.sin()) * 0.3f64.cos(), 0.7f64.sin() * 0.3f64.sin(), 0.7f64.cos()];
+    let mut x = [0.0; 3];
+    Parametrization::Rusinkiewicz.from_dirs(&ratbrdf::eval::Dirs { l, v }, &mut x);
+    let (ih, id, ip) = cell_of(x[0], x[1], x[2]);
+    let g = grid_point(ih, id, ip);
+    assert!(g[0] <= x[0] + 1e-12 && g[1] <= x[1] + 1e-12);
+    let got = merl.lookup(x[0], x[1], x[2]).unwrap();
+    let want = analytic(g);
+    assert!((0..3).all(|c| rel(got[c], want[c]) < 1e-14));
+    // convert to .rbdata keeps every value
+    let out = dir.path().join("s.rbdata");
+    ratbrdf::convert::convert(&path, &out, None, None).unwrap();
+    let back = read_data(&out).unwrap();
+    assert_eq!(back.x, d.x);
+    assert_eq!(back.y, d.y);
+    // MERL is read only
+    assert!(ratbrdf::convert::convert(&out, &dir.path().join("x.binary"), None, None).is_err());
+}
+
+#[test]
+fn wrong_sizes_are_errors_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("short.binary");
+    let mut bytes = encode_merl(&vec![1.0; 3 * CELLS]);
+    bytes.truncate(FILE_BYTES - 8);
+    std::fs::write(&path, &bytes).unwrap();
+    let e = read_merl(&path).unwrap_err().to_string();
+    assert!(e.contains("short.binary") && e.contains(&format!("{}", FILE_BYTES - 8)), "{e}");
+    // wrong dimensions
+    let path = dir.path().join("dims.binary");
+    let mut bytes = encode_merl(&vec![1.0; 3 * CELLS]);
+    bytes[8..12].copy_from_slice(&360i32.to_le_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let e = read_data(&path).unwrap_err().to_string();
+    assert!(e.contains("dims.binary") && e.contains("90 x 90 x 360") && e.contains("expected 90 x 90 x 180"), "{e}");
+    // too long
+    let path = dir.path().join("long.binary");
+    let mut bytes = encode_merl(&vec![1.0; 3 * CELLS]);
+    bytes.extend_from_slice(&[0; 8]);
+    std::fs::write(&path, &bytes).unwrap();
+    assert!(read_merl(&path).unwrap_err().to_string().contains("long.binary"));
+    // empty file, missing file
+    let path = dir.path().join("empty.binary");
+    std::fs::write(&path, b"").unwrap();
+    assert!(read_merl(&path).unwrap_err().to_string().contains("empty.binary"));
+    assert!(read_merl(&dir.path().join("none.binary")).unwrap_err().to_string().contains("none.binary"));
+    // nothing measured
+    let path = dir.path().join("blank.binary");
+    std::fs::write(&path, encode_merl(&vec![-1.0; 3 * CELLS])).unwrap();
+    assert!(read_data(&path).unwrap_err().to_string().contains("no measured cell"));
+}
