@@ -429,3 +429,18 @@ fn cli_writes_file_and_rejects_bad_input() {
     let st = Command::new(env!("CARGO_BIN_EXE_ratbrdf")).args(["export", model.to_str().unwrap()]).output().unwrap();
     assert!(!st.status.success());
 }
+
+/// The 100-coefficient model fitted to the yellow dense file at the paper's
+/// tolerance (docs/examples) exports to GLSL and WGSL that validate, and the
+/// f32 path stays close to the f64 evaluator.
+#[test]
+fn yellow_dense_model_exports_and_validates() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/examples/yellow-dense-back-dt0.5-N100.json");
+    let m = ratbrdf::models::load(&p).unwrap();
+    assert_eq!(m.channels[0].coeff_count(), 100);
+    check_glsl(&export(&m, ShaderLang::Glsl, None));
+    check_wgsl(&export(&m, ShaderLang::Wgsl, None));
+    let worst = max_rel_error(&m, &[0], 1000, 7);
+    eprintln!("yellow dense N = 100: max relative difference f32 vs f64: {worst:.3e}");
+    assert!(worst < 1e-2, "max relative difference {worst:e}");
+}
