@@ -2,6 +2,7 @@
 //! configurations (bases, parametrizations, separable or not), written as
 //! tables and SVG plots into a directory (see `docs/report.md`).
 
+use crate::cli_args::{BasisArg, ParamArg};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
 use ratbrdf::report::{self, Config, ConfigRun, FitOptions, ReportProgress};
@@ -9,44 +10,6 @@ use ratbrdf::search::ProgressEvent;
 use ratbrdf::{Basis, Parametrization};
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-/// Bases offered by `--bases`.
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum BasisArg {
-    Chebyshev,
-    Legendre,
-    Monomial,
-}
-
-impl From<BasisArg> for Basis {
-    fn from(b: BasisArg) -> Self {
-        match b {
-            BasisArg::Chebyshev => Basis::Chebyshev,
-            BasisArg::Legendre => Basis::Legendre,
-            BasisArg::Monomial => Basis::Monomial,
-        }
-    }
-}
-
-/// Parametrizations offered by `--params`.
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum ParamArg {
-    Back,
-    LightView,
-    Native,
-    Rusinkiewicz,
-}
-
-impl From<ParamArg> for Parametrization {
-    fn from(p: ParamArg) -> Self {
-        match p {
-            ParamArg::Back => Parametrization::Back,
-            ParamArg::LightView => Parametrization::LightView,
-            ParamArg::Native => Parametrization::Native,
-            ParamArg::Rusinkiewicz => Parametrization::Rusinkiewicz,
-        }
-    }
-}
 
 /// `--separable`: which variants to fit.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]

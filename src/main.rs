@@ -1,16 +1,19 @@
 //! `ratbrdf`: a thin command line over the library. One verb per job.
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use ratbrdf::data::Dataset;
 use ratbrdf::search::{ProgressEvent, Verification};
 use ratbrdf::{
-    models, Basis, ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, Parametrization, Prefactor, Progress,
-    QpSettings, SearchMode, SizeVerdict, ToleranceKind,
+    models, ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, Parametrization, Progress, QpSettings,
+    SearchMode, SizeVerdict, ToleranceKind,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use cli_args::{BasisArg, ObjectiveArg, ParamArg, PrefactorArg};
+
+mod cli_args;
 mod cmd_compare;
 mod cmd_convert;
 mod cmd_export;
@@ -46,65 +49,6 @@ enum Cmd {
     Compare(cmd_compare::Args),
     /// Moment analysis of the lobe per incidence (Figure 6 of the paper).
     Moments(cmd_moments::Args),
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum ParamArg {
-    Back,
-    LightView,
-    Native,
-    Rusinkiewicz,
-}
-
-impl From<ParamArg> for Parametrization {
-    fn from(p: ParamArg) -> Self {
-        match p {
-            ParamArg::Back => Parametrization::Back,
-            ParamArg::LightView => Parametrization::LightView,
-            ParamArg::Native => Parametrization::Native,
-            ParamArg::Rusinkiewicz => Parametrization::Rusinkiewicz,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum BasisArg {
-    Chebyshev,
-    Legendre,
-    Monomial,
-}
-
-impl From<BasisArg> for Basis {
-    fn from(b: BasisArg) -> Self {
-        match b {
-            BasisArg::Chebyshev => Basis::Chebyshev,
-            BasisArg::Legendre => Basis::Legendre,
-            BasisArg::Monomial => Basis::Monomial,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum PrefactorArg {
-    None,
-    CosV,
-    CosLCosV,
-}
-
-impl From<PrefactorArg> for Prefactor {
-    fn from(p: PrefactorArg) -> Self {
-        match p {
-            PrefactorArg::None => Prefactor::None,
-            PrefactorArg::CosV => Prefactor::CosV,
-            PrefactorArg::CosLCosV => Prefactor::CosLCosV,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum ObjectiveArg {
-    MaxMargin,
-    MinNorm,
 }
 
 #[derive(Args, Clone)]
