@@ -18,6 +18,38 @@ fn settings(mode: SearchMode) -> FitSettings {
     s
 }
 
+/// QP assembly: the design matrices every QP's rows are cut from (basis at
+/// every sample and pole-grid point), for 99 terms on the sparse retro half.
+fn assembly(c: &mut Criterion) {
+    let data = bundled();
+    let s = settings(SearchMode::MinCoeffs);
+    let sel = ratbrdf::search::select(&data, &s).unwrap();
+    let caps = [2, 31, 31];
+    let indices = ratbrdf::eval::basis::multi_indices(3, &caps, false, 99).unwrap();
+    let y: Vec<f64> = (0..sel.data.len()).map(|i| sel.data.yi(i, 0)).collect();
+    let lo: Vec<f64> = y.iter().map(|v| (v - 0.5f64).max(0.0)).collect();
+    let hi: Vec<f64> = y.iter().map(|v| v + 0.5).collect();
+    let mut g = c.benchmark_group("assembly");
+    g.sample_size(20);
+    g.bench_function("Prepared::new, 2644 samples x 99 terms + pole grids", |b| {
+        b.iter(|| {
+            black_box(ratbrdf::fit::Prepared::new(
+                s.parametrization,
+                s.basis,
+                s.prefactor,
+                sel.data.x.clone(),
+                y.clone(),
+                lo.clone(),
+                hi.clone(),
+                caps.to_vec(),
+                indices.clone(),
+                &s.qp,
+            ))
+        })
+    });
+    g.finish();
+}
+
 fn fixed_split(c: &mut Criterion) {
     let data = bundled();
     let s = settings(SearchMode::Split(17, 31));
@@ -73,5 +105,5 @@ fn evaluation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, fixed_split, full_search, evaluation);
+criterion_group!(benches, assembly, fixed_split, full_search, evaluation);
 criterion_main!(benches);

@@ -48,6 +48,16 @@ pub const POLE_MARGIN: f64 = 1.0;
 /// six orders of magnitude above double rounding of a 100-term sum.
 pub const POLE_MIN_REL: f64 = 1e-9;
 
+/// Largest accepted evaluation condition number of a fit (see
+/// [`SplitResult::eval_condition`]): the factor by which the P and Q sums
+/// amplify rounding into `f`, relative to `max(|f|, segment width)`. At
+/// 1e10, double precision (1.1e-16 per operation) still leaves about six
+/// significant digits of the segment's room; beyond it a fit that passes
+/// verification here could fail under another evaluation order, FMA use or
+/// an `f32` shader. Such fits get [`SplitStatus::IllConditioned`] (high
+/// monomial degrees are the usual cause).
+pub const MAX_EVAL_CONDITION: f64 = 1e10;
+
 /// Grid points that fail the check and join the pole rows per round.
 const POLE_BATCH: usize = 64;
 
@@ -247,6 +257,9 @@ pub enum SplitStatus {
     /// Every sample fits, but `Q > 0` on the whole box could not be proven
     /// within the certificate's budget.
     PoleUnproven,
+    /// Every sample fits and `Q > 0` is proven, but evaluating the fit
+    /// amplifies rounding beyond [`MAX_EVAL_CONDITION`]: not trustworthy.
+    IllConditioned,
 }
 
 impl SplitStatus {
@@ -281,6 +294,11 @@ pub struct SplitResult {
     pub l2: f64,
     /// Smallest `Q / sum|b|` on the verification grid (feasible fits).
     pub q_min_rel: f64,
+    /// Evaluation condition number at the samples:
+    /// `max_i (|c_i| sum_k |a_k B_ik| + |f_i| sum_k |b_k B_ik|) / (|Q_i| max(|f_i|, hi_i - lo_i))`,
+    /// the amplification of rounding in the sums into `f`, relative to
+    /// `max(|f|, segment width)` (checked fits, else NaN).
+    pub eval_condition: f64,
     /// QPs solved (including max-margin second opinions).
     pub qps: usize,
     /// Interior-point iterations in all.
@@ -308,6 +326,7 @@ impl SplitResult {
             linf: f64::NAN,
             l2: f64::NAN,
             q_min_rel: f64::NAN,
+            eval_condition: f64::NAN,
             qps: 0,
             iterations: 0,
             rounds: 0,
@@ -328,6 +347,7 @@ struct Check {
     linf: f64,
     l2: f64,
     q_min_rel: f64,
+    eval_condition: f64,
 }
 
 fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
@@ -337,9 +357,15 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
     let mut violations = vec![];
     let mut sum2 = 0.0;
     let mut linf: f64 = 0.0;
+    let mut cond: f64 = 0.0;
     for i in 0..n {
         let (p, q) = prep.parts(i, a, b);
         let f = p / q;
+        let row = &prep.design[i * k..(i + 1) * k];
+        let pa: f64 = a.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
+        let qa: f64 = b.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
+        let scale = f.abs().max(prep.hi[i] - prep.lo[i]).max(f64::MIN_POSITIVE);
+        cond = cond.max((prep.c[i].abs() * pa + f.abs() * qa) / (q.abs() * scale));
         let ok_q = q > 0.0;
         // Ordering key only: violation of the row over a bound of its norm.
         if !ok_q || f > prep.hi[i] {
@@ -366,7 +392,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
             grid_violations.push((rel, g));
         }
     }
-    Check { violations, grid_violations, linf, l2: (sum2 / n as f64).sqrt(), q_min_rel }
+    Check { violations, grid_violations, linf, l2: (sum2 / n as f64).sqrt(), q_min_rel, eval_condition: cond }
 }
 
 /// Deadline of a whole search, checked between rounds.
@@ -519,7 +545,12 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
         }
         if check.violations.is_empty() && check.grid_violations.is_empty() {
             let c = check;
-            result.status = SplitStatus::Feasible;
+            result.eval_condition = c.eval_condition;
+            result.status = if c.eval_condition <= MAX_EVAL_CONDITION {
+                SplitStatus::Feasible
+            } else {
+                SplitStatus::IllConditioned
+            };
             result.linf = c.linf;
             result.l2 = c.l2;
             result.q_min_rel = c.q_min_rel;
@@ -567,4 +598,39 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
     result.active_rows = rows.len();
     result.seconds = start.elapsed().as_secs_f64();
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ratbrdf_eval::basis::multi_indices;
+
+    fn prepared() -> Prepared {
+        // Samples along the second axis near u = 1, where B_1 = u ~ 1.
+        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
+        let y = vec![1.0; 20];
+        let lo = vec![0.5; 20];
+        let hi = vec![1.5; 20];
+        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
+        let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
+        Prepared::new(Parametrization::Native, Basis::Monomial, Prefactor::None, x, y, lo, hi, vec![0, 4, 0], idx, &qs)
+    }
+
+    #[test]
+    fn condition_of_a_benign_point_is_small() {
+        let p = prepared();
+        // P = 1, Q = 1.
+        let c = check_point(&p, &[1.0, 0.0, 1.0], 2);
+        assert!(c.violations.is_empty());
+        assert!(c.eval_condition <= 2.0 + 1e-12, "{}", c.eval_condition);
+    }
+
+    #[test]
+    fn cancelling_coefficients_are_ill_conditioned() {
+        let p = prepared();
+        // P = 1e12 (1 - u) + u ~ 1 near u = 1: huge terms cancelling.
+        let a = [1e12, -1e12 + 1.0];
+        let c = check_point(&p, &[a[0], a[1], 1.0], 2);
+        assert!(c.eval_condition > MAX_EVAL_CONDITION, "{}", c.eval_condition);
+    }
 }

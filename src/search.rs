@@ -537,6 +537,21 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
             }
         }
         let best = best_size.and_then(|i| sizes[i].best().cloned());
+        let ill: Vec<String> = sizes
+            .iter()
+            .flat_map(|sz| &sz.splits)
+            .filter(|s| s.status == SplitStatus::IllConditioned)
+            .map(|s| format!("{}/{} ({:.1e})", s.np, s.nq, s.eval_condition))
+            .collect();
+        if !ill.is_empty() {
+            notes.push(format!(
+                "{} split(s) fitted every sample but were rejected as ill-conditioned (evaluation condition above {:.0e}): {}{}",
+                ill.len(),
+                crate::fit::MAX_EVAL_CONDITION,
+                ill.iter().take(8).cloned().collect::<Vec<_>>().join(", "),
+                if settings.basis == ratbrdf_eval::Basis::Monomial { "; the Chebyshev basis is far better conditioned" } else { "" }
+            ));
+        }
         if deadline.passed() {
             notes.push(match &best {
                 Some(b) => format!(
