@@ -87,7 +87,7 @@ fn evaluation(c: &mut Criterion) {
     let dirs: Vec<([f64; 3], [f64; 3])> = (0..n)
         .map(|i| {
             let t = i as f64 / n as f64;
-            let (tl, tv, p) = (0.2 + 0.8 * t, 1.2 * ((7.0 * t) % 1.0), 6.28 * ((13.0 * t) % 1.0));
+            let (tl, tv, p) = (0.2 + 0.8 * t, 1.2 * ((7.0 * t) % 1.0), std::f64::consts::TAU * ((13.0 * t) % 1.0));
             ([tl.sin(), 0.0, tl.cos()], [tv.sin() * p.cos(), tv.sin() * p.sin(), tv.cos()])
         })
         .collect();

@@ -196,8 +196,7 @@ pub fn certify(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity 
             for (flat, a) in vals.iter().enumerate().skip(1) {
                 rest += a.abs();
                 let mut r = flat;
-                for cj in contrib.iter_mut().take(dim).enumerate().map(|(j, cj)| (j, cj)) {
-                    let (j, cj) = cj;
+                for (j, cj) in contrib.iter_mut().take(dim).enumerate() {
                     if r % shape[j] != 0 {
                         *cj += a.abs();
                     }

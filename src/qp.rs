@@ -213,7 +213,7 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
     tri.add_triplet(m0 + 2 * n, n, 1.0);
     let a = to_clarabel(tri);
     let mut b = vec![0.0; m0];
-    b.extend(std::iter::repeat(1.0).take(2 * n + 1));
+    b.extend(std::iter::repeat_n(1.0, 2 * n + 1));
     let p = identity_upper(n + 1, |_| 0.0);
     let mut q = vec![0.0; n + 1];
     q[n] = -1.0;

@@ -51,6 +51,7 @@ pub fn group_incidences(theta_l: &[f64]) -> Vec<(f64, Vec<usize>)> {
 #[cfg(test)]
 mod tests {
     #[test]
+    #[allow(clippy::approx_constant, reason = "incidences as the data files round them (60 degrees to 8 digits)")]
     fn incidences_are_grouped() {
         let t = [0.5, 0.26179939, 0.5 + 1e-9, 1.04719755, 0.26179938];
         let g = super::group_incidences(&t);

@@ -736,7 +736,7 @@ mod tests {
             assert!((erf(x) - want).abs() < 1e-14, "erf({x}) = {}", erf(x));
         }
         assert!((erfc(3.0) / 2.209049699858544e-05 - 1.0).abs() < 1e-12);
-        assert!((erfc(5.0) / 1.5374597944280349e-12 - 1.0).abs() < 1e-12);
+        assert!((erfc(5.0) / 1.537_459_794_428_035e-12 - 1.0).abs() < 1e-12);
         assert_eq!(smith_g1(1.0, 0.3).0, 1.0);
         assert_eq!(smith_g1(0.0, 0.3).0, 0.0);
         let (a, b) = (smith_g1(0.5, 0.3).0, smith_g1(0.5, 0.6).0);

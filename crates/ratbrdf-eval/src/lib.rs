@@ -15,6 +15,9 @@
 //! # let _ = fr; Ok(()) }
 //! ```
 #![warn(missing_docs)]
+// `!(x >= t)` is used on purpose throughout: it is true for NaN, so a NaN
+// value fails a check instead of passing it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod basis;
 pub mod format;

@@ -337,9 +337,9 @@ struct ChannelTerms {
 
 #[inline]
 fn term(t: &Tables, k: &[u8; MAX_DIM], dim: usize) -> f64 {
-    let mut v = t.t[0][k[0] as usize];
-    for j in 1..dim {
-        v *= t.t[j][k[j] as usize];
+    let mut v = 1.0;
+    for (row, &kj) in t.t.iter().zip(k).take(dim) {
+        v *= row[kj as usize];
     }
     v
 }
