@@ -128,3 +128,41 @@ fn wrong_sizes_are_errors_naming_the_file() {
     std::fs::write(&path, encode_merl(&vec![-1.0; 3 * CELLS])).unwrap();
     assert!(read_data(&path).unwrap_err().to_string().contains("no measured cell"));
 }
+
+/// A synthetic MERL file fits with all three channels: every 997th measured
+/// cell, Rusinkiewicz parametrization, 10% relative tolerance (the blue
+/// channel has kinks, |cos| and |sin|, which cost coefficients); the model has
+/// channels r, g, b and passes the independent verification.
+#[test]
+fn synthetic_merl_fits_three_channels() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synthetic.binary");
+    write_synthetic(&path);
+    let all = read_data(&path).unwrap();
+    let data = all.filter(|i| i % 997 == 0);
+    assert!(data.len() > 1000, "{}", data.len());
+    let mut s = ratbrdf::FitSettings {
+        parametrization: Parametrization::Rusinkiewicz,
+        prefactor: ratbrdf::Prefactor::None,
+        max_coeffs: 60,
+        ..ratbrdf::FitSettings::default()
+    };
+    s.tolerance.kind = ratbrdf::ToleranceKind::Relative;
+    s.tolerance.dt = 0.1;
+    let r = ratbrdf::fit(&data, &s, &ratbrdf::NoProgress).unwrap();
+    let m = r
+        .model
+        .as_ref()
+        .unwrap_or_else(|| panic!("no model: {:?}", r.channels.iter().map(|c| c.status).collect::<Vec<_>>()));
+    let names: Vec<&str> = m.channels.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["r", "g", "b"]);
+    let v = r.verification.unwrap();
+    assert_eq!(v.outside, 0);
+    assert!(v.positivity.iter().all(|p| p.is_proven()));
+    eprintln!(
+        "synthetic MERL, {} samples: coefficients {:?}, L2 {:?}",
+        data.len(),
+        m.channels.iter().map(|c| c.coeff_count()).collect::<Vec<_>>(),
+        v.l2
+    );
+}
