@@ -277,10 +277,8 @@ fn segments(sel: &Dataset, c: usize, s: &FitSettings, dt: f64) -> (Vec<f64>, Vec
     let tol = crate::settings::Tolerance { dt, ..s.tolerance.clone() };
     for i in 0..n {
         let [l, h] = match (&sel.bounds, s.tolerance.use_file_intervals) {
-            (Some(b), true) => {
-                let [l, h] = b[i * sel.nout + c];
-                [if s.tolerance.positive { l.max(0.0) } else { l }, h]
-            }
+            // Intervals stored in the file are used as they are.
+            (Some(b), true) => b[i * sel.nout + c],
             _ => tol.segment(sel.yi(i, c)),
         };
         lo.push(l);

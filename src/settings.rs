@@ -29,7 +29,8 @@ pub struct Tolerance {
     /// Default: true (a BRDF is non-negative).
     pub positive: bool,
     /// Use intervals stored in the data file (`#VS 1|2`) as they are, when
-    /// present. Default: true.
+    /// present (neither `dt`, `dt_max` nor the positive clamp applies to
+    /// them). Default: true.
     pub use_file_intervals: bool,
 }
 
