@@ -440,7 +440,7 @@ fn no_pole_between_incidences() {
 /// As [`no_pole_between_incidences`] at one split, `Split(5, 25)` with
 /// absolute 0.1 (0.2 s): expected pole-free on the 41^3 grid.
 ///
-/// Observed: `Q < 0` at 5 grid points around `u = (0.5, 0.75, 0)` (min
+/// Before the positivity certificate (`ratbrdf::poles`), the engine returned `Q < 0` at 5 grid points around `u = (0.5, 0.75, 0)` (min
 /// `Q / sum|b|` about -2.5e-4; the engine's own grid minimum is +2.9e-5), i.e.
 /// `tl` = 49 degrees, `tv cos dphi` = 0.98, `tv sin dphi` = 0: inside the
 /// sampled view range, next to the retro peak, between two incidences.
