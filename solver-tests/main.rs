@@ -423,7 +423,7 @@ fn assert_pole_free_41(rep: &ratbrdf::FitReport) {
 /// best by L2). Expected: the returned model is verified and `Q > 0` at
 /// every point of an independent uniform 41^3 grid over the domain box.
 ///
-/// Observed: the engine returns split 3/32 (its own check: min `Q / sum|b|`
+/// Before the positivity certificate, the engine returned split 3/32 (its own check: min `Q / sum|b|`
 /// of about +1e-4 on the 25^3 grid) with `Q / sum|b|` of about -2e-4 at
 /// `u = (0.75, 1, 0)`, i.e. `tl` = 54 degrees, between the 30 and 60 degree
 /// incidences, at the edge of the sampled views (`tv cos dphi = 1.3`).
@@ -580,7 +580,7 @@ fn witness_16_16() -> (f64, f64) {
 /// feasible. Expected: the engine does not certify it infeasible (feasible,
 /// or at worst undecided).
 ///
-/// Observed: `Infeasible`, and a MinCoeffs search up to 32 at this
+/// Before margins were scaled by segment width, this was `Infeasible`, and a MinCoeffs search up to 32 at this
 /// tolerance reports every size certified infeasible (status no-fit). The
 /// max-margin certificate (`qp::decide`) declares infeasible whenever
 /// `t* <= MIN_FEASIBLE_MARGIN = 1e-9`, an absolute threshold, while `t*`
