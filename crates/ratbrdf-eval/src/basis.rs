@@ -80,22 +80,32 @@ impl Basis {
             return;
         }
         out[1] = u;
+        // Running values instead of re-reading `out`: same operations, no
+        // store-to-load round trip per step.
         match self {
             Basis::Chebyshev => {
+                let (mut a, mut b) = (1.0, u);
                 let two_u = 2.0 * u;
-                for k in 2..n {
-                    out[k] = two_u * out[k - 1] - out[k - 2];
+                for o in &mut out[2..] {
+                    let c = two_u * b - a;
+                    *o = c;
+                    (a, b) = (b, c);
                 }
             }
             Basis::Legendre => {
-                for k in 2..n {
+                let (mut a, mut b) = (1.0, u);
+                for (k, o) in out.iter_mut().enumerate().skip(2) {
                     let kf = k as f64;
-                    out[k] = ((2.0 * kf - 1.0) * u * out[k - 1] - (kf - 1.0) * out[k - 2]) / kf;
+                    let c = ((2.0 * kf - 1.0) * u * b - (kf - 1.0) * a) / kf;
+                    *o = c;
+                    (a, b) = (b, c);
                 }
             }
             Basis::Monomial => {
-                for k in 2..n {
-                    out[k] = u * out[k - 1];
+                let mut b = u;
+                for o in &mut out[2..] {
+                    b *= u;
+                    *o = b;
                 }
             }
         }

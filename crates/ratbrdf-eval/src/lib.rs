@@ -21,6 +21,8 @@
 
 pub mod basis;
 pub mod format;
+mod lanes;
+mod math;
 pub mod model;
 pub mod pack;
 pub mod param;

@@ -29,6 +29,9 @@
 //! from the surface. Directions below the surface give 0.
 
 use crate::basis::{max_degrees, Basis, Tables, MAX_DEGREE, MAX_DIM};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::{AvxProof, W4Avx};
+use crate::lanes::{Lane, W4, W8};
 use crate::param::{Dirs, Parametrization};
 use serde::{Deserialize, Serialize};
 
@@ -108,12 +111,13 @@ pub struct DomainMap {
 
 impl DomainMap {
     /// Maps `x` into `u` (clamped to `[-1, 1]`). A degenerate axis
-    /// (`max == min`) maps to 0.
+    /// (`max == min`) maps to 0. Computed as `(x - min) * (2 / w) - 1`
+    /// (`w = max - min`), the same operations as the [`Evaluator`]'s.
     #[inline]
     pub fn to_unit(&self, x: &[f64], u: &mut [f64]) {
         for j in 0..u.len() {
-            let w = self.max[j] - self.min[j];
-            u[j] = if w > 0.0 { (2.0 * (x[j] - self.min[j]) / w - 1.0).clamp(-1.0, 1.0) } else { 0.0 };
+            let (scale, shift) = axis_map(self.min[j], self.max[j]);
+            u[j] = ((x[j] - self.min[j]) * scale + shift).clamp(-1.0, 1.0);
         }
     }
 
@@ -122,6 +126,17 @@ impl DomainMap {
         for j in 0..x.len() {
             x[j] = self.min[j] + 0.5 * (u[j] + 1.0) * (self.max[j] - self.min[j]);
         }
+    }
+}
+
+/// `(scale, shift)` of one axis of a [`DomainMap`]: `u = (x - min) * scale + shift`.
+#[inline]
+fn axis_map(min: f64, max: f64) -> (f64, f64) {
+    let w = max - min;
+    if w > 0.0 {
+        (2.0 / w, -1.0)
+    } else {
+        (0.0, 0.0)
     }
 }
 
@@ -269,31 +284,10 @@ impl Model {
         Ok(())
     }
 
-    /// Builds a reusable evaluator (precomputes degrees and flattened terms).
+    /// Builds a reusable evaluator (precomputes the basis table layout, the
+    /// flattened terms and the domain map; see [`Evaluator`]).
     pub fn evaluator(&self) -> Evaluator<'_> {
-        let dim = self.dim();
-        let terms = self
-            .channels
-            .iter()
-            .map(|c| {
-                let (long, short) = if c.p.indices.len() >= c.q.indices.len() { (&c.p, &c.q) } else { (&c.q, &c.p) };
-                let shared = long.indices.starts_with(&short.indices);
-                let flat = |poly: &Poly| -> Vec<[u8; MAX_DIM]> {
-                    poly.indices
-                        .iter()
-                        .map(|k| {
-                            let mut f = [0u8; MAX_DIM];
-                            for j in 0..dim {
-                                f[j] = k[j] as u8;
-                            }
-                            f
-                        })
-                        .collect()
-                };
-                ChannelTerms { shared, long: flat(long), p: flat(&c.p), q: flat(&c.q) }
-            })
-            .collect();
-        Evaluator { model: self, degrees: self.degrees(), terms }
+        Evaluator::new(self)
     }
 
     /// Value of channel `ch` at coordinates `x` of the model's parametrization.
@@ -314,37 +308,280 @@ impl Model {
 
 /// A model ready for repeated evaluation: zero allocation per call, `Send + Sync`.
 ///
-/// The 1-D basis tables are computed once per point and shared by `P` and
-/// `Q`; when one polynomial's terms are a prefix of the other's (always the
-/// case for fitted models), each tensor term is also computed once for both.
+/// Built once per model ([`Model::evaluator`]); it precomputes what every
+/// call would otherwise redo:
+///
+/// * the domain map as `u_j = (x_j - min_j) s_j - 1` with `s_j = 2 / w_j`;
+/// * the row lengths of the 1-D basis tables: per point, each dimension gets
+///   a row `p_0(u_j) .. p_{R-1}(u_j)` filled by the recurrences of
+///   [`Basis::eval_1d`], on the stack, of a compile-time length chosen per
+///   model (4 entries for the incidence angle and 8 for the other two
+///   coordinates of a 48-coefficient fit), so the rows are built in
+///   registers without a loop or a memset;
+/// * per channel, the union of `P`'s and `Q`'s multi-indices with the
+///   coefficient pair `(a_k, b_k)` of each (0 where a polynomial lacks the
+///   term). A fitted model's `P` and `Q` use prefixes of one term order, so
+///   the union is the longer list and every tensor term
+///   `prod_j p_{k_j}(u_j)` is computed once for both polynomials. Terms are
+///   grouped by their first-dimension degree (sum factorisation), and
+///   taken two at a time so that the chain of dependent additions is one per
+///   pair.
+///
+/// # Single calls and batches
+/// [`Evaluator::eval`] maps one direction pair; [`Evaluator::eval_batch`]
+/// maps eight pairs at a time in SIMD lanes (two 256-bit AVX registers per
+/// value on x86-64 CPUs that have AVX, detected at run time; two pairs of
+/// SSE2 registers otherwise) and is the fast way to evaluate many pairs
+/// (about 3x the throughput of single calls; figures in docs/benchmarks.md).
+/// Both run the same code, generic over the lane type, with the same IEEE
+/// operations in the same order (no fused multiply-add): a batch returns
+/// bit for bit what single calls return, on every platform. The direction
+/// map has a fast form for ordinary inputs and a careful form for the rest
+/// (non-unit or extreme lengths, underflowing planar components); inputs
+/// take the same form in both.
+///
+/// The fitting engine verifies its models through this same evaluator
+/// ([`Evaluator::parts_coords`]), so what was verified is what renderers get.
 #[derive(Clone, Debug)]
 pub struct Evaluator<'a> {
     model: &'a Model,
-    degrees: Vec<usize>,
-    terms: Vec<ChannelTerms>,
+    dim: usize,
+    /// Per dimension: `(min, scale, shift)` of the domain map.
+    axes: [(f64, f64, f64); MAX_DIM],
+    /// Row length class of the basis tables.
+    rows: RowLen,
+    channels: Vec<ChannelTerms>,
 }
 
-/// Multi-indices of one channel, flattened (degrees fit in `u8`: at most
-/// [`MAX_DEGREE`]).
+/// Lengths of the basis rows, chosen per model among a few compile-time
+/// sizes: rows of compile-time length are built in registers without a
+/// loop or a memset, and entries beyond a dimension's degree (computed,
+/// never read) cost less than a variable length would.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RowLen {
+    /// 3-D: first dimension (the incidence angle) 4 entries, the two others 8
+    /// (degrees up to 3 and 7: a 48-coefficient fit has 2, 4, 4).
+    R4x8,
+    /// 3-D: 4 and 16 entries.
+    R4x16,
+    /// 3-D: any degrees (32 entries each).
+    R32x32,
+    /// Any dimension: 32 entries per row.
+    Any,
+}
+
+impl RowLen {
+    fn for_degrees(dim: usize, d: &[usize]) -> RowLen {
+        if dim != 3 {
+            return RowLen::Any;
+        }
+        let inner = d[1].max(d[2]);
+        match (d[0], inner) {
+            (0..=3, 0..=7) => RowLen::R4x8,
+            (0..=3, 0..=15) => RowLen::R4x16,
+            _ => RowLen::R32x32,
+        }
+    }
+}
+
+/// Row length for any degree: `MAX_DEGREE + 1`.
+const LONG_ROW: usize = MAX_DEGREE + 1;
+
+/// One channel's terms, flattened for evaluation and grouped by their
+/// degree in the first dimension (sum factorisation):
+/// `P = sum_{k_0} p_{k_0}(u_0) sum_{k : k_0} a_k prod_{j >= 1} p_{k_j}(u_j)`, which
+/// saves one multiplication per term (the first dimension is the incidence
+/// angle, of degree 2 or so: two or three groups).
 #[derive(Clone, Debug)]
 struct ChannelTerms {
-    /// P's and Q's terms are prefixes of `long`.
-    shared: bool,
-    long: Vec<[u8; MAX_DIM]>,
-    p: Vec<[u8; MAX_DIM]>,
-    q: Vec<[u8; MAX_DIM]>,
+    /// Per group: its first-dimension degree, and the end of its terms in
+    /// `degrees` / `coeffs` (groups are consecutive).
+    groups: Vec<(u8, usize)>,
+    /// Per term, the degree in each dimension after the first (at most
+    /// [`MAX_DEGREE`], so fits in `u8`); padded to 8 bytes.
+    degrees: Vec<[u8; 8]>,
+    /// Per term, `(a_k, b_k)`: numerator and denominator coefficient.
+    coeffs: Vec<[f64; 2]>,
 }
 
-#[inline]
-fn term(t: &Tables, k: &[u8; MAX_DIM], dim: usize) -> f64 {
-    let mut v = 1.0;
-    for (row, &kj) in t.t.iter().zip(k).take(dim) {
-        v *= row[kj as usize];
+impl ChannelTerms {
+    fn new(c: &Channel) -> ChannelTerms {
+        // Union of the two index lists: the longer one when the other is its
+        // prefix (every fitted model), else P's terms then Q's others.
+        let (p, q) = (&c.p.indices, &c.q.indices);
+        let mut union: Vec<&Vec<u32>> = if q.starts_with(p) { q.iter().collect() } else { p.iter().collect() };
+        if !q.starts_with(p) && !p.starts_with(q) {
+            let known: std::collections::HashSet<&Vec<u32>> = p.iter().collect();
+            union.extend(q.iter().filter(|k| !known.contains(k)));
+        }
+        let position: std::collections::HashMap<&Vec<u32>, usize> =
+            union.iter().enumerate().map(|(i, k)| (*k, i)).collect();
+        let mut coeffs = vec![[0.0; 2]; union.len()];
+        for (side, poly) in [&c.p, &c.q].into_iter().enumerate() {
+            for (k, &a) in poly.indices.iter().zip(&poly.coeffs) {
+                // A repeated multi-index adds up, as in `Poly::eval_tables`.
+                coeffs[position[k]][side] += a;
+            }
+        }
+        let degree = |k: &[u32], j: usize| k.get(j).map_or(0, |&d| d.min(MAX_DEGREE as u32) as u8);
+        // Stable sort by first-dimension degree: each group keeps the term order.
+        let mut order: Vec<usize> = (0..union.len()).collect();
+        order.sort_by_key(|&i| degree(union[i], 0));
+        let mut groups: Vec<(u8, usize)> = vec![];
+        for (n, &i) in order.iter().enumerate() {
+            let k0 = degree(union[i], 0);
+            match groups.last_mut() {
+                Some((g, end)) if *g == k0 => *end = n + 1,
+                _ => groups.push((k0, n + 1)),
+            }
+        }
+        let degrees = order.iter().map(|&i| std::array::from_fn(|j| degree(union[i], j + 1))).collect();
+        let coeffs = order.iter().map(|&i| coeffs[i]).collect();
+        ChannelTerms { groups, degrees, coeffs }
     }
-    v
+}
+
+/// Index `k` into a row of length `R`: masked when `R` is a power of two,
+/// clamped otherwise (either way in range, so no bounds check; terms never
+/// ask beyond their row, whose length covers the model's degrees).
+#[inline(always)]
+fn at<const R: usize>(k: u8) -> usize {
+    if R.is_power_of_two() {
+        k as usize & (R - 1)
+    } else {
+        (k as usize).min(R - 1)
+    }
+}
+
+/// Basis rows of one point set, as [`sum_terms`] reads them.
+trait Rows<T> {
+    /// The first-dimension factor `p_{k_0}(u_0)`.
+    fn first(&self, k0: u8) -> T;
+    /// The product of a term's factors after the first dimension.
+    fn inner(&self, k: &[u8; 8]) -> T;
+}
+
+/// 3-D rows: `R0` entries for the first dimension, `R` for the other two.
+struct Rows3<T, const R0: usize, const R: usize>([T; R0], [T; R], [T; R]);
+
+impl<T: Lane, const R0: usize, const R: usize> Rows<T> for Rows3<T, R0, R> {
+    #[inline(always)]
+    fn first(&self, k0: u8) -> T {
+        self.0[at::<R0>(k0)]
+    }
+    #[inline(always)]
+    fn inner(&self, k: &[u8; 8]) -> T {
+        self.1[at::<R>(k[0])] * self.2[at::<R>(k[1])]
+    }
+}
+
+/// Rows of any dimension (up to [`MAX_DIM`]), full length.
+struct RowsAny<T> {
+    rows: [[T; LONG_ROW]; MAX_DIM],
+    dim: usize,
+}
+
+impl<T: Lane> Rows<T> for RowsAny<T> {
+    #[inline(always)]
+    fn first(&self, k0: u8) -> T {
+        self.rows[0][at::<LONG_ROW>(k0)]
+    }
+    #[inline(always)]
+    fn inner(&self, k: &[u8; 8]) -> T {
+        let inner_dims = self.dim.saturating_sub(1).max(1);
+        let mut v = self.rows[1][at::<LONG_ROW>(k[0])];
+        for (row, &kj) in self.rows[2..].iter().zip(&k[1..]).take(inner_dims - 1) {
+            v = v * row[at::<LONG_ROW>(kj)];
+        }
+        v
+    }
+}
+
+/// `(P, Q) = sum_k (a_k, b_k) term_k`, group by group (see [`ChannelTerms`]):
+/// `first(k_0)` is the group's first-dimension factor, `inner(k)` the
+/// product of a term's other factors. Within a group, terms are taken two
+/// at a time and their products summed first, so the chain of dependent
+/// additions is one per pair.
+#[inline(always)]
+fn sum_terms<T: Lane>(cx: T::Ctx, terms: &ChannelTerms, rows: &impl Rows<T>) -> (T, T) {
+    let z = T::splat(cx, 0.0);
+    let (mut p, mut q) = (z, z);
+    let mut start = 0;
+    for &(k0, end) in &terms.groups {
+        let (degrees, coeffs) = (&terms.degrees[start..end], &terms.coeffs[start..end]);
+        start = end;
+        let (mut sp, mut sq) = (z, z);
+        let odd = degrees.len() % 2;
+        if odd == 1 {
+            let v = rows.inner(&degrees[0]);
+            sp = v * coeffs[0][0];
+            sq = v * coeffs[0][1];
+        }
+        for (k, c) in degrees[odd..].chunks_exact(2).zip(coeffs[odd..].chunks_exact(2)) {
+            let (v0, v1) = (rows.inner(&k[0]), rows.inner(&k[1]));
+            sp = sp + (v0 * c[0][0] + v1 * c[1][0]);
+            sq = sq + (v0 * c[0][1] + v1 * c[1][1]);
+        }
+        let g = rows.first(k0);
+        p = p + g * sp;
+        q = q + g * sq;
+    }
+    (p, q)
+}
+
+/// `[p_0(u), .., p_{R-1}(u)]` lane by lane: the operations of
+/// [`Basis::eval_1d`], over a row of compile-time length (built in
+/// registers, every entry written once).
+#[inline(always)]
+fn basis_row<T: Lane, const R: usize>(basis: Basis, u: T) -> [T; R] {
+    let one = u.konst(1.0);
+    match basis {
+        Basis::Chebyshev => {
+            let mut row = [one; R];
+            row[1] = u;
+            let two_u = u * 2.0;
+            for k in 2..R {
+                row[k] = two_u * row[k - 1] - row[k - 2];
+            }
+            row
+        }
+        Basis::Legendre => {
+            let mut row = [one; R];
+            row[1] = u;
+            for k in 2..R {
+                let kf = k as f64;
+                row[k] = (u * (2.0 * kf - 1.0) * row[k - 1] - row[k - 2] * (kf - 1.0)) / kf;
+            }
+            row
+        }
+        Basis::Monomial => {
+            let mut row = [one; R];
+            row[1] = u;
+            for k in 2..R {
+                row[k] = row[k - 1] * u;
+            }
+            row
+        }
+    }
 }
 
 impl<'a> Evaluator<'a> {
+    /// Precomputes the evaluation layout of `model` (see the type's docs).
+    /// The model should have passed [`Model::check`] (decoders ensure it).
+    pub fn new(model: &'a Model) -> Evaluator<'a> {
+        let dim = model.dim().min(MAX_DIM);
+        let mut axes = [(0.0, 0.0, 0.0); MAX_DIM];
+        for (j, axis) in axes.iter_mut().enumerate().take(dim) {
+            let (lo, hi) =
+                (model.domain.min.get(j).copied().unwrap_or(0.0), model.domain.max.get(j).copied().unwrap_or(0.0));
+            let (scale, shift) = axis_map(lo, hi);
+            *axis = (lo, scale, shift);
+        }
+        let rows = RowLen::for_degrees(dim, &model.degrees());
+        let channels = model.channels.iter().map(ChannelTerms::new).collect();
+        Evaluator { model, dim, axes, rows, channels }
+    }
+
     /// The model being evaluated.
     pub fn model(&self) -> &'a Model {
         self.model
@@ -360,33 +597,52 @@ impl<'a> Evaluator<'a> {
     }
 
     /// `(P, Q)` of channel `ch` at coordinates `x` (no prefactor).
+    /// Panics if `ch` is not a channel of the model or `x` is shorter than
+    /// the model's dimension.
     #[inline]
     pub fn parts_unit(&self, ch: usize, x: &[f64]) -> (f64, f64) {
-        let dim = self.model.dim();
-        let mut u = [0.0; MAX_DIM];
-        self.model.domain.to_unit(&x[..dim], &mut u[..dim]);
-        let t = Tables::new(self.model.basis, &u[..dim], &self.degrees);
-        let c = &self.model.channels[ch];
-        let tm = &self.terms[ch];
-        let (a, b) = (&c.p.coeffs, &c.q.coeffs);
-        if tm.shared {
-            // Same summation order as Poly::eval_tables: results are identical.
-            let (mut p, mut q) = (0.0, 0.0);
-            for (k, idx) in tm.long.iter().enumerate() {
-                let v = term(&t, idx, dim);
-                if k < a.len() {
-                    p += a[k] * v;
-                }
-                if k < b.len() {
-                    q += b[k] * v;
-                }
-            }
-            (p, q)
-        } else {
-            let p: f64 = tm.p.iter().zip(a).fold(0.0, |s, (idx, c)| s + c * term(&t, idx, dim));
-            let q: f64 = tm.q.iter().zip(b).fold(0.0, |s, (idx, c)| s + c * term(&t, idx, dim));
-            (p, q)
+        let mut xl = [0.0; MAX_DIM];
+        xl[..self.dim].copy_from_slice(&x[..self.dim]);
+        self.parts_lanes::<f64>(ch, &xl)
+    }
+
+    /// `(P, Q)` of channel `ch` for the points of the lanes of `x`.
+    #[inline(always)]
+    fn parts_lanes<T: Lane>(&self, ch: usize, x: &[T; MAX_DIM]) -> (T, T) {
+        let terms = &self.channels[ch];
+        match self.rows {
+            RowLen::R4x8 => self.parts3::<T, 4, 8>(terms, x),
+            RowLen::R4x16 => self.parts3::<T, 4, 16>(terms, x),
+            RowLen::R32x32 => self.parts3::<T, LONG_ROW, LONG_ROW>(terms, x),
+            RowLen::Any => self.parts_any(terms, x),
         }
+    }
+
+    /// `u_j`, coordinate `j` mapped to `[-1, 1]`.
+    #[inline(always)]
+    fn unit<T: Lane>(&self, j: usize, x: T) -> T {
+        let (min, scale, shift) = self.axes[j];
+        ((x - min) * scale + shift).clamp(-1.0, 1.0)
+    }
+
+    /// 3-D models: rows of `R0` entries for the first dimension and `R` for the others.
+    #[inline(always)]
+    fn parts3<T: Lane, const R0: usize, const R: usize>(&self, terms: &ChannelTerms, x: &[T; MAX_DIM]) -> (T, T) {
+        let basis = self.model.basis;
+        let r0: [T; R0] = basis_row(basis, self.unit(0, x[0]));
+        let r1: [T; R] = basis_row(basis, self.unit(1, x[1]));
+        let r2: [T; R] = basis_row(basis, self.unit(2, x[2]));
+        sum_terms(x[0].ctx(), terms, &Rows3(r0, r1, r2))
+    }
+
+    /// Any dimension (the 6-D Cartesian models): full-length rows.
+    #[inline(never)]
+    fn parts_any<T: Lane>(&self, terms: &ChannelTerms, x: &[T; MAX_DIM]) -> (T, T) {
+        let mut rows = [[x[0].konst(0.0); LONG_ROW]; MAX_DIM];
+        for (j, row) in rows.iter_mut().enumerate().take(self.dim) {
+            *row = basis_row(self.model.basis, self.unit(j, x[j]));
+        }
+        sum_terms(x[0].ctx(), terms, &RowsAny { rows, dim: self.dim })
     }
 
     /// Value of channel `ch` at coordinates `x`.
@@ -396,44 +652,171 @@ impl<'a> Evaluator<'a> {
         p / q
     }
 
+    /// The fitted values `c P / Q` of `T::N` direction pairs and the cosines
+    /// of the (normalised) view directions; lanes below the surface (or with
+    /// NaN directions) are flagged off in the mask and hold no meaning.
+    #[inline(always)]
+    fn fitted_lanes<T: Lane>(&self, cx: T::Ctx, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]]) -> (T, T, T::Mask) {
+        let l: [T; 3] = [T::from_fn(cx, |i| wi[i][0]), T::from_fn(cx, |i| wi[i][1]), T::from_fn(cx, |i| wi[i][2])];
+        let v: [T; 3] = [T::from_fn(cx, |i| wo[i][0]), T::from_fn(cx, |i| wo[i][1]), T::from_fn(cx, |i| wo[i][2])];
+        let zero = T::splat(cx, 0.0);
+        // `z > 0` is false for NaN too: NaN directions count as below the surface.
+        let above = l[2].gt(zero) & v[2].gt(zero);
+        let param = self.model.parametrization;
+        let (c6, mut ln, mut vn, ok) = param.coords_lanes(l, v);
+        let mut x = [zero; MAX_DIM];
+        x.copy_from_slice(&c6);
+        if !T::all(ok | !above) {
+            // Rare lanes (non-unit or extreme inputs, degenerate planar parts): the careful path.
+            for i in 0..T::N {
+                if T::mask_lane(above, i) && !T::mask_lane(ok, i) {
+                    let (c, d) = param.coords(&Dirs { l: wi[i], v: wo[i] });
+                    for (xk, ck) in x.iter_mut().zip(c) {
+                        xk.set_lane(i, ck);
+                    }
+                    for k in 0..3 {
+                        ln[k].set_lane(i, d.l[k]);
+                        vn[k].set_lane(i, d.v[k]);
+                    }
+                }
+            }
+        }
+        let c = match self.model.prefactor {
+            Prefactor::None => T::splat(cx, 1.0),
+            Prefactor::CosV => vn[2].positive_part(),
+            Prefactor::CosLCosV => ln[2].positive_part() * vn[2].positive_part(),
+        };
+        let (p, q) = self.parts_lanes(ch, &x);
+        (c * p / q, vn[2], above)
+    }
+
+    /// `f_r` (or `f_r cos(theta_o)` when `cos_weighted`) of `T::N` pairs, 0 below the surface.
+    #[inline(always)]
+    fn eval_lanes<T: Lane>(&self, cx: T::Ctx, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], cos_weighted: bool) -> T {
+        let (f, cos_o, above) = self.fitted_lanes::<T>(cx, ch, wi, wo);
+        let g = match (self.model.output, cos_weighted) {
+            (OutputUnit::InvSteradian, false) | (OutputUnit::InvSteradianCosineFactor, true) => f,
+            (OutputUnit::InvSteradian, true) => f * cos_o,
+            (OutputUnit::InvSteradianCosineFactor, false) => f / cos_o,
+        };
+        T::select(above, g, T::splat(cx, 0.0))
+    }
+
     /// BRDF value `f_r(wi, wo)`; 0 below the surface (see the module docs
-    /// for the cosine convention).
+    /// for the cosine convention). Panics if `ch` is not a channel.
+    ///
+    /// ```
+    /// # let m = ratbrdf_eval::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference-model.rbrdf")).unwrap();
+    /// let ev = m.evaluator();
+    /// let l = [0.5f64.sin(), 0.0, 0.5f64.cos()];
+    /// let fr = ev.eval(0, l, l); // retro direction
+    /// assert!(fr > 0.0);
+    /// assert_eq!(ev.eval(0, l, [0.0, 0.0, -1.0]), 0.0); // below the surface
+    /// ```
     #[inline]
     pub fn eval(&self, ch: usize, wi: [f64; 3], wo: [f64; 3]) -> f64 {
-        if wi[2] <= 0.0 || wo[2] <= 0.0 {
-            return 0.0;
-        }
-        let d = Dirs { l: wi, v: wo };
-        let mut x = [0.0; MAX_DIM];
-        let dim = self.model.dim();
-        self.model.parametrization.from_dirs(&d, &mut x[..dim]);
-        let c = self.model.prefactor.value(&d);
-        let (p, q) = self.parts_unit(ch, &x[..dim]);
-        let f = c * p / q;
-        match self.model.output {
-            OutputUnit::InvSteradian => f,
-            OutputUnit::InvSteradianCosineFactor => f / wo[2],
-        }
+        self.eval_lanes::<f64>((), ch, &[wi], &[wo], false)
     }
 
     /// `f_r(wi, wo) * cos(theta_o)`; 0 below the surface.
     #[inline]
     pub fn eval_cos(&self, ch: usize, wi: [f64; 3], wo: [f64; 3]) -> f64 {
-        match self.model.output {
-            OutputUnit::InvSteradian => self.eval(ch, wi, wo) * wo[2],
-            OutputUnit::InvSteradianCosineFactor => {
-                if wi[2] <= 0.0 || wo[2] <= 0.0 {
-                    return 0.0;
-                }
-                self.eval(ch, wi, wo) * wo[2]
-            }
+        self.eval_lanes::<f64>((), ch, &[wi], &[wo], true)
+    }
+
+    /// Every channel at once (e.g. RGB): `out[c] = f_r` of channel `c`, with
+    /// the parametrization map computed once. `out` shorter than the channel
+    /// count receives the first channels; extra entries are left alone.
+    pub fn eval_channels(&self, wi: [f64; 3], wo: [f64; 3], out: &mut [f64]) {
+        // The map is cheap next to the polynomials of several channels; each
+        // channel goes through the single-call path so values match `eval`.
+        for (ch, o) in out.iter_mut().take(self.channels.len()).enumerate() {
+            *o = self.eval(ch, wi, wo);
         }
     }
 
-    /// Batch form of [`Evaluator::eval`]: `out[i] = f_r(wi[i], wo[i])`.
+    /// Batch form of [`Evaluator::eval`]: `out[i] = f_r(wi[i], wo[i])` over
+    /// the common length of the three slices. Bit for bit the values of
+    /// single calls, computed eight pairs at a time with the
+    /// same operations in SIMD lanes: the fast way to evaluate many pairs.
+    ///
+    /// ```
+    /// # let m = ratbrdf_eval::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference-model.rbrdf")).unwrap();
+    /// let ev = m.evaluator();
+    /// let wi = vec![[0.5f64.sin(), 0.0, 0.5f64.cos()]; 100];
+    /// let wo: Vec<[f64; 3]> = (0..100).map(|i| { let t = 0.01 * i as f64; [t.sin(), 0.0, t.cos()] }).collect();
+    /// let mut fr = vec![0.0; 100];
+    /// ev.eval_batch(0, &wi, &wo, &mut fr);
+    /// assert_eq!(fr[37], ev.eval(0, wi[37], wo[37]));
+    /// ```
     pub fn eval_batch(&self, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
-        for ((o, a), b) in out.iter_mut().zip(wi).zip(wo) {
-            *o = self.eval(ch, *a, *b);
+        self.batch(ch, wi, wo, out, false);
+    }
+
+    /// Batch form of [`Evaluator::eval_cos`].
+    pub fn eval_cos_batch(&self, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
+        self.batch(ch, wi, wo, out, true);
+    }
+
+    fn batch(&self, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64], cos_weighted: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(proof) = AvxProof::detect() {
+            self.batch_avx(proof, ch, wi, wo, out, cos_weighted);
+            return;
+        }
+        self.batch_lanes::<W8<W4>>((), ch, wi, wo, out, cos_weighted);
+    }
+
+    /// The batch with AVX lanes ([`W4Avx`] halves), from a function
+    /// compiled with AVX enabled so that the lane operations inline into
+    /// single 256-bit instructions. No FMA: every operation rounds as in the
+    /// baseline build, and the results are the same bits.
+    #[cfg(target_arch = "x86_64")]
+    fn batch_avx(
+        &self,
+        proof: AvxProof,
+        ch: usize,
+        wi: &[[f64; 3]],
+        wo: &[[f64; 3]],
+        out: &mut [f64],
+        cos_weighted: bool,
+    ) {
+        #[target_feature(enable = "avx")]
+        unsafe fn with_avx(
+            ev: &Evaluator<'_>,
+            proof: AvxProof,
+            ch: usize,
+            wi: &[[f64; 3]],
+            wo: &[[f64; 3]],
+            out: &mut [f64],
+            cw: bool,
+        ) {
+            ev.batch_lanes::<W8<W4Avx>>(proof, ch, wi, wo, out, cw);
+        }
+        // SAFETY: `with_avx` needs AVX, which `proof` shows the CPU has.
+        unsafe { with_avx(self, proof, ch, wi, wo, out, cos_weighted) }
+    }
+
+    /// The batch loop: `T::N` pairs at a time, the tail one at a time.
+    #[inline(always)]
+    fn batch_lanes<T: Lane>(
+        &self,
+        cx: T::Ctx,
+        ch: usize,
+        wi: &[[f64; 3]],
+        wo: &[[f64; 3]],
+        out: &mut [f64],
+        cos_weighted: bool,
+    ) {
+        let n = out.len().min(wi.len()).min(wo.len());
+        let (wi, wo, out) = (&wi[..n], &wo[..n], &mut out[..n]);
+        let mut oc = out.chunks_exact_mut(T::N);
+        for ((o, a), b) in (&mut oc).zip(wi.chunks_exact(T::N)).zip(wo.chunks_exact(T::N)) {
+            self.eval_lanes::<T>(cx, ch, a, b, cos_weighted).write(o);
+        }
+        let done = n - oc.into_remainder().len();
+        for i in done..n {
+            out[i] = self.eval_lanes::<f64>((), ch, &[wi[i]], &[wo[i]], cos_weighted);
         }
     }
 }
@@ -476,6 +859,36 @@ mod tests {
         let mut m = toy();
         m.channels[0].p.coeffs[0] = f64::NAN;
         assert!(m.check().is_err());
+    }
+
+    #[test]
+    fn portable_and_avx2_batches_agree() {
+        let m = crate::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference-model.rbrdf")).unwrap();
+        let ev = m.evaluator();
+        let n = 101;
+        let wi: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let t = 0.01 * i as f64;
+                [t.sin(), 0.0, t.cos()]
+            })
+            .collect();
+        let wo: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let t = 0.013 * i as f64;
+                [t.sin() * 0.6, t.sin() * 0.8, t.cos()]
+            })
+            .collect();
+        let mut a = vec![0.0; n];
+        ev.batch_lanes::<W8<W4>>((), 0, &wi, &wo, &mut a, false);
+        #[cfg(target_arch = "x86_64")]
+        if let Some(proof) = AvxProof::detect() {
+            let mut b = vec![0.0; n];
+            ev.batch_avx(proof, 0, &wi, &wo, &mut b, false);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+        for i in 0..n {
+            assert_eq!(a[i].to_bits(), ev.eval(0, wi[i], wo[i]).to_bits());
+        }
     }
 
     #[test]

@@ -73,6 +73,8 @@
 //! Missing input coordinates read as 0; only the first `min(out.len(), dim())` outputs
 //! are written.
 
+use crate::lanes::{dot as dot_lanes, Lane};
+use crate::math::{self, atan2, atan2_lanes, atan_q1_lanes, unit_lanes, TINY_SQUARE};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -107,23 +109,32 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// Normalise with overflow/underflow-safe scaling; `None` for zero or non-finite input.
+/// Normalise (see [`math::normalize`]); `None` for zero or non-finite input.
+#[inline]
 fn normalize(a: [f64; 3]) -> Option<[f64; 3]> {
-    let m = a[0].abs().max(a[1].abs()).max(a[2].abs());
-    if !(m > 0.0 && m.is_finite()) {
-        return None;
-    }
-    let w = [a[0] / m, a[1] / m, a[2] / m];
-    let len = dot(w, w).sqrt();
-    let u = [w[0] / len, w[1] / len, w[2] / len];
-    u.iter().all(|c| c.is_finite()).then_some(u)
+    math::normalize(a)
 }
 
+/// `sqrt(x^2 + y^2)` for the components of (near-)unit vectors and of
+/// coordinates (both bounded): the plain formula where it can neither
+/// overflow nor underflow, the careful `hypot` otherwise.
+#[inline]
+fn hyp(x: f64, y: f64) -> f64 {
+    let s2 = x * x + y * y;
+    if s2 > TINY_SQUARE && s2 < 1e300 {
+        s2.sqrt()
+    } else {
+        x.hypot(y)
+    }
+}
+
+#[inline]
 fn unit(a: [f64; 3]) -> [f64; 3] {
     normalize(a).unwrap_or(N)
 }
 
 /// Unit vector projected onto the closed upper hemisphere.
+#[inline]
 fn hemi(a: [f64; 3]) -> [f64; 3] {
     let mut u = unit(a);
     if u[2] < 0.0 {
@@ -134,21 +145,26 @@ fn hemi(a: [f64; 3]) -> [f64; 3] {
 }
 
 /// Rotate the pair about z so that l has azimuth 0 (identity when l_xy = 0).
+#[inline]
 fn canon(l: [f64; 3], v: [f64; 3]) -> ([f64; 3], [f64; 3]) {
-    let s = l[0].hypot(l[1]);
+    let s = hyp(l[0], l[1]);
     if s == 0.0 {
         return (l, v);
     }
+    // Divisions, not a reciprocal: 1/s overflows for a subnormal s.
     let (c, sn) = (l[0] / s, l[1] / s);
     ([s, 0.0, l[2]], [c * v[0] + sn * v[1], -sn * v[0] + c * v[1], v[2]])
 }
 
-/// Projected polar coordinates `theta * (x, y) / |(x, y)|` of a unit vector.
+/// Projected polar coordinates `theta * (x, y) / |(x, y)|` of a vector (not
+/// necessarily unit: the result depends only on its direction).
+#[inline]
 fn proj(a: [f64; 3]) -> (f64, f64) {
-    let s = a[0].hypot(a[1]);
+    let s = hyp(a[0], a[1]);
     if s > 0.0 {
-        let t = s.atan2(a[2]);
-        (t * a[0] / s, t * a[1] / s)
+        // `t * (x / s)`, not `(t / s) * x`: t / s overflows for a subnormal s.
+        let t = atan2(s, a[2]);
+        (t * (a[0] / s), t * (a[1] / s))
     } else {
         (0.0, 0.0)
     }
@@ -156,11 +172,11 @@ fn proj(a: [f64; 3]) -> (f64, f64) {
 
 /// Inverse of a projection: (radius clamped to `[0, cap]`, cos az, sin az).
 fn unproj(x: f64, y: f64, cap: f64) -> (f64, f64, f64) {
-    let r = x.hypot(y).min(cap);
+    let r = hyp(x, y).min(cap);
     if x == 0.0 && y == 0.0 {
         return (r, 1.0, 0.0);
     }
-    let az = y.atan2(x);
+    let az = atan2(y, x);
     (r, az.cos(), az.sin())
 }
 
@@ -174,6 +190,33 @@ fn light(tl: f64) -> [f64; 3] {
 
 fn back_raw(l: [f64; 3], v: [f64; 3]) -> [f64; 3] {
     unit([l[0] - v[0], l[1] - v[1], l[2] + v[2]])
+}
+
+/// True in lanes where `a` and `b` are both exactly zero.
+#[inline(always)]
+fn both_zero<T: Lane>(a: T, b: T) -> T::Mask {
+    let zero = a.konst(0.0);
+    a.eq(zero) & b.eq(zero)
+}
+
+/// Planar components of `a` rotated to the light's azimuth, times `s = |l_xy|`
+/// (times 1 where there is no rotation: there `l_xy = 0`, the products
+/// vanish and the masked terms take over).
+#[inline(always)]
+fn rotated<T: Lane>(l: [T; 3], norot: T::Mask, a: [T; 3]) -> (T, T) {
+    (l[0] * a[0] + l[1] * a[1] + T::masked(norot, a[0]), l[0] * a[1] - l[1] * a[0] + T::masked(norot, a[1]))
+}
+
+/// `theta * (x, y) / |(x, y)|` of a vector whose planar components (`raw`,
+/// squared length `r2`) were rotated to `(x, y)` times `scale`; clears `ok`
+/// where `r2` may have underflowed.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn polar<T: Lane>(x: T, y: T, raw: [T; 3], r2: T, theta: T, scale: T, ok: &mut T::Mask) -> (T, T) {
+    let (zero, tiny) = (x.konst(0.0), x.konst(TINY_SQUARE));
+    *ok = *ok & (r2.gt(tiny) | both_zero(raw[0], raw[1]));
+    let k = T::select(r2.gt(tiny), theta / (r2.sqrt() * scale), zero);
+    (k * x, k * y)
 }
 
 impl Parametrization {
@@ -242,27 +285,143 @@ impl Parametrization {
     /// rotate the pair about z so the light lies in the x-z plane with azimuth 0
     /// (`l = (sin tl, 0, cos tl)`). Inputs are normalised and clamped to the hemisphere.
     pub fn from_dirs(self, d: &Dirs, out: &mut [f64]) {
+        let (c, _) = self.coords(d);
+        for (o, c) in out.iter_mut().zip(&c[..self.dim()]) {
+            *o = *c;
+        }
+    }
+
+    /// The forward map behind [`Parametrization::from_dirs`]: all coordinates
+    /// (unused entries 0) and the pair as normalised and clamped to the
+    /// hemisphere (before the rotation about z), whose `z` components the
+    /// evaluator uses for its cosine factors. Ordinary inputs take the lane
+    /// kernel [`Parametrization::coords_lanes`] (one lane), the others the
+    /// careful path, exactly as the batch evaluator does per lane.
+    #[inline]
+    pub(crate) fn coords(self, d: &Dirs) -> ([f64; 6], Dirs) {
+        let (c, l, v, ok) = self.coords_lanes::<f64>(d.l, d.v);
+        if ok {
+            (c, Dirs { l, v })
+        } else {
+            self.coords_careful(d)
+        }
+    }
+
+    /// The forward map for `L` direction pairs at once, for ordinary inputs:
+    /// both directions strictly above the surface, of a length that
+    /// normalises without overflow, and no planar component so small that
+    /// its square underflows. Returns the coordinates, the normalised pair and
+    /// the mask of lanes that were ordinary; the others must go through
+    /// [`Parametrization::coords_careful`].
+    ///
+    /// The isotropic maps do not rotate the pair (as the careful path does)
+    /// but express the rotated components through dot and cross products
+    /// with the light's azimuth: with `s = |l_xy|`, the view rotated to the
+    /// light's azimuth has planar components `((l_xy . v_xy), (l_xy x v_xy)) / s`,
+    /// and the back vector `b' = v' + l` likewise. The common `1/s` is folded
+    /// into the one division per coordinate pair.
+    #[inline(always)]
+    pub(crate) fn coords_lanes<T: Lane>(self, l: [T; 3], v: [T; 3]) -> ([T; 6], [T; 3], [T; 3], T::Mask) {
+        let zero = l[0].konst(0.0);
+        let tiny = l[0].konst(TINY_SQUARE);
+        let (l, okl) = unit_lanes(l);
+        let (v, okv) = unit_lanes(v);
+        let mut ok = okl & okv & l[2].gt(zero) & v[2].gt(zero);
+        let s2 = l[0] * l[0] + l[1] * l[1];
+        let s = s2.sqrt();
+        // rot: the light has an azimuth to rotate by; s2 == 0: light at the normal, no rotation.
+        let rot = s2.gt(tiny);
+        // A planar part counts as zero only when both components are: a square that
+        // underflowed goes to the careful path.
+        ok = ok & (rot | both_zero(l[0], l[1]));
+        let tl = atan_q1_lanes(s, l[2]);
+        // Planar components of `a` rotated to the light's azimuth, times s (or times 1 without rotation).
+        // Without rotation l_xy = 0, so the products vanish and the masked terms take over.
+        let norot = !rot;
+        let scale = s + T::masked(norot, zero.konst(1.0));
+        let c: [T; 6] = match self {
+            Parametrization::Native => {
+                let sv2 = v[0] * v[0] + v[1] * v[1];
+                let tv = atan_q1_lanes(sv2.sqrt(), v[2]);
+                let (x, y) = rotated(l, norot, v);
+                let (x, y) = polar(x, y, v, sv2, tv, scale, &mut ok);
+                [tl, x, -y, zero, zero, zero]
+            }
+            Parametrization::Back => {
+                let b = [l[0] - v[0], l[1] - v[1], l[2] + v[2]];
+                let sb2 = b[0] * b[0] + b[1] * b[1];
+                let tb = atan_q1_lanes(sb2.sqrt(), b[2]);
+                let (x, y) = rotated(l, norot, b);
+                let (x, y) = polar(x, y, b, sb2, tb, scale, &mut ok);
+                [tl, x, y, zero, zero, zero]
+            }
+            Parametrization::LightView => {
+                let (vx, vy) = rotated(l, norot, v);
+                let (vx, vy) = (vx / scale, vy / scale);
+                let p1 = -l[2] * vx + s * v[2];
+                let p2 = -vy;
+                let sp2 = p1 * p1 + p2 * p2;
+                let cosv = dot_lanes(l, v);
+                let t = atan2_lanes(sp2.sqrt(), cosv);
+                let away = sp2.gt(tiny);
+                ok = ok & (away | both_zero(p1, p2));
+                let k = T::select(away, t / sp2.sqrt(), zero);
+                let x = T::select(away, k * p1, T::select(cosv.ge(zero), zero, zero.konst(PI)));
+                [tl, x, k * p2, zero, zero, zero]
+            }
+            Parametrization::Rusinkiewicz => {
+                // Every Rusinkiewicz coordinate is invariant under rotation about z: no rotation needed.
+                let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
+                let n2 = dot_lanes(h, h);
+                ok = ok & n2.gt(tiny);
+                let inv = zero.konst(1.0) / n2.sqrt();
+                let h = [h[0] * inv, h[1] * inv, h[2] * inv];
+                let sh2 = h[0] * h[0] + h[1] * h[1];
+                let sh = sh2.sqrt();
+                let th = atan_q1_lanes(sh, h[2]);
+                let az = sh2.gt(tiny);
+                ok = ok & (az | both_zero(h[0], h[1]));
+                let cp = T::select(az, h[0] / sh, zero.konst(1.0));
+                let sp = T::select(az, h[1] / sh, zero);
+                let t = [h[2] * cp, h[2] * sp, -sh];
+                let bi = [-sp, cp, zero];
+                let dd = [dot_lanes(l, t), dot_lanes(l, bi), dot_lanes(l, h)];
+                let sd2 = dd[0] * dd[0] + dd[1] * dd[1];
+                ok = ok & (sd2.gt(tiny) | both_zero(dd[0], dd[1]));
+                let pd = T::select(sd2.gt(tiny), atan2_lanes(dd[1], dd[0]), zero);
+                [th, atan_q1_lanes(sd2.sqrt(), dd[2]), pd, zero, zero, zero]
+            }
+            Parametrization::Cartesian => [l[0], l[1], l[2], v[0], v[1], v[2]],
+        };
+        (c, l, v, ok)
+    }
+
+    /// The careful forward map: any input (normalised with rescaling,
+    /// clamped to the hemisphere, degenerate cases resolved as the module
+    /// docs say); the pair is rotated to the light's azimuth first.
+    fn coords_careful(self, d: &Dirs) -> ([f64; 6], Dirs) {
         let (l0, v0) = (hemi(d.l), hemi(d.v));
         let (l, v) = canon(l0, v0);
-        let tl = l[0].atan2(l[2]);
+        let tl = atan2(l[0], l[2]);
         let c: [f64; 6] = match self {
             Parametrization::Native => {
                 let (x, y) = proj(v);
                 [tl, x, -y, 0.0, 0.0, 0.0]
             }
             Parametrization::Back => {
-                let (x, y) = proj(back_raw(l, v));
+                // b = normalize(v' + l); proj only needs its direction.
+                let (x, y) = proj([l[0] - v[0], l[1] - v[1], l[2] + v[2]]);
                 [tl, x, y, 0.0, 0.0, 0.0]
             }
             Parametrization::LightView => {
                 let (cl, sl) = (l[2], l[0]);
                 let p1 = -cl * v[0] + sl * v[2];
                 let p2 = -v[1];
-                let s = p1.hypot(p2);
+                let s = hyp(p1, p2);
                 let cosv = dot(l, v);
                 let (x, y) = if s > 0.0 {
-                    let t = s.atan2(cosv);
-                    (t * p1 / s, t * p2 / s)
+                    let t = atan2(s, cosv);
+                    (t * (p1 / s), t * (p2 / s))
                 } else if cosv >= 0.0 {
                     (0.0, 0.0)
                 } else {
@@ -272,21 +431,19 @@ impl Parametrization {
             }
             Parametrization::Rusinkiewicz => {
                 let h = normalize([l[0] + v[0], l[1] + v[1], l[2] + v[2]]).unwrap_or(N);
-                let sh = h[0].hypot(h[1]);
-                let th = sh.atan2(h[2]);
+                let sh = hyp(h[0], h[1]);
+                let th = atan2(sh, h[2]);
                 let (cp, sp) = if sh > 0.0 { (h[0] / sh, h[1] / sh) } else { (1.0, 0.0) };
                 let t = [h[2] * cp, h[2] * sp, -sh];
                 let bi = [-sp, cp, 0.0];
                 let dd = [dot(l, t), dot(l, bi), dot(l, h)];
-                let sd = dd[0].hypot(dd[1]);
-                let pd = if sd > 0.0 { dd[1].atan2(dd[0]) } else { 0.0 };
-                [th, sd.atan2(dd[2]), pd, 0.0, 0.0, 0.0]
+                let sd = hyp(dd[0], dd[1]);
+                let pd = if sd > 0.0 { atan2(dd[1], dd[0]) } else { 0.0 };
+                [th, atan2(sd, dd[2]), pd, 0.0, 0.0, 0.0]
             }
             Parametrization::Cartesian => [l0[0], l0[1], l0[2], v0[0], v0[1], v0[2]],
         };
-        for (o, c) in out.iter_mut().zip(&c[..self.dim()]) {
-            *o = *c;
-        }
+        (c, Dirs { l: l0, v: v0 })
     }
 
     /// Inverse map: coordinates -> directions (`l` in the x-z plane with azimuth 0 for
@@ -628,5 +785,47 @@ mod tests {
         let len = dot(w, w).sqrt();
         assert!(close(&b, &[w[0] / len, w[1] / len, w[2] / len], 1e-15));
         assert!((cos_b(&e) - b[2]).abs() == 0.0 && (cos_r(&e) - dot(e.l, e.v)).abs() < 1e-15);
+    }
+
+    proptest! {
+        /// The lane kernel (no rotation, products with the light's azimuth)
+        /// and the careful path (rotate first) are the same map.
+        #[test]
+        fn fast_map_matches_careful_map(tl in 0.0..TMAX, pl in -PI..PI, tv in 0.0..TMAX, pv in -PI..PI, scale in 0.5f64..2.0) {
+            let (l, v) = (sph(tl, pl), sph(tv, pv));
+            let d = Dirs { l: [l[0] * scale, l[1] * scale, l[2] * scale], v };
+            for p in Parametrization::ALL {
+                let (fast, nl, nv, ok) = p.coords_lanes::<f64>(d.l, d.v);
+                prop_assume!(ok);
+                let nd = Dirs { l: nl, v: nv };
+                let (careful, cd) = p.coords_careful(&d);
+                // pd of Rusinkiewicz wraps at +-pi; compare angles modulo 2 pi there.
+                for k in 0..p.dim() {
+                    let diff = if p == Rusinkiewicz && k == 2 { wrap(fast[k] - careful[k]) } else { (fast[k] - careful[k]).abs() };
+                    prop_assert!(diff <= 1e-12, "{:?} {:?}: {:?} vs {:?}", p, d, fast, careful);
+                }
+                prop_assert!(close(&nd.l, &cd.l, 1e-15) && close(&nd.v, &cd.v, 1e-15));
+            }
+        }
+    }
+
+    #[test]
+    fn fast_map_declines_what_it_cannot_do() {
+        let cases = [
+            Dirs { l: [0.0, 0.0, -1.0], v: N },                // below the surface
+            Dirs { l: [1e-200, 0.0, 1.0], v: sph(0.5, 1.0) },  // light azimuth underflows
+            Dirs { l: [1e300, 0.0, 1e300], v: sph(0.5, 1.0) }, // huge length
+            Dirs { l: [f64::NAN, 0.0, 1.0], v: N },            // NaN
+        ];
+        for d in &cases {
+            assert!(!Back.coords_lanes::<f64>(d.l, d.v).3, "{d:?}");
+            // ... and the public map still gives finite coordinates for them.
+            assert!(fwd(Back, d).iter().all(|x| x.is_finite()), "{d:?}");
+        }
+        // light at the normal: no rotation, handled by the fast map
+        let d = Dirs { l: N, v: sph(0.7, 2.0) };
+        let (fast, _, _, ok) = Native.coords_lanes::<f64>(d.l, d.v);
+        assert!(ok);
+        assert!(close(&fast[..3], &Native.coords_careful(&d).0[..3], 1e-15));
     }
 }
