@@ -93,13 +93,21 @@ fn evaluation(c: &mut Criterion) {
         .collect();
     let mut g = c.benchmark_group("eval");
     g.throughput(criterion::Throughput::Elements(n as u64));
-    g.bench_function("reference model, single channel, from directions", |b| {
+    g.bench_function("reference model (48 coefficients, back vector), single channel, one call per pair", |b| {
         b.iter(|| {
             let mut s = 0.0;
             for (wi, wo) in &dirs {
                 s += ev.eval(0, *wi, *wo);
             }
             black_box(s)
+        })
+    });
+    let (wi, wo): (Vec<[f64; 3]>, Vec<[f64; 3]>) = dirs.iter().copied().unzip();
+    let mut out = vec![0.0; n];
+    g.bench_function("reference model (48 coefficients, back vector), single channel, eval_batch", |b| {
+        b.iter(|| {
+            ev.eval_batch(0, black_box(&wi), black_box(&wo), &mut out);
+            black_box(out[n / 2])
         })
     });
     g.finish();
