@@ -11,7 +11,8 @@
 //!   `z = (a - 1) / (a + 1) = (min - max) / (min + max)` (the same single
 //!   division), else `z = a`; either way `|z| <= tan(pi/8)`;
 //! * `atan(z) = z + z^3 R(z^2)` with `R` a near-minimax polynomial of degree
-//!   10 ([`ATAN_R`]); then the octant and quadrant are restored
+//!   10 ([`ATAN_R`]), evaluated by Estrin's scheme (four levels of dependent
+//!   operations); then the octant and quadrant are restored
 //!   (`pi/2 - r`, `pi - r`, sign of `y`).
 //!
 //! Every step is a plain IEEE operation (no fused multiply-add), so the
@@ -86,12 +87,19 @@ pub(crate) fn atan_q1_lanes<T: Lane>(y: T, x: T) -> T {
     let zero = x.konst(0.0);
     let z = T::select(den.gt(zero), num / den, zero);
     let w = z * z;
-    // Estrin-style split into even and odd parts in w^2 (two short chains).
-    let w2 = w * w;
+    // Estrin's scheme: pairs in w, then in w^2, w^4, w^8; four levels of
+    // dependent operations instead of ten (the kernels are latency-bound).
     let c = &ATAN_R;
-    let even = (((((w2 * c[10]) + c[8]) * w2 + c[6]) * w2 + c[4]) * w2 + c[2]) * w2 + c[0];
-    let odd = ((((w2 * c[9]) + c[7]) * w2 + c[5]) * w2 + c[3]) * w2 + c[1];
-    let r = z + z * w * (even + w * odd);
+    let (w2, zw) = (w * w, z * w);
+    let w4 = w2 * w2;
+    let w8 = w4 * w4;
+    let pair = |i: usize| w * c[i + 1] + c[i];
+    let (q0, q1, q2, q3, q4) = (pair(0), pair(2), pair(4), pair(6), pair(8));
+    let r0 = q1 * w2 + q0;
+    let r1 = q3 * w2 + q2;
+    let r2 = w2 * c[10] + q4;
+    let poly = (r1 * w4 + r0) + r2 * w8;
+    let r = z + zw * poly;
     let r = r + T::masked(big, x.konst(FRAC_PI_4));
     T::select(steep, x.konst(FRAC_PI_2) - r, r)
 }

@@ -565,6 +565,22 @@ fn basis_row<T: Lane, const R: usize>(basis: Basis, u: T) -> [T; R] {
     }
 }
 
+/// Direction pairs after the parametrization map (see `Evaluator::map_lanes`).
+struct Mapped<T: Lane> {
+    x: [T; MAX_DIM],
+    c: T,
+    cos_o: T,
+    above: T::Mask,
+}
+
+impl<T: Lane> Mapped<T> {
+    #[inline(always)]
+    fn new(cx: T::Ctx) -> Mapped<T> {
+        let z = T::splat(cx, 0.0);
+        Mapped { x: [z; MAX_DIM], c: z, cos_o: z, above: z.gt(z) }
+    }
+}
+
 impl<'a> Evaluator<'a> {
     /// Precomputes the evaluation layout of `model` (see the type's docs).
     /// The model should have passed [`Model::check`] (decoders ensure it).
@@ -652,11 +668,12 @@ impl<'a> Evaluator<'a> {
         p / q
     }
 
-    /// The fitted values `c P / Q` of `T::N` direction pairs and the cosines
-    /// of the (normalised) view directions; lanes below the surface (or with
-    /// NaN directions) are flagged off in the mask and hold no meaning.
+    /// The map of `T::N` direction pairs into `m`: coordinates, the prefactor
+    /// `c`, the cosines of the (normalised) view directions, and the mask of
+    /// lanes above the surface (lanes below it, or with NaN directions, hold
+    /// no meaning).
     #[inline(always)]
-    fn fitted_lanes<T: Lane>(&self, cx: T::Ctx, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]]) -> (T, T, T::Mask) {
+    fn map_lanes<T: Lane>(&self, cx: T::Ctx, wi: &[[f64; 3]], wo: &[[f64; 3]], m: &mut Mapped<T>) {
         let l: [T; 3] = [T::from_fn(cx, |i| wi[i][0]), T::from_fn(cx, |i| wi[i][1]), T::from_fn(cx, |i| wi[i][2])];
         let v: [T; 3] = [T::from_fn(cx, |i| wo[i][0]), T::from_fn(cx, |i| wo[i][1]), T::from_fn(cx, |i| wo[i][2])];
         let zero = T::splat(cx, 0.0);
@@ -664,14 +681,13 @@ impl<'a> Evaluator<'a> {
         let above = l[2].gt(zero) & v[2].gt(zero);
         let param = self.model.parametrization;
         let (c6, mut ln, mut vn, ok) = param.coords_lanes(l, v);
-        let mut x = [zero; MAX_DIM];
-        x.copy_from_slice(&c6);
+        m.x = c6;
         if !T::all(ok | !above) {
             // Rare lanes (non-unit or extreme inputs, degenerate planar parts): the careful path.
             for i in 0..T::N {
                 if T::mask_lane(above, i) && !T::mask_lane(ok, i) {
                     let (c, d) = param.coords(&Dirs { l: wi[i], v: wo[i] });
-                    for (xk, ck) in x.iter_mut().zip(c) {
+                    for (xk, ck) in m.x.iter_mut().zip(c) {
                         xk.set_lane(i, ck);
                     }
                     for k in 0..3 {
@@ -681,25 +697,35 @@ impl<'a> Evaluator<'a> {
                 }
             }
         }
-        let c = match self.model.prefactor {
+        m.c = match self.model.prefactor {
             Prefactor::None => T::splat(cx, 1.0),
             Prefactor::CosV => vn[2].positive_part(),
             Prefactor::CosLCosV => ln[2].positive_part() * vn[2].positive_part(),
         };
-        let (p, q) = self.parts_lanes(ch, &x);
-        (c * p / q, vn[2], above)
+        m.cos_o = vn[2];
+        m.above = above;
+    }
+
+    /// Channel `ch` at mapped pairs: `f_r` (or `f_r cos(theta_o)` when
+    /// `cos_weighted`), 0 below the surface.
+    #[inline(always)]
+    fn channel_lanes<T: Lane>(&self, m: &Mapped<T>, ch: usize, cos_weighted: bool) -> T {
+        let (p, q) = self.parts_lanes(ch, &m.x);
+        let f = m.c * p / q;
+        let g = match (self.model.output, cos_weighted) {
+            (OutputUnit::InvSteradian, false) | (OutputUnit::InvSteradianCosineFactor, true) => f,
+            (OutputUnit::InvSteradian, true) => f * m.cos_o,
+            (OutputUnit::InvSteradianCosineFactor, false) => f / m.cos_o,
+        };
+        T::select(m.above, g, m.c.konst(0.0))
     }
 
     /// `f_r` (or `f_r cos(theta_o)` when `cos_weighted`) of `T::N` pairs, 0 below the surface.
     #[inline(always)]
     fn eval_lanes<T: Lane>(&self, cx: T::Ctx, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], cos_weighted: bool) -> T {
-        let (f, cos_o, above) = self.fitted_lanes::<T>(cx, ch, wi, wo);
-        let g = match (self.model.output, cos_weighted) {
-            (OutputUnit::InvSteradian, false) | (OutputUnit::InvSteradianCosineFactor, true) => f,
-            (OutputUnit::InvSteradian, true) => f * cos_o,
-            (OutputUnit::InvSteradianCosineFactor, false) => f / cos_o,
-        };
-        T::select(above, g, T::splat(cx, 0.0))
+        let mut m = Mapped::new(cx);
+        self.map_lanes::<T>(cx, wi, wo, &mut m);
+        self.channel_lanes(&m, ch, cos_weighted)
     }
 
     /// BRDF value `f_r(wi, wo)`; 0 below the surface (see the module docs
@@ -727,11 +753,12 @@ impl<'a> Evaluator<'a> {
     /// Every channel at once (e.g. RGB): `out[c] = f_r` of channel `c`, with
     /// the parametrization map computed once. `out` shorter than the channel
     /// count receives the first channels; extra entries are left alone.
+    /// The values are those of [`Evaluator::eval`], channel by channel.
     pub fn eval_channels(&self, wi: [f64; 3], wo: [f64; 3], out: &mut [f64]) {
-        // The map is cheap next to the polynomials of several channels; each
-        // channel goes through the single-call path so values match `eval`.
+        let mut m = Mapped::new(());
+        self.map_lanes::<f64>((), &[wi], &[wo], &mut m);
         for (ch, o) in out.iter_mut().take(self.channels.len()).enumerate() {
-            *o = self.eval(ch, wi, wo);
+            *o = self.channel_lanes(&m, ch, false);
         }
     }
 

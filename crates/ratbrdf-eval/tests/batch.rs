@@ -171,3 +171,41 @@ fn batch_handles_uneven_slices() {
     }
     assert!(out[13..].iter().all(|&x| x == -1.0), "entries past the common length are left alone");
 }
+
+#[test]
+fn all_channels_at_once_equal_single_channels() {
+    let mut rng = Rng(5);
+    let mut m = model(
+        Parametrization::Back,
+        Basis::Legendre,
+        Prefactor::CosLCosV,
+        OutputUnit::InvSteradian,
+        &[2, 6, 6],
+        30,
+        true,
+        &mut rng,
+    );
+    for (k, name) in ["g", "b"].into_iter().enumerate() {
+        let mut c = m.channels[0].clone();
+        c.name = name.into();
+        for a in &mut c.p.coeffs {
+            *a *= 1.1 + 0.2 * k as f64;
+        }
+        m.channels.push(c);
+    }
+    let ev = m.evaluator();
+    let (wi, wo) = pairs(&mut rng, 50);
+    let mut per_channel: Vec<Vec<f64>> = vec![vec![0.0; wi.len()]; 3];
+    for (ch, out) in per_channel.iter_mut().enumerate() {
+        ev.eval_batch(ch, &wi, &wo, out);
+    }
+    for i in 0..wi.len() {
+        let mut rgb = [0.0; 3];
+        ev.eval_channels(wi[i], wo[i], &mut rgb);
+        for ch in 0..3 {
+            assert_eq!(rgb[ch].to_bits(), ev.eval(ch, wi[i], wo[i]).to_bits());
+            assert_eq!(per_channel[ch][i].to_bits(), rgb[ch].to_bits());
+        }
+        assert!(rgb[0] == 0.0 || rgb[0] != rgb[1], "channels differ");
+    }
+}
