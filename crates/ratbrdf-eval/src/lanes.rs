@@ -1,13 +1,16 @@
 //! Lanes of `f64` for the evaluation kernels.
 //!
 //! The evaluator's arithmetic (parametrization maps, `atan2`, basis rows,
-//! term sums) is written once, generic over [`Lane`], and instantiated
-//! twice: with `f64` (one value) for [`crate::Evaluator::eval`] and with
-//! [`W4`] (four values in SIMD registers, via the `wide` crate) for the
-//! batch form. Every operation is the same IEEE operation applied lane by
-//! lane (no fused multiply-add, no reassociation; comparisons and selects
-//! defined identically), so a value computed in a batch is bit for bit the
-//! value of the single call, on every platform.
+//! term sums) is written once, generic over [`Lane`], and instantiated with
+//! `f64` (one value) for [`crate::Evaluator::eval`] and with eight lanes,
+//! [`W8`], for the batch form: two halves of [`W4`] (`wide::f64x4`, SSE2 on
+//! the x86-64 baseline, NEON on aarch64) or, on x86-64 CPUs with AVX, of
+//! `W4Avx` (AVX registers through `core::arch`). Every operation is the same
+//! IEEE operation applied lane by lane (no fused multiply-add, no
+//! reassociation; comparisons, selects, `max` and `min` defined identically
+//! for every type), so a value computed in a batch is bit for bit the value
+//! of the single call, on every platform (for results other than NaN: Rust
+//! does not fix NaN payloads).
 //!
 //! Branches become lane selects: both sides are computed and
 //! [`Lane::select`] keeps one per lane, so inputs that need a careful slow
@@ -81,7 +84,8 @@ pub(crate) trait Lane:
     /// `x` where `m` is set, `+0` elsewhere (a bitwise and).
     fn masked(m: Self::Mask, x: Self) -> Self;
 
-    /// Lane-wise clamp to `[lo, hi]` (as `f64::clamp` except that NaN gives `lo`).
+    /// Lane-wise clamp to `[lo, hi]` (as `f64::clamp` except that NaN gives
+    /// `lo`, and `-0` clamped at `lo = 0` gives `+0`).
     #[inline(always)]
     fn clamp(self, lo: f64, hi: f64) -> Self {
         let cx = self.ctx();
@@ -341,12 +345,20 @@ impl Lane for W4 {
     }
     #[inline(always)]
     fn max_of(self, o: W4) -> W4 {
-        // `maxpd a, b` = `a > b ? a : b`, lane by lane.
-        W4(self.0.fast_max(o.0))
+        // On x86 `maxpd a, b` is exactly `a > b ? a : b`; elsewhere `wide`'s
+        // max follows the platform (NEON gives NaN for a NaN input), so it
+        // is spelled out as a compare and a select.
+        #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+        return W4(self.0.fast_max(o.0));
+        #[cfg(not(any(target_arch = "x86", target_arch = "x86_64")))]
+        return W4(self.0.cmp_gt(o.0).blend(self.0, o.0));
     }
     #[inline(always)]
     fn min_of(self, o: W4) -> W4 {
-        W4(self.0.fast_min(o.0))
+        #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+        return W4(self.0.fast_min(o.0));
+        #[cfg(not(any(target_arch = "x86", target_arch = "x86_64")))]
+        return W4(self.0.cmp_lt(o.0).blend(self.0, o.0));
     }
     #[inline(always)]
     fn masked(m: W4Mask, x: W4) -> W4 {

@@ -19,7 +19,8 @@
 //! # Renderer convention
 //! [`Model::eval`] returns the BRDF value `f_r(wi, wo)` (pbrt-v4's
 //! convention); [`Model::eval_cos`] returns `f_r * cos(theta_o)` (Mitsuba's
-//! measured BSDF convention), with `cos(theta_o) = wo.z`. The fitted function
+//! measured BSDF convention), with `cos(theta_o)` the `z` of the normalised
+//! `wo` (the cosine factors of the fit also use normalised directions). The fitted function
 //! itself is what the data held ([`Model::output`]): when the data were
 //! `f_r cos(theta_v)` ([`OutputUnit::InvSteradianCosineFactor`]), `eval`
 //! divides that cosine out and `eval_cos` returns the fitted value as is.
@@ -112,7 +113,8 @@ pub struct DomainMap {
 impl DomainMap {
     /// Maps `x` into `u` (clamped to `[-1, 1]`). A degenerate axis
     /// (`max == min`) maps to 0. Computed as `(x - min) * (2 / w) - 1`
-    /// (`w = max - min`), the same operations as the [`Evaluator`]'s.
+    /// (`w = max - min`), the same operations as the [`Evaluator`]'s (which
+    /// sends a NaN coordinate to -1 where this gives NaN).
     #[inline]
     pub fn to_unit(&self, x: &[f64], u: &mut [f64]) {
         for j in 0..u.len() {
@@ -332,10 +334,11 @@ impl Model {
 /// maps eight pairs at a time in SIMD lanes (two 256-bit AVX registers per
 /// value on x86-64 CPUs that have AVX, detected at run time; two pairs of
 /// SSE2 registers otherwise) and is the fast way to evaluate many pairs
-/// (about 3x the throughput of single calls; figures in docs/benchmarks.md).
+/// (about 2.6x the throughput of single calls; figures in docs/benchmarks.md).
 /// Both run the same code, generic over the lane type, with the same IEEE
 /// operations in the same order (no fused multiply-add): a batch returns
-/// bit for bit what single calls return, on every platform. The direction
+/// bit for bit what single calls return (for results other than NaN, whose
+/// payload Rust does not fix), on every platform. The direction
 /// map has a fast form for ordinary inputs and a careful form for the rest
 /// (non-unit or extreme lengths, underflowing planar components); inputs
 /// take the same form in both.
@@ -651,8 +654,9 @@ impl<'a> Evaluator<'a> {
         sum_terms(x[0].ctx(), terms, &Rows3(r0, r1, r2))
     }
 
-    /// Any dimension (the 6-D Cartesian models): full-length rows.
-    #[inline(never)]
+    /// Any dimension (the 6-D Cartesian models): full-length rows. Inlined
+    /// like the rest, so that the AVX batch compiles it with AVX.
+    #[inline(always)]
     fn parts_any<T: Lane>(&self, terms: &ChannelTerms, x: &[T; MAX_DIM]) -> (T, T) {
         let mut rows = [[x[0].konst(0.0); LONG_ROW]; MAX_DIM];
         for (j, row) in rows.iter_mut().enumerate().take(self.dim) {
@@ -686,7 +690,8 @@ impl<'a> Evaluator<'a> {
             // Rare lanes (non-unit or extreme inputs, degenerate planar parts): the careful path.
             for i in 0..T::N {
                 if T::mask_lane(above, i) && !T::mask_lane(ok, i) {
-                    let (c, d) = param.coords(&Dirs { l: wi[i], v: wo[i] });
+                    // What the single call does for a lane the fast map declines.
+                    let (c, d) = param.coords_careful(&Dirs { l: wi[i], v: wo[i] });
                     for (xk, ck) in m.x.iter_mut().zip(c) {
                         xk.set_lane(i, ck);
                     }
@@ -703,7 +708,9 @@ impl<'a> Evaluator<'a> {
             Prefactor::CosLCosV => ln[2].positive_part() * vn[2].positive_part(),
         };
         m.cos_o = vn[2];
-        m.above = above;
+        // Extreme inputs can normalise to z = 0 (e.g. (1e300, 0, 1e-300)): below
+        // the surface after all, not a division by a zero cosine.
+        m.above = above & ln[2].gt(zero) & vn[2].gt(zero);
     }
 
     /// Channel `ch` at mapped pairs: `f_r` (or `f_r cos(theta_o)` when
@@ -889,7 +896,7 @@ mod tests {
     }
 
     #[test]
-    fn portable_and_avx2_batches_agree() {
+    fn portable_and_avx_batches_agree() {
         let m = crate::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference-model.rbrdf")).unwrap();
         let ev = m.evaluator();
         let n = 101;

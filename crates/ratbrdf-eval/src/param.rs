@@ -399,7 +399,7 @@ impl Parametrization {
     /// The careful forward map: any input (normalised with rescaling,
     /// clamped to the hemisphere, degenerate cases resolved as the module
     /// docs say); the pair is rotated to the light's azimuth first.
-    fn coords_careful(self, d: &Dirs) -> ([f64; 6], Dirs) {
+    pub(crate) fn coords_careful(self, d: &Dirs) -> ([f64; 6], Dirs) {
         let (l0, v0) = (hemi(d.l), hemi(d.v));
         let (l, v) = canon(l0, v0);
         let tl = atan2(l[0], l[2]);

@@ -1,4 +1,4 @@
-//! The batch evaluator (SIMD lanes, AVX2 when the CPU has it) returns, bit
+//! The batch evaluator (SIMD lanes, AVX when the CPU has it) returns, bit
 //! for bit, what single calls return: for every parametrization, basis,
 //! prefactor and output unit, on ordinary and on awkward inputs.
 
@@ -72,6 +72,7 @@ fn pairs(rng: &mut Rng, n: usize) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     for i in 0..n {
         let (mut l, mut v) = (dir(rng), dir(rng));
         match i % 23 {
+            1 => v = [1e300, 0.0, 1e-300], // above the surface, but its normalised z underflows to 0
             3 => v[2] = -v[2],
             5 => l = [l[0] * 3.0, l[1] * 3.0, l[2] * 3.0],
             7 => v = [v[0] * 1e-3, v[1] * 1e-3, v[2] * 1e-3],
