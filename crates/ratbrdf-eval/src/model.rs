@@ -293,16 +293,19 @@ impl Model {
     }
 
     /// Value of channel `ch` at coordinates `x` of the model's parametrization.
+    /// Builds an [`Evaluator`] per call: keep one for repeated evaluation.
+    /// Panics if `ch` is not a channel or `x` is shorter than the model's dimension.
     pub fn eval_coords(&self, ch: usize, x: &[f64]) -> f64 {
         self.evaluator().eval_coords(ch, x)
     }
 
     /// BRDF value `f_r(wi, wo)` of channel `ch` (see the module docs for the convention).
+    /// Builds an [`Evaluator`] per call (it allocates): keep one for repeated evaluation.
     pub fn eval(&self, ch: usize, wi: [f64; 3], wo: [f64; 3]) -> f64 {
         self.evaluator().eval(ch, wi, wo)
     }
 
-    /// `f_r(wi, wo) * cos(theta_o)` of channel `ch`.
+    /// `f_r(wi, wo) * cos(theta_o)` of channel `ch`; builds an [`Evaluator`] per call.
     pub fn eval_cos(&self, ch: usize, wi: [f64; 3], wo: [f64; 3]) -> f64 {
         self.evaluator().eval_cos(ch, wi, wo)
     }
@@ -607,6 +610,7 @@ impl<'a> Evaluator<'a> {
     }
 
     /// Numerator and denominator `(c * P, Q)` of channel `ch` at coordinates `x`.
+    /// Panics if `ch` is not a channel or `x` is shorter than the model's dimension.
     #[inline]
     pub fn parts_coords(&self, ch: usize, x: &[f64]) -> (f64, f64) {
         let d = self.model.parametrization.to_dirs(x);
@@ -665,7 +669,9 @@ impl<'a> Evaluator<'a> {
         sum_terms(x[0].ctx(), terms, &RowsAny { rows, dim: self.dim })
     }
 
-    /// Value of channel `ch` at coordinates `x`.
+    /// Value of channel `ch` at coordinates `x` (`c P / Q`, the fitted
+    /// function). Panics if `ch` is not a channel or `x` is shorter than the
+    /// model's dimension.
     #[inline]
     pub fn eval_coords(&self, ch: usize, x: &[f64]) -> f64 {
         let (p, q) = self.parts_coords(ch, x);
