@@ -13,7 +13,7 @@
 //! with `r` the row's coefficient vector and `delta = 1` ([`SAMPLE_MARGIN`])
 //! fixing the otherwise free scale of `(a, b)`; and at every point `g` of
 //! the pole grid `B_q(g) . b >= delta |B_q(g)|` ([`POLE_MARGIN`]). The QP
-//! minimises `|z|^2` (see [`crate::qp`]).
+//! minimises `|z|^2` (see the private `qp` module).
 //!
 //! # Active set
 //! Round 0 holds both rows of a spread subset of samples and every coarse

@@ -7,7 +7,7 @@
 //! of that configuration's fit at the end of every size. [`size_rows`] turns
 //! the reports into one [`SizeRow`] per size probed, [`pareto_front`] finds
 //! the non-dominated `(cumulative time, L2)` points, and [`render`] /
-//! [`write`] produce the output files described in `docs/report.md`:
+//! [`write()`] produce the output files described in `docs/report.md`:
 //! `sizes.csv`, `sizes.md`, `summary.md`, `pareto.csv`, `report.json`,
 //! `error_vs_time.svg`, `error_vs_coeffs.svg`, `incidence_<deg>.svg` and
 //! `model-<config>.json`.

@@ -229,7 +229,7 @@ impl Default for FitSettings {
 }
 
 impl FitSettings {
-    /// Checks ranges and consistency; called once by [`crate::fit`].
+    /// Checks ranges and consistency; called once by [`crate::fit()`].
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Settings(m));
         let t = &self.tolerance;

@@ -16,7 +16,7 @@
 //! [`crate::search::select`] with [`CompareSettings::fit`]'s selection.
 //!
 //! # Rational fits
-//! [`crate::fit`] with [`CompareSettings::fit`] (default settings except
+//! [`crate::fit()`] with [`CompareSettings::fit`] (default settings except
 //! what the caller changed: retro half, `dt`, `max_coeffs`, `time_limit`),
 //! once with [`Parametrization::Back`] and once with
 //! [`Parametrization::LightView`]. L2 and Linf are those of the post-fit
@@ -371,7 +371,7 @@ fn rational(
 /// Runs the comparison (module docs). `progress` receives the rational
 /// fits' events.
 ///
-/// `Err` for invalid settings or data (as [`crate::fit`]); fits that do not
+/// `Err` for invalid settings or data (as [`crate::fit()`]); fits that do not
 /// converge or find no rational function are statuses in the rows.
 pub fn compare(data: &Dataset, s: &CompareSettings, progress: &dyn Progress) -> Result<CompareReport> {
     let start = Instant::now();

@@ -4,7 +4,7 @@
 //! fitted rational BRDF, without the fitting stack (no QP solver, no thread
 //! pool, no command line). It holds the parametrizations ([`param`]), the
 //! polynomial bases ([`basis`]), the model type and its evaluator
-//! ([`model`]), and the versioned model files ([`format`]).
+//! ([`model`]), and the versioned model files ([`format`](mod@format)).
 //!
 //! ```
 //! use ratbrdf_eval::{Model, format};

@@ -18,7 +18,7 @@
 //! Every step is a plain IEEE operation (no fused multiply-add), so the
 //! result is the same on every platform, for the fitting engine and for
 //! renderers alike. Measured accuracy (test `atan2_matches_std`): within
-//! [`ATAN2_ULPS`] units in the last place of the platform's `atan2`.
+//! `ATAN2_ULPS` (3) units in the last place of the platform's `atan2`.
 
 use crate::lanes::{dot, Lane};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
