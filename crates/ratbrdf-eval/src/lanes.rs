@@ -652,8 +652,10 @@ mod avx {
         }
         #[inline(always)]
         fn from_fn(p: AvxProof, mut f: impl FnMut(usize) -> f64) -> W4Avx {
-            let a = [f(0), f(1), f(2), f(3)];
-            W4Avx { v: unsafe { _mm256_loadu_pd(a.as_ptr()) }, p }
+            // Lane inserts, not four scalar stores read back as one vector
+            // (which would stall store-to-load forwarding).
+            let (a, b, c, d) = (f(0), f(1), f(2), f(3));
+            W4Avx { v: unsafe { _mm256_setr_pd(a, b, c, d) }, p }
         }
         #[inline(always)]
         fn write(self, out: &mut [f64]) {
