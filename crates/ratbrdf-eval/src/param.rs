@@ -72,6 +72,17 @@
 //! reconstructed `v` to the hemisphere, so they always return finite unit vectors.
 //! Missing input coordinates read as 0; only the first `min(out.len(), dim())` outputs
 //! are written.
+//!
+//! # Two forms of the forward map
+//! The formulas above are what the careful form computes (rotate, then project). For
+//! ordinary inputs (both directions strictly above the surface, lengths that normalise
+//! without rescaling, planar parts whose squares do not underflow) a branch-free form
+//! gives the same coordinates without the rotation: the view (or back vector) relative to
+//! the light's azimuth has planar components `(l_xy . a_xy, l_xy x a_xy) / |l_xy|`. It is
+//! written over SIMD lanes so that the evaluator's batches use it; `from_dirs` takes it
+//! whenever it applies, and a property test checks that both forms agree. `atan2` is the
+//! crate's own (see the private `math` module), so coordinates are the same on every
+//! platform.
 
 use crate::lanes::{dot as dot_lanes, Lane};
 use crate::math::{self, atan2, atan2_lanes, atan_q1_lanes, unit_lanes, TINY_SQUARE};
