@@ -779,6 +779,7 @@ impl<'a> Evaluator<'a> {
     /// the common length of the three slices. Bit for bit the values of
     /// single calls, computed eight pairs at a time with the
     /// same operations in SIMD lanes: the fast way to evaluate many pairs.
+    /// Panics if `ch` is not a channel of the model.
     ///
     /// ```
     /// # let m = ratbrdf_eval::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference-model.rbrdf")).unwrap();
@@ -790,21 +791,29 @@ impl<'a> Evaluator<'a> {
     /// assert_eq!(fr[37], ev.eval(0, wi[37], wo[37]));
     /// ```
     pub fn eval_batch(&self, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
-        self.batch(ch, wi, wo, out, false);
+        self.batch(Job::One { ch, cos_weighted: false }, wi, wo, out);
     }
 
     /// Batch form of [`Evaluator::eval_cos`].
     pub fn eval_cos_batch(&self, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
-        self.batch(ch, wi, wo, out, true);
+        self.batch(Job::One { ch, cos_weighted: true }, wi, wo, out);
     }
 
-    fn batch(&self, ch: usize, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64], cos_weighted: bool) {
+    /// Every channel for many pairs: `out[i * n + c]` is `f_r` of channel `c`
+    /// at pair `i` (`n` = channel count; RGB models fill `r, g, b` per pair),
+    /// over `min(wi.len(), wo.len(), out.len() / n)` pairs, the map computed
+    /// once per pair. The values are those of [`Evaluator::eval`].
+    pub fn eval_channels_batch(&self, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
+        self.batch(Job::AllChannels, wi, wo, out);
+    }
+
+    fn batch(&self, job: Job, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         if let Some(proof) = AvxProof::detect() {
-            self.batch_avx(proof, ch, wi, wo, out, cos_weighted);
+            self.batch_avx(proof, job, wi, wo, out);
             return;
         }
-        self.batch_lanes::<W8<W4>>((), ch, wi, wo, out, cos_weighted);
+        self.batch_lanes::<W8<W4>>((), job, wi, wo, out);
     }
 
     /// The batch with AVX lanes ([`W4Avx`] halves), from a function
@@ -812,53 +821,71 @@ impl<'a> Evaluator<'a> {
     /// single 256-bit instructions. No FMA: every operation rounds as in the
     /// baseline build, and the results are the same bits.
     #[cfg(target_arch = "x86_64")]
-    fn batch_avx(
-        &self,
-        proof: AvxProof,
-        ch: usize,
-        wi: &[[f64; 3]],
-        wo: &[[f64; 3]],
-        out: &mut [f64],
-        cos_weighted: bool,
-    ) {
+    fn batch_avx(&self, proof: AvxProof, job: Job, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
         #[target_feature(enable = "avx")]
         unsafe fn with_avx(
             ev: &Evaluator<'_>,
             proof: AvxProof,
-            ch: usize,
+            job: Job,
             wi: &[[f64; 3]],
             wo: &[[f64; 3]],
             out: &mut [f64],
-            cw: bool,
         ) {
-            ev.batch_lanes::<W8<W4Avx>>(proof, ch, wi, wo, out, cw);
+            ev.batch_lanes::<W8<W4Avx>>(proof, job, wi, wo, out);
         }
         // SAFETY: `with_avx` needs AVX, which `proof` shows the CPU has.
-        unsafe { with_avx(self, proof, ch, wi, wo, out, cos_weighted) }
+        unsafe { with_avx(self, proof, job, wi, wo, out) }
     }
 
     /// The batch loop: `T::N` pairs at a time, the tail one at a time.
     #[inline(always)]
-    fn batch_lanes<T: Lane>(
-        &self,
-        cx: T::Ctx,
-        ch: usize,
-        wi: &[[f64; 3]],
-        wo: &[[f64; 3]],
-        out: &mut [f64],
-        cos_weighted: bool,
-    ) {
-        let n = out.len().min(wi.len()).min(wo.len());
-        let (wi, wo, out) = (&wi[..n], &wo[..n], &mut out[..n]);
-        let mut oc = out.chunks_exact_mut(T::N);
-        for ((o, a), b) in (&mut oc).zip(wi.chunks_exact(T::N)).zip(wo.chunks_exact(T::N)) {
-            self.eval_lanes::<T>(cx, ch, a, b, cos_weighted).write(o);
+    fn batch_lanes<T: Lane>(&self, cx: T::Ctx, job: Job, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
+        let per_pair = match job {
+            Job::One { .. } => 1,
+            Job::AllChannels => self.channels.len(),
+        };
+        let n = (out.len() / per_pair.max(1)).min(wi.len()).min(wo.len());
+        let (wi, wo, out) = (&wi[..n], &wo[..n], &mut out[..n * per_pair]);
+        let mut m = Mapped::new(cx);
+        let full = n - n % T::N;
+        for start in (0..full).step_by(T::N) {
+            let (a, b) = (&wi[start..start + T::N], &wo[start..start + T::N]);
+            self.map_lanes::<T>(cx, a, b, &mut m);
+            match job {
+                Job::One { ch, cos_weighted } => self.channel_lanes(&m, ch, cos_weighted).write(&mut out[start..]),
+                Job::AllChannels => {
+                    let mut lanes = [0.0; 16];
+                    for ch in 0..per_pair {
+                        self.channel_lanes(&m, ch, false).write(&mut lanes);
+                        for (i, &v) in lanes[..T::N].iter().enumerate() {
+                            out[(start + i) * per_pair + ch] = v;
+                        }
+                    }
+                }
+            }
         }
-        let done = n - oc.into_remainder().len();
-        for i in done..n {
-            out[i] = self.eval_lanes::<f64>((), ch, &[wi[i]], &[wo[i]], cos_weighted);
+        let mut m = Mapped::new(());
+        for i in full..n {
+            self.map_lanes::<f64>((), &[wi[i]], &[wo[i]], &mut m);
+            match job {
+                Job::One { ch, cos_weighted } => out[i] = self.channel_lanes(&m, ch, cos_weighted),
+                Job::AllChannels => {
+                    for ch in 0..per_pair {
+                        out[i * per_pair + ch] = self.channel_lanes(&m, ch, false);
+                    }
+                }
+            }
         }
     }
+}
+
+/// What a batch computes.
+#[derive(Clone, Copy, Debug)]
+enum Job {
+    /// One channel, `f_r` or `f_r cos(theta_o)`.
+    One { ch: usize, cos_weighted: bool },
+    /// Every channel, `f_r`, interleaved per pair.
+    AllChannels,
 }
 
 #[cfg(test)]
@@ -919,11 +946,12 @@ mod tests {
             })
             .collect();
         let mut a = vec![0.0; n];
-        ev.batch_lanes::<W8<W4>>((), 0, &wi, &wo, &mut a, false);
+        let job = Job::One { ch: 0, cos_weighted: false };
+        ev.batch_lanes::<W8<W4>>((), job, &wi, &wo, &mut a);
         #[cfg(target_arch = "x86_64")]
         if let Some(proof) = AvxProof::detect() {
             let mut b = vec![0.0; n];
-            ev.batch_avx(proof, 0, &wi, &wo, &mut b, false);
+            ev.batch_avx(proof, job, &wi, &wo, &mut b);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
         }
         for i in 0..n {

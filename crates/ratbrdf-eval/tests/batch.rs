@@ -200,12 +200,20 @@ fn all_channels_at_once_equal_single_channels() {
     for (ch, out) in per_channel.iter_mut().enumerate() {
         ev.eval_batch(ch, &wi, &wo, out);
     }
+    // Interleaved, with a slice one entry short: the last pair is left out.
+    let mut interleaved = vec![-1.0; 3 * wi.len() - 1];
+    ev.eval_channels_batch(&wi, &wo, &mut interleaved);
+    assert_eq!(interleaved[3 * (wi.len() - 1) - 1].to_bits(), per_channel[2][wi.len() - 2].to_bits());
+    assert!(interleaved[3 * (wi.len() - 1)..].iter().all(|&x| x == -1.0));
     for i in 0..wi.len() {
         let mut rgb = [0.0; 3];
         ev.eval_channels(wi[i], wo[i], &mut rgb);
         for ch in 0..3 {
             assert_eq!(rgb[ch].to_bits(), ev.eval(ch, wi[i], wo[i]).to_bits());
             assert_eq!(per_channel[ch][i].to_bits(), rgb[ch].to_bits());
+            if i + 1 < wi.len() {
+                assert_eq!(interleaved[3 * i + ch].to_bits(), rgb[ch].to_bits(), "pair {i} channel {ch}");
+            }
         }
         assert!(rgb[0] == 0.0 || rgb[0] != rgb[1], "channels differ");
     }
