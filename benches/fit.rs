@@ -23,7 +23,7 @@ fn settings(mode: SearchMode) -> FitSettings {
 fn assembly(c: &mut Criterion) {
     let data = bundled();
     let s = settings(SearchMode::MinCoeffs);
-    let sel = ratbrdf::search::select(&data, &s).unwrap();
+    let sel = ratbrdf::fit::select(&data, &s).unwrap();
     let caps = [2, 31, 31];
     let indices = ratbrdf::eval::basis::multi_indices(3, &caps, false, 99).unwrap();
     let y: Vec<f64> = (0..sel.data.len()).map(|i| sel.data.yi(i, 0)).collect();

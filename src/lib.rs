@@ -8,6 +8,15 @@
 //! parametrizations of Belcour et al. 2014; `docs/method.md` has the maths
 //! and `docs/architecture.md` the module map.
 //!
+//! | module | layer |
+//! |---|---|
+//! | [`data`] | samples and data files (ALTA text, CSV, `.rbdata`, MERL) |
+//! | [`fit`](mod@fit) | the fitting engine: settings, search, active-set QP, positivity certificate, verification |
+//! | [`output`] | model files, shaders, scene packs |
+//! | [`report`] | comparison reports: tables and plots over configurations |
+//! | [`analysis`] | the paper's analysis: lobe moments, parametric models, Table 1 |
+//! | [`io`] | atomic file writes |
+//!
 //! ```no_run
 //! use ratbrdf::{data, fit, FitSettings, NoProgress};
 //! let samples = data::read_alta("data/retro-3M-jaune.dat")?;
@@ -24,24 +33,21 @@
 // value fails a check instead of passing it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+// Layers, each importing only from the ones below it (checked by
+// tests/layout.rs): report and analysis -> output -> fit -> data -> io, error
+// -> the evaluator crate. The command line (src/cli, the binary) sits on top.
 pub mod analysis;
-pub mod convert;
 pub mod data;
 mod error;
-pub mod export;
 pub mod fit;
 pub mod io;
-pub mod merl;
-pub mod models;
-pub mod poles;
-mod qp;
+pub mod output;
 pub mod report;
-pub mod scene;
-pub mod search;
-pub mod settings;
 
 pub use error::{Error, Result};
+pub use fit::{
+    fit, ChannelReport, ChannelStatus, DegreeCaps, FitReport, FitSettings, NoProgress, Objective, Progress,
+    ProgressEvent, QpSettings, SearchMode, Selection, SizeVerdict, Tolerance, ToleranceKind,
+};
 pub use ratbrdf_eval as eval;
 pub use ratbrdf_eval::{Basis, Model, Parametrization, Prefactor};
-pub use search::{fit, ChannelReport, ChannelStatus, FitReport, NoProgress, Progress, ProgressEvent, SizeVerdict};
-pub use settings::{DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind};

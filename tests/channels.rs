@@ -3,7 +3,7 @@
 //! right samples; Cartesian fitting is refused with a clear error.
 
 use ratbrdf::data::parse_alta;
-use ratbrdf::search::select;
+use ratbrdf::fit::select;
 use ratbrdf::{fit, FitSettings, NoProgress, Parametrization, Prefactor};
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! `ratbrdf convert`: exact round trips through ALTA text, CSV and `.rbdata`,
 //! parametrization round trips, and clear errors.
 
-use ratbrdf::convert::{convert, read_data, write_data};
+use ratbrdf::data::{convert::convert, read_data, write_data};
 use ratbrdf::data::{read_alta, Dataset};
 use ratbrdf::Parametrization;
 use std::path::{Path, PathBuf};

@@ -5,13 +5,13 @@
 
 use ratbrdf::eval::basis::multi_indices;
 use ratbrdf::eval::{Channel, ChannelStats, DomainMap, Model, OutputUnit, Poly};
-use ratbrdf::export::{export_shader, literal, missing_literal, shader_channels, ExportOptions, ShaderLang};
+use ratbrdf::output::shader::{export_shader, literal, missing_literal, shader_channels, ExportOptions, ShaderLang};
 use ratbrdf::{Basis, Parametrization, Prefactor};
 use std::path::Path;
 use std::process::Command;
 
 fn reference() -> Model {
-    ratbrdf::models::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data/reference-model.json")).unwrap()
+    ratbrdf::output::models::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data/reference-model.json")).unwrap()
 }
 
 // ---------------------------------------------------------------- naga
@@ -436,7 +436,7 @@ fn cli_writes_file_and_rejects_bad_input() {
 #[test]
 fn yellow_dense_model_exports_and_validates() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/examples/yellow-dense-back-dt0.5-N100.json");
-    let m = ratbrdf::models::load(&p).unwrap();
+    let m = ratbrdf::output::models::load(&p).unwrap();
     assert_eq!(m.channels[0].coeff_count(), 100);
     check_glsl(&export(&m, ShaderLang::Glsl, None));
     check_wgsl(&export(&m, ShaderLang::Wgsl, None));

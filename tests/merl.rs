@@ -2,8 +2,8 @@
 //! back into a Rusinkiewicz dataset whose grid points reproduce the analytic
 //! values; wrong sizes are clear errors naming the file.
 
-use ratbrdf::convert::read_data;
-use ratbrdf::merl::{cell_of, encode_merl, flat, grid_point, read_merl, CELLS, DIMS, FILE_BYTES, SCALE};
+use ratbrdf::data::merl::{cell_of, encode_merl, flat, grid_point, read_merl, CELLS, DIMS, FILE_BYTES, SCALE};
+use ratbrdf::data::read_data;
 use ratbrdf::Parametrization;
 use std::path::Path;
 
@@ -88,12 +88,12 @@ fn grid_points_reproduce_the_analytic_brdf() {
     assert!((0..3).all(|c| rel(got[c], want[c]) < 1e-14));
     // convert to .rbdata keeps every value
     let out = dir.path().join("s.rbdata");
-    ratbrdf::convert::convert(&path, &out, None, None).unwrap();
+    ratbrdf::data::convert::convert(&path, &out, None, None).unwrap();
     let back = read_data(&out).unwrap();
     assert_eq!(back.x, d.x);
     assert_eq!(back.y, d.y);
     // MERL is read only
-    assert!(ratbrdf::convert::convert(&out, &dir.path().join("x.binary"), None, None).is_err());
+    assert!(ratbrdf::data::convert::convert(&out, &dir.path().join("x.binary"), None, None).is_err());
 }
 
 #[test]

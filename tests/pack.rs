@@ -5,7 +5,7 @@
 
 use ratbrdf::eval::pack::{decode, load, PackError, PackLoadError};
 use ratbrdf::eval::{Channel, ChannelStats, DomainMap, Model, OutputUnit, Poly};
-use ratbrdf::scene::build_pack;
+use ratbrdf::output::scene::build_pack;
 use ratbrdf::{Basis, Parametrization, Prefactor};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -36,7 +36,7 @@ fn rgb_model() -> Model {
 /// committed reference model, and the manifest's path.
 fn scene(dir: &Path, tape_extra: &str) -> PathBuf {
     std::fs::create_dir_all(dir.join("models")).unwrap();
-    ratbrdf::models::save(&rgb_model(), &dir.join("models/paint.rbrdf")).unwrap();
+    ratbrdf::output::models::save(&rgb_model(), &dir.join("models/paint.rbrdf")).unwrap();
     let manifest = format!(
         "# two materials\n\
          [[material]]\n\
@@ -99,7 +99,7 @@ fn two_materials_exact_channels_and_bitwise_reload() {
     assert_eq!(paint.channels.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(), ["b", "r"]);
     assert!(pack.get("missing").is_none());
     // Without a budget nothing is dropped: bit for bit the source models.
-    let reference = ratbrdf::models::load(&root().join("data/reference-model.json")).unwrap();
+    let reference = ratbrdf::output::models::load(&root().join("data/reference-model.json")).unwrap();
     same_bits(tape, 0, &reference, 0);
     same_bits(paint, 0, &rgb_model(), 2);
     same_bits(paint, 1, &rgb_model(), 0);
@@ -144,20 +144,20 @@ fn budget_drops_coefficients_and_keeps_every_sample_within() {
     let ds = ratbrdf::data::read_alta(&data).unwrap();
     let mut s = ratbrdf::FitSettings { parametrization: tape.parametrization, ..Default::default() };
     s.selection.retro_half = true;
-    let sel = ratbrdf::search::select(&ds, &s).unwrap().data;
+    let sel = ratbrdf::fit::select(&ds, &s).unwrap().data;
     let e = tape.evaluator();
     for i in 0..sel.len() {
         let d = (e.eval_coords(0, sel.xi(i)) - sel.yi(i, 0)).abs();
         assert!(d <= budget, "sample {i}: {d}");
     }
     assert!(
-        ratbrdf::poles::certify(tape.basis, &tape.channels[0].q, 3, ratbrdf::poles::DEFAULT_CELL_BUDGET).is_proven()
+        ratbrdf::fit::poles::certify(tape.basis, &tape.channels[0].q, 3, ratbrdf::fit::DEFAULT_CELL_BUDGET).is_proven()
     );
     // The untouched material is still bit for bit its source.
     same_bits(pack.get("paint").unwrap(), 0, &rgb_model(), 2);
     // A reload of the written bundle is bit for bit the built pack.
     let out = dir.path().join("b.rbpack");
-    ratbrdf::scene::write_pack(&pack, &out).unwrap();
+    ratbrdf::output::scene::write_pack(&pack, &out).unwrap();
     let back = load(&out).unwrap();
     assert_eq!(&back, &pack);
     same_bits(back.get("tape").unwrap(), 0, tape, 0);
@@ -199,7 +199,7 @@ fn greedy_drops_exactly_the_negligible_terms() {
         }
     }
     std::fs::write(dir.path().join("d.dat"), text).unwrap();
-    ratbrdf::models::save(&model, &dir.path().join("m.json")).unwrap();
+    ratbrdf::output::models::save(&model, &dir.path().join("m.json")).unwrap();
     std::fs::write(
         dir.path().join("s.toml"),
         "[[material]]\nname = \"m\"\nmodel = \"m.json\"\nmax_error = 1e-3\ndata = \"d.dat\"\n",
@@ -256,7 +256,7 @@ fn wrong_magic_and_version_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("s.rbpack");
     let (pack, _) = build_pack(&scene(dir.path(), "")).unwrap();
-    ratbrdf::scene::write_pack(&pack, &out).unwrap();
+    ratbrdf::output::scene::write_pack(&pack, &out).unwrap();
     let good = std::fs::read(&out).unwrap();
     let mut b = good.clone();
     b[0] = b'X';
@@ -275,7 +275,7 @@ fn wrong_magic_and_version_are_clear_errors() {
         }
         other => panic!("{other:?}"),
     }
-    let e = ratbrdf::scene::load_pack(&out).unwrap_err().to_string();
+    let e = ratbrdf::output::scene::load_pack(&out).unwrap_err().to_string();
     assert!(e.contains("s.rbpack") && e.contains("version 7"), "{e}");
     assert!(matches!(decode(&good[..good.len() - 5]), Err(PackError::Binary(_))));
     // CLI: a missing manifest is exit status 2 and leaves no bundle

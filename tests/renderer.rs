@@ -11,7 +11,7 @@ use std::path::Path;
 /// Largest differences between the renderer's paths (single calls and the
 /// batch) and `ratbrdf eval`'s values: (max relative, max absolute, samples).
 fn max_difference(model_path: &Path, data_path: &Path) -> (f64, f64, usize) {
-    let m = ratbrdf::models::load(model_path).unwrap();
+    let m = ratbrdf::output::models::load(model_path).unwrap();
     let data = read_alta(data_path).unwrap();
     let native = data.to_param(Parametrization::Native);
     let fitp = data.to_param(m.parametrization);

@@ -340,7 +340,7 @@ fn cli_writes_tables_plots_and_models() {
         match c["model_file"].as_str() {
             Some(f) => {
                 assert_eq!(f, format!("model-{name}.json"));
-                let m = ratbrdf::models::load(&path).unwrap();
+                let m = ratbrdf::output::models::load(&path).unwrap();
                 assert_eq!(m.parametrization, Parametrization::Back);
             }
             None => assert!(!path.exists()),

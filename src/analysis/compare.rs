@@ -13,7 +13,7 @@
 //!   `alpha_g -> 0`), so the fit can only be better on the same data.
 //!
 //! Each is fitted by [`super::nlfit::fit_samples`] on the samples of
-//! [`crate::search::select`] with [`CompareSettings::fit`]'s selection.
+//! [`crate::fit::select`] with [`CompareSettings::fit`]'s selection.
 //!
 //! # Rational fits
 //! [`crate::fit()`] with [`CompareSettings::fit`] (default settings except
@@ -33,8 +33,8 @@ use super::nlfit::{fit_samples, samples, NlFitReport, NlFitSettings};
 use super::parametric::{Lobe, ParametricModel, RetroCosine};
 use crate::data::Dataset;
 use crate::error::Result;
-use crate::search::{ChannelStatus, Progress};
-use crate::settings::FitSettings;
+use crate::fit::FitSettings;
+use crate::fit::{ChannelStatus, Progress};
 use ratbrdf_eval::Parametrization;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

@@ -25,7 +25,7 @@
 //! 0 means isotropic, 1 a lobe collapsed onto a line.
 //!
 //! # Lobe selection
-//! 1. The samples are selected as for a fit ([`crate::search::select`]):
+//! 1. The samples are selected as for a fit ([`crate::fit::select`]):
 //!    by default only the natural retro half (`tv cos dphi >= 0` in the
 //!    files' coordinates), so the mirror lobe never enters.
 //! 2. Threshold: samples below `t` are not part of the lobe. By default `t`
@@ -57,7 +57,7 @@
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::settings::{FitSettings, Selection};
+use crate::fit::{FitSettings, Selection};
 use ratbrdf_eval::Parametrization;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -361,7 +361,7 @@ pub fn moments(data: &Dataset, s: &MomentSettings) -> Result<MomentReport> {
         selection: Selection { retro_half: s.retro_half, ..Selection::default() },
         ..FitSettings::default()
     };
-    let sel = crate::search::select(data, &fs)?.data;
+    let sel = crate::fit::select(data, &fs)?.data;
     let tl: Vec<f64> = (0..sel.len()).map(|i| sel.xi(i)[0]).collect();
     let names = s.parametrization.coord_names();
     let incidences = super::group_incidences(&tl)

@@ -4,7 +4,7 @@
 //! # Problem
 //! For a model `f_p` ([`super::parametric`]) and the selected samples
 //! `(x_s, y_s)`, minimise `sum_s (f_p(x_s) - y_s)^2`. The samples are those
-//! of the rational fit: [`crate::search::select`] with the
+//! of the rational fit: [`crate::fit::select`] with the
 //! [`FitSettings`]' selection (retro half, `min`/`max` box in its
 //! parametrization), one output channel, values as they are in the file.
 //!
@@ -42,7 +42,7 @@
 use super::parametric::{Geometry, Lobe, ParamSpec, ParametricModel};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::settings::FitSettings;
+use crate::fit::FitSettings;
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::storage::Owned;
 use nalgebra::{DMatrix, DVector, Dyn};
@@ -180,7 +180,7 @@ pub fn samples(data: &Dataset, fit: &FitSettings, channel: usize) -> Result<Samp
         return Err(Error::Settings(format!("channel {channel} does not exist: the data has {}", data.nout)));
     }
     fit.validate()?;
-    let sel = crate::search::select(data, fit)?.data;
+    let sel = crate::fit::select(data, fit)?.data;
     let mut out = Samples { geometry: vec![], y: vec![], theta_l: vec![] };
     for i in 0..sel.len() {
         let d = sel.param.to_dirs(sel.xi(i));

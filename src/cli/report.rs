@@ -2,11 +2,11 @@
 //! configurations (bases, parametrizations, separable or not), written as
 //! tables and SVG plots into a directory (see `docs/report.md`).
 
-use crate::cli_args::{BasisArg, ParamArg};
+use super::values::{BasisArg, ParamArg};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
 use ratbrdf::report::{self, Config, ConfigRun, FitOptions, ReportProgress};
-use ratbrdf::search::ProgressEvent;
+use ratbrdf::ProgressEvent;
 use ratbrdf::{Basis, Parametrization};
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -1,7 +1,7 @@
 //! `ratbrdf export MODEL --glsl|--wgsl [-o FILE] [--channels r,g,b] [--name brdf]`:
-//! a model as one self-contained shader function (see `ratbrdf::export`).
+//! a model as one self-contained shader function (see `ratbrdf::output::shader`).
 
-use ratbrdf::export::{export_file, ExportOptions, ShaderLang};
+use ratbrdf::output::shader::{export_file, ExportOptions, ShaderLang};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;

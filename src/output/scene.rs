@@ -25,7 +25,7 @@
 //!
 //! # Error budget
 //! With `max_error = e` and `data = FILE` (ALTA text, CSV or `.rbdata`, see
-//! [`crate::convert`]), every selected sample `i` (optionally the retro half),
+//! [`crate::data::read_data`]), every selected sample `i` (optionally the retro half),
 //! converted to the model's parametrization, is checked as
 //! `|f(x_i) - y_i| <= e` with `f` the channel's fitted function
 //! ([`ratbrdf_eval::Evaluator::eval_coords`], the quantity the data hold) and
@@ -35,7 +35,7 @@
 //! `|coefficient|` up (numerator before denominator on ties, then term
 //! order); a removal is kept when every checked sample stays within the
 //! budget (re-verified through the evaluator) and, for a denominator term,
-//! when [`crate::poles::certify`] proves the new `Q` positive on the whole
+//! when [`certify`] proves the new `Q` positive on the whole
 //! domain box. Because a sparse data set leaves room between its samples
 //! (dropping one large term of the reference model moved it by 700 between
 //! the samples while every sample stayed within 2), a removal must also
@@ -46,11 +46,14 @@
 //! model's `meta` gets a `pack_pruned` entry. Intervals stored in the data file (`#VS 1|2`)
 //! are not used: the budget is the only tolerance.
 
+use super::models;
+use super::shader::channel_list;
 use crate::data::Dataset;
+use crate::data::{read_data, sample_location};
 use crate::error::{Error, Result};
-use crate::poles::{certify, Positivity, DEFAULT_CELL_BUDGET};
-use crate::search::select;
-use crate::settings::FitSettings;
+use crate::fit::poles::{certify, Positivity};
+use crate::fit::{select, FitSettings, DEFAULT_CELL_BUDGET};
+use crate::io::write_bytes_atomic;
 use ratbrdf_eval::basis::MAX_DIM;
 use ratbrdf_eval::pack::{encode, Pack};
 use ratbrdf_eval::{Channel, ChannelStats, Model, Poly};
@@ -264,9 +267,8 @@ pub fn select_channels(model: &Model, sel: Option<&[ChannelSel]>, model_path: &P
             ChannelSel::Index(i) => i.to_string(),
             ChannelSel::Name(n) => format!("'{n}'"),
         };
-        let i = idx.ok_or_else(|| {
-            err(format!("no channel {what} in the model (channels: {})", crate::export::channel_list(model)))
-        })?;
+        let i =
+            idx.ok_or_else(|| err(format!("no channel {what} in the model (channels: {})", channel_list(model))))?;
         if out.contains(&i) {
             return Err(err(format!("channel {what} selected twice")));
         }
@@ -346,7 +348,7 @@ pub fn prune_channel(model: &Model, ch: usize, data: &Dataset, budget: f64) -> R
             msg: format!(
                 "channel '{}': the unpruned model's error {linf0:.6e} at {} already exceeds max_error {budget:e}",
                 chan.name,
-                crate::data::sample_location(data, at0)
+                sample_location(data, at0)
             ),
         });
     }
@@ -447,14 +449,14 @@ fn poly_at(check: &Check<'_>, i: usize, p: &Poly) -> f64 {
 /// budget when one is given.
 pub fn build_material(spec: &MaterialSpec, base: &Path) -> Result<(Model, MaterialPackReport)> {
     let model_path = resolve(base, &spec.model);
-    let model = crate::models::load(&model_path)?;
+    let model = models::load(&model_path)?;
     let chans = select_channels(&model, spec.channels.as_deref(), &model_path)?;
     let mut out = Model { channels: vec![], ..model.clone() };
     let mut reports = vec![];
     let data_path = spec.data.as_ref().map(|d| resolve(base, d));
     let checked = match (spec.max_error, &data_path) {
         (Some(budget), Some(dp)) => {
-            let data = crate::convert::read_data(dp)?;
+            let data = read_data(dp)?;
             if data.nout != model.channels.len() {
                 return Err(Error::Data {
                     path: dp.clone(),
@@ -537,7 +539,7 @@ pub fn build_pack(manifest_path: &Path) -> Result<(Pack, PackReport)> {
 /// Writes a pack atomically.
 pub fn write_pack(pack: &Pack, path: &Path) -> Result<()> {
     let bytes = encode(pack).map_err(|e| Error::Encode { path: path.into(), msg: e.to_string() })?;
-    crate::io::write_bytes_atomic(path, &bytes)
+    write_bytes_atomic(path, &bytes)
 }
 
 /// Loads a pack file.

@@ -16,110 +16,15 @@
 //! columns, a token that is not a number, NaN or infinite values, a bound
 //! interval with `lo > hi`, data before `#DIM`, an unknown parametrization.
 
+use super::dataset::Dataset;
 use crate::error::{Error, Result};
 use ratbrdf_eval::Parametrization;
-
-use std::path::{Path, PathBuf};
-
-/// Measured samples: inputs in a parametrization, one or more output channels,
-/// optionally explicit intervals.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Dataset {
-    /// Where the samples came from (file path or a description).
-    pub source: PathBuf,
-    /// Parametrization of the input columns.
-    pub param: Parametrization,
-    /// Number of output channels.
-    pub nout: usize,
-    /// Inputs, row-major `samples x param.dim()`.
-    pub x: Vec<f64>,
-    /// Outputs, row-major `samples x nout`.
-    pub y: Vec<f64>,
-    /// Explicit intervals `[lo, hi]` per sample and channel (from `#VS 1|2`),
-    /// row-major `samples x nout`.
-    pub bounds: Option<Vec<[f64; 2]>>,
-    /// 1-based source line of each sample (0 when not read from a file).
-    pub lines: Vec<usize>,
-    /// `#PARAM_OUT` value, if any.
-    pub param_out: Option<String>,
-    /// Other header lines, verbatim without the `#`.
-    pub meta: Vec<String>,
-}
-
-impl Dataset {
-    /// Number of samples.
-    pub fn len(&self) -> usize {
-        self.lines.len()
-    }
-
-    /// True when there are no samples.
-    pub fn is_empty(&self) -> bool {
-        self.lines.is_empty()
-    }
-
-    /// Input dimension.
-    pub fn nin(&self) -> usize {
-        self.param.dim()
-    }
-
-    /// Inputs of sample `i`.
-    pub fn xi(&self, i: usize) -> &[f64] {
-        let d = self.nin();
-        &self.x[i * d..(i + 1) * d]
-    }
-
-    /// Output `c` of sample `i`.
-    pub fn yi(&self, i: usize, c: usize) -> f64 {
-        self.y[i * self.nout + c]
-    }
-
-    /// Keeps the samples whose index satisfies `keep`.
-    pub fn filter(&self, keep: impl Fn(usize) -> bool) -> Dataset {
-        let mut out = Dataset {
-            x: vec![],
-            y: vec![],
-            bounds: self.bounds.as_ref().map(|_| vec![]),
-            lines: vec![],
-            ..self.clone()
-        };
-        for i in 0..self.len() {
-            if keep(i) {
-                out.x.extend_from_slice(self.xi(i));
-                out.y.extend_from_slice(&self.y[i * self.nout..(i + 1) * self.nout]);
-                if let (Some(b), Some(ob)) = (&self.bounds, out.bounds.as_mut()) {
-                    ob.extend_from_slice(&b[i * self.nout..(i + 1) * self.nout]);
-                }
-                out.lines.push(self.lines[i]);
-            }
-        }
-        out
-    }
-
-    /// The same samples expressed in another parametrization (3-D maps only
-    /// between each other; Cartesian is 6-D).
-    pub fn to_param(&self, to: Parametrization) -> Dataset {
-        if to == self.param {
-            return self.clone();
-        }
-        let dt = to.dim();
-        let mut x = vec![0.0; self.len() * dt];
-        for i in 0..self.len() {
-            self.param.convert(to, self.xi(i), &mut x[i * dt..(i + 1) * dt]);
-        }
-        Dataset { param: to, x, ..self.clone() }
-    }
-}
+use std::path::Path;
 
 /// Reads an ALTA text data file.
 pub fn read_alta(path: impl AsRef<Path>) -> Result<Dataset> {
     let path = path.as_ref();
-    let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let text = String::from_utf8(text).map_err(|e| {
-        let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
-        let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
-        Error::Parse { path: path.into(), line, msg: "not valid UTF-8 text".into() }
-    })?;
-    parse_alta(&text, path, None)
+    parse_alta(&crate::io::read_text(path)?, path, None)
 }
 
 /// Parses ALTA text. `input_param` overrides (or supplies a missing) `#PARAM_IN`.

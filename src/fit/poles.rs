@@ -25,16 +25,12 @@
 //! cells bounds the work; running out is reported as unresolved, never as
 //! proven.
 
-use crate::fit::POLE_MIN_REL;
+use super::tolerances::POLE_MIN_REL;
 use ratbrdf_eval::basis::{max_degrees, Tables, MAX_DIM};
 use ratbrdf_eval::{Basis, Poly};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
-
-/// Cells examined at most by one certificate. Each costs `prod (d_j + 1)`
-/// evaluations of `Q` (147 for degrees (2, 6, 6)) and a small transform.
-pub const DEFAULT_CELL_BUDGET: usize = 20_000;
 
 /// Witnesses collected before the search stops: the fitting loop adds each
 /// as a pole row, so several per pass avoid chasing a dip one point a round

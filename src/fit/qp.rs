@@ -16,9 +16,9 @@
 //!    decides infeasible rows in about 30 iterations where the QP ran to its
 //!    iteration limit.
 //!
-//! The active-set loop ([`crate::fit`]) uses (2) in every round
-//! with [`crate::settings::Objective::MaxMargin`]; with
-//! [`crate::settings::Objective::MinNorm`] (the default) it uses (2) in
+//! The active-set loop ([`super::split`]) uses (2) in every round
+//! with [`super::settings::Objective::MaxMargin`]; with
+//! [`super::settings::Objective::MinNorm`] (the default) it uses (2) in
 //! round 0 and (1) in later rounds until (1) fails once, then (2).
 
 use clarabel::algebra::CscMatrix;

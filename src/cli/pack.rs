@@ -1,5 +1,5 @@
 //! `ratbrdf pack SCENE.toml -o BUNDLE.rbpack`: the materials and channels a
-//! scene uses in one bundle (see `ratbrdf::scene` for the manifest).
+//! scene uses in one bundle (see `ratbrdf::output::scene` for the manifest).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,8 +19,8 @@ pub struct Args {
 
 /// Runs `ratbrdf pack`.
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
-    let (pack, report) = ratbrdf::scene::build_pack(&a.manifest)?;
-    ratbrdf::scene::write_pack(&pack, &a.output)?;
+    let (pack, report) = ratbrdf::output::scene::build_pack(&a.manifest)?;
+    ratbrdf::output::scene::write_pack(&pack, &a.output)?;
     for m in &report.materials {
         println!("material {} ({})", m.name, m.model.display());
         for c in &m.channels {
@@ -32,7 +32,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
                     c.dropped.len(),
                     c.coeffs_before,
                     c.samples,
-                    ratbrdf::scene::change_grid(pack.get(&m.name).map_or(3, |x| x.dim())),
+                    ratbrdf::output::scene::change_grid(pack.get(&m.name).map_or(3, |x| x.dim())),
                     pack.get(&m.name).map_or(3, |x| x.dim()),
                     c.grid_change.unwrap_or(0.0),
                     if c.positivity.as_ref().is_some_and(|p| p.is_proven()) { "proven" } else { "NOT proven" }

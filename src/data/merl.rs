@@ -25,7 +25,7 @@
 //! parametrization, with 3 output channels (r, g, b) in 1/sr
 //! (`#PARAM_OUT INV_STERADIAN`); cells with any negative value are left out.
 
-use crate::data::Dataset;
+use super::dataset::Dataset;
 use crate::error::{Error, Result};
 use ratbrdf_eval::Parametrization;
 use std::f64::consts::{FRAC_PI_2, PI};

@@ -1,6 +1,6 @@
 //! `ratbrdf convert IN OUT [--param P] [--input-param P]`: data between ALTA
 //! text (.dat/.txt), CSV (.csv), binary (.rbdata) and MERL (.binary, read only), and between
-//! parametrizations (see `ratbrdf::convert`).
+//! parametrizations (see `ratbrdf::data::convert`).
 
 use ratbrdf::Parametrization;
 use std::path::PathBuf;
@@ -34,7 +34,7 @@ fn param(name: &str, flag: &str) -> Result<Parametrization, ratbrdf::Error> {
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let to = a.param.as_deref().map(|p| param(p, "--param")).transpose()?;
     let from = a.input_param.as_deref().map(|p| param(p, "--input-param")).transpose()?;
-    let r = ratbrdf::convert::convert(&a.input, &a.output, to, from)?;
+    let r = ratbrdf::data::convert::convert(&a.input, &a.output, to, from)?;
     println!(
         "{} samples x {} channel(s): {} ({}, {}) -> {} ({}, {})",
         r.samples,

@@ -1,6 +1,7 @@
 //! Fit settings: plain structs with documented defaults, checked once by
 //! [`FitSettings::validate`] at the entry point of a fit.
 
+use super::tolerances::DEFAULT_CELL_BUDGET;
 use crate::error::{Error, Result};
 use ratbrdf_eval::{Basis, Parametrization, Prefactor};
 use serde::{Deserialize, Serialize};
@@ -130,7 +131,7 @@ pub struct QpSettings {
     /// after each solve; failing points become QP rows. Default: 25.
     pub verify_grid: usize,
     /// Cells the positivity certificate may examine per candidate fit.
-    /// Default: [`crate::poles::DEFAULT_CELL_BUDGET`].
+    /// Default: [`DEFAULT_CELL_BUDGET`].
     pub pole_cells: usize,
     /// Interior-point iterations per QP. Default: 200.
     pub max_iter: u32,
@@ -147,7 +148,7 @@ impl Default for QpSettings {
             max_rounds: 60,
             pole_grid: 7,
             verify_grid: 25,
-            pole_cells: crate::poles::DEFAULT_CELL_BUDGET,
+            pole_cells: DEFAULT_CELL_BUDGET,
             max_iter: 200,
             qp_time_limit: 30.0,
         }

@@ -1,0 +1,81 @@
+//! `ratbrdf eval`: a model checked against a data file.
+
+use super::shared::{load_data, print_verification};
+use clap::Args;
+use ratbrdf::output::models;
+use ratbrdf::{FitSettings, ToleranceKind};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Model file (.json or .rbrdf).
+    model: PathBuf,
+    /// ALTA text data file.
+    data: PathBuf,
+    /// Keep only the retroreflection half.
+    #[arg(long)]
+    retro_half: bool,
+    /// Tolerance for counting samples outside (default: the model's own).
+    #[arg(long)]
+    dt: Option<f64>,
+    /// With --dt: relative tolerance.
+    #[arg(long)]
+    relative: bool,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
+    let model = models::load(&a.model)?;
+    let data = load_data(&a.data, None)?;
+    let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
+    s.selection.retro_half = a.retro_half;
+    let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());
+    // Tolerance: explicit, else the model's own ("absolute 0.5").
+    match a.dt {
+        Some(dt) => {
+            s.tolerance.dt = dt;
+            s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
+        }
+        None => {
+            if let Some(t) = meta("tolerance") {
+                let mut it = t.split_whitespace();
+                if it.next() == Some("relative") {
+                    s.tolerance.kind = ToleranceKind::Relative;
+                }
+                if let Some(dt) = it.next().and_then(|v| v.parse().ok()) {
+                    s.tolerance.dt = dt;
+                }
+            }
+        }
+    }
+    let sel = ratbrdf::fit::select(&data, &s)?;
+    if sel.data.nout != model.channels.len() {
+        return Err(ratbrdf::Error::Settings(format!(
+            "{} has {} channels but the model has {}",
+            a.data.display(),
+            sel.data.nout,
+            model.channels.len()
+        )));
+    }
+    let segs: Vec<(Vec<f64>, Vec<f64>)> = (0..sel.data.nout)
+        .map(|c| {
+            let (lo, hi): (Vec<f64>, Vec<f64>) = (0..sel.data.len())
+                .map(|i| {
+                    let [l, h] = s.tolerance.segment(sel.data.yi(i, c));
+                    (l, h)
+                })
+                .unzip();
+            (lo, hi)
+        })
+        .collect();
+    let v = ratbrdf::fit::verify(&model, &sel.data, &segs, s.qp.verify_grid);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&v).expect("plain struct"));
+    } else {
+        print_verification(&v);
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,238 @@
+//! `ratbrdf fit`: arguments, the settings they make, the printed report.
+
+use super::progress::Bar;
+use super::shared::{load_data, print_verification};
+use super::values::{BasisArg, ObjectiveArg, ParamArg, PrefactorArg};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use ratbrdf::output::models;
+use ratbrdf::{
+    ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, QpSettings, SearchMode, SizeVerdict, ToleranceKind,
+};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args, Clone)]
+pub struct FitArgs {
+    /// Data file: ALTA text (.dat/.txt or any other extension), CSV (.csv), .rbdata, or MERL (.binary).
+    data: PathBuf,
+    /// Fitting parametrization.
+    #[arg(long, value_enum, default_value = "back")]
+    param: ParamArg,
+    /// Tolerance: half width (absolute) or fraction (relative).
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    dt: f64,
+    /// Relative tolerance instead of absolute.
+    #[arg(long)]
+    relative: bool,
+    /// Cap on the half width of a segment.
+    #[arg(long)]
+    dt_max: Option<f64>,
+    /// Clamp segment lower ends at 0 (the default; kept for explicitness).
+    #[arg(long, conflicts_with = "no_positive")]
+    positive: bool,
+    /// Do not clamp segment lower ends at 0.
+    #[arg(long)]
+    no_positive: bool,
+    /// Keep only the retroreflection half (tv cos dphi >= 0 in the file's coordinates).
+    #[arg(long)]
+    retro_half: bool,
+    /// Lower corner of a selection box in the fitting parametrization (comma separated).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    min: Option<Vec<f64>>,
+    /// Upper corner of a selection box in the fitting parametrization (comma separated).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    max: Option<Vec<f64>>,
+    /// Polynomial basis.
+    #[arg(long, value_enum, default_value = "chebyshev")]
+    basis: BasisArg,
+    /// Cosine prefactor on the numerator.
+    #[arg(long, value_enum, default_value = "cos-l-cos-v")]
+    prefactor: PrefactorArg,
+    /// Omit cross terms.
+    #[arg(long)]
+    separable: bool,
+    /// Per-dimension degree caps (comma separated); default: distinct sample values - 1.
+    #[arg(long, value_delimiter = ',')]
+    degree_caps: Option<Vec<usize>>,
+    /// Smallest coefficient count tried.
+    #[arg(long, default_value_t = 2)]
+    min_coeffs: usize,
+    /// Largest coefficient count tried.
+    #[arg(long, default_value_t = 100)]
+    max_coeffs: usize,
+    /// Fit exactly this many coefficients (all splits).
+    #[arg(long)]
+    coeffs: Option<usize>,
+    /// With --coeffs: only this numerator size.
+    #[arg(long, requires = "coeffs")]
+    np: Option<usize>,
+    /// With --coeffs: find the smallest feasible tolerance for that size.
+    #[arg(long, requires = "coeffs")]
+    min_dt: bool,
+    /// Worker threads (0 = all cores); the result does not depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Time limit for the whole search, seconds (0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    time_limit: f64,
+    /// Point each solve returns: min-norm (the method's QP, default) or max-margin (LP).
+    #[arg(long, value_enum, default_value = "min-norm")]
+    objective: ObjectiveArg,
+    /// Samples in the first active set.
+    #[arg(long, default_value_t = QpSettings::default().initial_active)]
+    initial_active: usize,
+    /// Most violated rows added per active-set round.
+    #[arg(long, default_value_t = QpSettings::default().batch)]
+    batch: usize,
+    /// Points per dimension of the grid where Q > 0 is imposed from the start.
+    #[arg(long, default_value_t = QpSettings::default().pole_grid)]
+    pole_grid: usize,
+    /// Points per dimension of the grid where Q > 0 is checked after each solve.
+    #[arg(long, default_value_t = QpSettings::default().verify_grid)]
+    verify_grid: usize,
+    /// Input parametrization when the file has no #PARAM_IN line (ALTA name).
+    #[arg(long)]
+    input_param: Option<String>,
+    /// Write the full report as JSON.
+    #[arg(long)]
+    report_json: Option<PathBuf>,
+    /// Output model (.json, .rbrdf, .brdf/.func by extension).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Ignore intervals stored in the data file (#VS 1|2) and derive segments from --dt.
+    #[arg(long)]
+    ignore_file_intervals: bool,
+    /// No progress bar.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn settings_of(a: &FitArgs) -> FitSettings {
+    let mut s = FitSettings {
+        parametrization: a.param.into(),
+        basis: a.basis.into(),
+        prefactor: a.prefactor.into(),
+        separable: a.separable,
+        min_coeffs: a.min_coeffs,
+        max_coeffs: a.max_coeffs,
+        threads: a.threads,
+        time_limit: a.time_limit,
+        ..FitSettings::default()
+    };
+    s.qp.objective = match a.objective {
+        ObjectiveArg::MaxMargin => Objective::MaxMargin,
+        ObjectiveArg::MinNorm => Objective::MinNorm,
+    };
+    s.qp.initial_active = a.initial_active;
+    s.qp.batch = a.batch;
+    s.qp.pole_grid = a.pole_grid;
+    s.qp.verify_grid = a.verify_grid;
+    s.tolerance.dt = a.dt;
+    s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
+    s.tolerance.dt_max = a.dt_max;
+    s.tolerance.positive = !a.no_positive;
+    s.tolerance.use_file_intervals = !a.ignore_file_intervals;
+    s.selection.retro_half = a.retro_half;
+    s.selection.min = a.min.clone();
+    s.selection.max = a.max.clone();
+    if let Some(c) = &a.degree_caps {
+        s.degree_caps = DegreeCaps::Manual(c.clone());
+    }
+    s.mode = match (a.coeffs, a.np, a.min_dt) {
+        (Some(n), Some(np), true) => SearchMode::MinDtSplit(np, n.saturating_sub(np)),
+        (Some(n), None, true) => SearchMode::MinDt(n),
+        (Some(n), Some(np), false) => SearchMode::Split(np, n.saturating_sub(np)),
+        (Some(n), None, false) => SearchMode::Fixed(n),
+        (None, _, _) => SearchMode::MinCoeffs,
+    };
+    if let Some(n) = a.coeffs {
+        s.max_coeffs = s.max_coeffs.max(n);
+        s.min_coeffs = s.min_coeffs.min(n);
+    }
+    s
+}
+
+pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
+    let data = load_data(&a.data, a.input_param.as_deref())?;
+    let s = settings_of(a);
+    s.validate()?;
+    if let Some(o) = &a.output {
+        models::ModelFormat::from_path(o)?;
+    }
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} splits  {msg}")
+            .expect("static template"),
+    );
+    let report = ratbrdf::fit(&data, &s, &Bar(bar.clone()))?;
+    bar.finish_and_clear();
+    print_report(&report);
+    if let Some(p) = &a.report_json {
+        let text = serde_json::to_string_pretty(&report)
+            .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?;
+        ratbrdf::io::write_bytes_atomic(p, text.as_bytes())?;
+    }
+    match (&report.model, &a.output) {
+        (Some(m), Some(o)) => {
+            models::save(m, o)?;
+            println!("model written to {}", o.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        (Some(_), None) => Ok(ExitCode::SUCCESS),
+        (None, _) => {
+            eprintln!("no verified fit: no model written");
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+fn print_report(r: &FitReport) {
+    println!("data: {}", r.source);
+    for c in &r.channels {
+        println!(
+            "channel {}: {:?} ({} samples, degree caps {:?}, dt {:.4}, {} QPs, {:.2} s)",
+            c.name, c.status, c.samples, c.degree_caps, c.dt, c.qps, c.seconds
+        );
+        for note in &c.notes {
+            println!("  note: {note}");
+        }
+        for sz in &c.sizes {
+            let count = |f: &dyn Fn(&ratbrdf::fit::SplitResult) -> bool| sz.splits.iter().filter(|s| f(s)).count();
+            println!(
+                "  N = {:3}  dt = {:.4}  {:10}  feasible {:2}  infeasible {:2}  undecided {:2}  {:.2} s",
+                sz.n,
+                sz.dt,
+                format!("{:?}", sz.verdict),
+                count(&|s| s.status == ratbrdf::fit::SplitStatus::Feasible),
+                count(&|s| s.status == ratbrdf::fit::SplitStatus::Infeasible),
+                count(&|s| s.status.is_undecided()),
+                sz.seconds
+            );
+        }
+        if let Some(b) = &c.best {
+            println!(
+                "  best: N = {} (np {}, nq {}), Linf {:.4}, L2 {:.4}, min Q/sum|b| on grid {:.3e}",
+                b.np + b.nq,
+                b.np,
+                b.nq,
+                b.linf,
+                b.l2,
+                b.q_min_rel
+            );
+        }
+        if !c.undecided_sizes.is_empty() {
+            println!("  undecided sizes (not counted as infeasible): {:?}", c.undecided_sizes);
+        }
+        if c.status != ChannelStatus::Fitted {
+            let last = c.sizes.iter().rev().find(|s| s.verdict != SizeVerdict::Feasible);
+            if let Some(l) = last {
+                println!("  no fit up to N = {}", l.n);
+            }
+        }
+    }
+    if let Some(v) = &r.verification {
+        print_verification(v);
+    }
+    println!("total {:.2} s", r.seconds);
+}

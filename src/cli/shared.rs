@@ -1,0 +1,32 @@
+//! What several verbs share: reading data with an optional input
+//! parametrization, printing a verification.
+
+use ratbrdf::data::Dataset;
+use ratbrdf::fit::Verification;
+use ratbrdf::Parametrization;
+use std::path::Path;
+
+pub fn load_data(path: &Path, input_param: Option<&str>) -> Result<Dataset, ratbrdf::Error> {
+    let p = match input_param {
+        None => None,
+        Some(name) => Some(
+            Parametrization::from_alta_name(name)
+                .or_else(|| Parametrization::from_cli_name(name))
+                .ok_or_else(|| ratbrdf::Error::Settings(format!("unknown --input-param '{name}'")))?,
+        ),
+    };
+    // ALTA text, CSV, .rbdata or MERL, by extension (see docs/format.md).
+    ratbrdf::data::read_data_with(path, p)
+}
+
+pub fn print_verification(v: &Verification) {
+    println!(
+        "verification: {} samples, {} outside their segments, min Q/sum|b| on the domain grid {:.3e}, Q > 0 on the box: {}, Linf {:?}, L2 {:?}",
+        v.samples,
+        v.outside,
+        v.q_min_rel,
+        if v.positivity.iter().all(|p| p.is_proven()) { "proven" } else { "NOT proven" },
+        v.linf,
+        v.l2
+    );
+}

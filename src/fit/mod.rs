@@ -1,0 +1,42 @@
+//! The fitting engine: from selected samples to a verified rational model.
+//!
+//! The steps, in the order [`fit`] runs them (`docs/method.md` has the maths):
+//!
+//! | step | file | what |
+//! |---|---|---|
+//! | settings | [`settings`] | plain settings structs with defaults, `validate()` once at the entry |
+//! | selection | `select.rs` | [`select`]: samples kept, in the fitting parametrization; degree caps; segments `[lo, hi]` |
+//! | preparation | [`prepared`] | [`Prepared`]: domain box, prefactor and basis at every sample and on the pole grids |
+//! | one split | [`split`] | [`fit_split`]: the vertical-segment QP on a growing active set, checked exactly after every solve |
+//! | solver | `qp.rs` (private) | the only file that talks to Clarabel: max-margin LP and min-norm QP on unit rows |
+//! | positivity | [`poles`] | [`poles::certify`]: branch-and-bound proof that `Q > 0` on the whole box |
+//! | search | `search.rs` | splits of a size in parallel; minimal count (gallop and bisection), fixed size, smallest tolerance |
+//! | verification | `verify.rs` | [`verify`]: the assembled model through the renderer's evaluator, against every sample |
+//! | entry | `pipeline.rs` | [`fit`]: the steps above per channel, then model assembly and verification |
+//! | outcomes | `outcome.rs`, `progress.rs` | report types and statuses ([`FitReport`], [`SizeVerdict`], ...), progress events |
+//!
+//! Thresholds that decide verdicts are in [`tolerances`]. Files here import
+//! only siblings, `crate::data`, `crate::error` and the evaluator crate.
+
+mod outcome;
+mod pipeline;
+pub mod poles;
+pub mod prepared;
+mod progress;
+mod qp;
+mod search;
+mod select;
+pub mod settings;
+pub mod split;
+pub mod tolerances;
+mod verify;
+
+pub use outcome::{ChannelReport, ChannelStatus, FitReport, SizeReport, SizeVerdict, Verification};
+pub use pipeline::fit;
+pub use prepared::{grid_points, Prepared};
+pub use progress::{NoProgress, Progress, ProgressEvent};
+pub use select::{distinct_per_dim, select, Selected};
+pub use settings::{DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind};
+pub use split::{fit_split, Deadline, SplitResult, SplitStatus};
+pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
+pub use verify::verify;

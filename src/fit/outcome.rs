@@ -1,0 +1,128 @@
+//! What a fit reports: the verdict of each size, the status of each channel,
+//! the post-fit verification, and the report that carries the model.
+//! Numerical outcomes live here as values, never as `Err`.
+
+use super::poles::Positivity;
+use super::settings::FitSettings;
+use super::split::{SplitResult, SplitStatus};
+use ratbrdf_eval::Model;
+use serde::{Deserialize, Serialize};
+
+/// Verdict of one coefficient count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SizeVerdict {
+    /// At least one split is feasible.
+    Feasible,
+    /// Every split is certified infeasible.
+    Infeasible,
+    /// No split feasible, at least one undecided.
+    Undecided,
+}
+
+/// All splits tried at one coefficient count (and tolerance).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SizeReport {
+    /// Coefficient count `N = np + nq`.
+    pub n: usize,
+    /// Tolerance `dt` in force.
+    pub dt: f64,
+    /// Verdict over the splits.
+    pub verdict: SizeVerdict,
+    /// Per split, in increasing `np`.
+    pub splits: Vec<SplitResult>,
+    /// Wall time for the size in seconds.
+    pub seconds: f64,
+}
+
+impl SizeReport {
+    /// The best feasible split (smallest L2, then Linf, then np).
+    pub fn best(&self) -> Option<&SplitResult> {
+        self.splits
+            .iter()
+            .filter(|s| s.status == SplitStatus::Feasible)
+            .min_by(|a, b| a.l2.total_cmp(&b.l2).then(a.linf.total_cmp(&b.linf)).then(a.np.cmp(&b.np)))
+    }
+}
+
+/// How a channel's search ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ChannelStatus {
+    /// A verified fit was found.
+    Fitted,
+    /// Every size up to the maximum was certified infeasible.
+    NoFit,
+    /// No fit found; some sizes were undecided.
+    Undecided,
+    /// The time limit ended the search.
+    TimeLimit,
+}
+
+/// The search of one channel.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChannelReport {
+    /// Channel name.
+    pub name: String,
+    /// Outcome.
+    pub status: ChannelStatus,
+    /// Samples fitted.
+    pub samples: usize,
+    /// Per-dimension degree caps used.
+    pub degree_caps: Vec<usize>,
+    /// Notes for the user (e.g. why a cap was applied).
+    pub notes: Vec<String>,
+    /// The chosen split, if any.
+    pub best: Option<SplitResult>,
+    /// Numerator coefficients of the chosen split (in the basis' term order).
+    pub p_coeffs: Vec<f64>,
+    /// Denominator coefficients of the chosen split.
+    pub q_coeffs: Vec<f64>,
+    /// Tolerance of the chosen fit (the smallest feasible one in min-dt mode).
+    pub dt: f64,
+    /// Every size probed, in the order probed.
+    pub sizes: Vec<SizeReport>,
+    /// Sizes with no feasible split and at least one undecided split.
+    pub undecided_sizes: Vec<usize>,
+    /// QPs solved in all.
+    pub qps: usize,
+    /// Wall time in seconds.
+    pub seconds: f64,
+}
+
+/// Result of [`fit`](super::fit): per-channel reports and, when every channel was
+/// fitted and verified, the model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FitReport {
+    /// Settings used.
+    pub settings: FitSettings,
+    /// Data source.
+    pub source: String,
+    /// Per channel.
+    pub channels: Vec<ChannelReport>,
+    /// Post-fit verification of the assembled model (absent without a model).
+    pub verification: Option<Verification>,
+    /// The model (absent unless every channel was fitted and verified).
+    #[serde(skip)]
+    pub model: Option<Model>,
+    /// Wall time in seconds.
+    pub seconds: f64,
+}
+
+/// Independent check of a model against every selected sample, through the
+/// same evaluator a renderer uses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Verification {
+    /// Samples checked per channel.
+    pub samples: usize,
+    /// Samples outside their segments, all channels.
+    pub outside: usize,
+    /// Smallest `Q / sum |b|` on the verification grid over the channels.
+    pub q_min_rel: f64,
+    /// Per channel, the certificate that `Q > 0` on the whole domain box.
+    pub positivity: Vec<Positivity>,
+    /// Per channel Linf.
+    pub linf: Vec<f64>,
+    /// Per channel L2 (RMS).
+    pub l2: Vec<f64>,
+}

@@ -1,0 +1,261 @@
+//! [`fit`], the engine's entry point, as the steps of `docs/method.md`:
+//! validate the settings, select the samples, and per channel prepare the
+//! design matrices, run the search the mode asks for and collect its
+//! report; then assemble the model and verify it against every sample.
+
+use super::outcome::{ChannelReport, ChannelStatus, FitReport, SizeReport};
+use super::prepared::Prepared;
+use super::progress::Progress;
+use super::search::{Ctx, Searched};
+use super::select::{caps_for, channel_name, segments, select, Selected};
+use super::settings::{FitSettings, SearchMode};
+use super::split::{Deadline, SplitResult, SplitStatus};
+use super::tolerances::{MAX_EVAL_CONDITION, POLE_MIN_REL};
+use super::verify::verify;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use ratbrdf_eval::basis::{count_available, multi_indices};
+use ratbrdf_eval::{Basis, Channel, ChannelStats, DomainMap, Model, OutputUnit, Poly};
+use std::time::{Duration, Instant};
+
+/// Fits every channel of `data` as `settings` say, verifies the result and
+/// returns the report (with the model when every channel was fitted).
+///
+/// `Err` only for invalid settings or unusable data; a size without fit, a
+/// stalled solver or a time limit are statuses in the report.
+pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> Result<FitReport> {
+    settings.validate()?;
+    let start = Instant::now();
+    check_mode_against_data(data, settings)?;
+    let sel = select(data, settings)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(settings.threads)
+        .build()
+        .map_err(|e| Error::Settings(format!("cannot start {} threads: {e}", settings.threads)))?;
+    let deadline = Deadline((settings.time_limit > 0.0).then(|| start + Duration::from_secs_f64(settings.time_limit)));
+    let mut ctx = Ctx { s: settings, pool, progress, deadline, channel: 0 };
+    let mut channels = vec![];
+    let mut fitted = vec![];
+    let mut domain = None;
+    for c in 0..sel.data.nout {
+        ctx.channel = c;
+        let ch = fit_channel(&ctx, data, &sel, c)?;
+        channels.push(ch.report);
+        fitted.extend(ch.fitted);
+        domain = Some(ch.domain);
+    }
+    let mut report = FitReport {
+        settings: settings.clone(),
+        source: data.source.display().to_string(),
+        channels,
+        verification: None,
+        model: None,
+        seconds: 0.0,
+    };
+    if fitted.len() == sel.data.nout {
+        let domain = domain.expect("at least one channel");
+        assemble_and_verify(&mut report, data, &sel, fitted, domain);
+    }
+    report.seconds = start.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+/// Settings that only some data support.
+fn check_mode_against_data(data: &Dataset, settings: &FitSettings) -> Result<()> {
+    if let SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _) = settings.mode {
+        if data.bounds.is_some() && settings.tolerance.use_file_intervals {
+            return Err(Error::Settings(
+                "the smallest-tolerance search needs tolerance-derived segments; this file brings its own intervals (pass --ignore-file-intervals to use --min-dt)".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A channel's fitted function with the segments it was fitted to.
+struct Fitted {
+    channel: Channel,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+/// One channel's search: its report, its fit (if any), its domain box.
+struct ChannelFit {
+    report: ChannelReport,
+    fitted: Option<Fitted>,
+    domain: DomainMap,
+}
+
+/// Largest coefficient count the mode may try.
+fn max_size(mode: &SearchMode, max_coeffs: usize) -> usize {
+    match *mode {
+        SearchMode::MinCoeffs => max_coeffs,
+        SearchMode::Fixed(n) | SearchMode::MinDt(n) => n,
+        SearchMode::Split(np, nq) | SearchMode::MinDtSplit(np, nq) => np + nq,
+    }
+}
+
+/// Step 1 of a channel: degree caps, term list, segments, design matrices.
+fn prepare_channel(sel: &Selected, c: usize, s: &FitSettings, notes: &mut Vec<String>) -> Prepared {
+    let dim = s.parametrization.dim();
+    let caps = caps_for(&sel.data, s, notes);
+    let avail = count_available(dim, &caps, s.separable);
+    let max_n = max_size(&s.mode, s.max_coeffs);
+    let kmax = avail.min(max_n.saturating_sub(1)).max(1);
+    if 2 * avail < max_n {
+        notes.push(format!(
+            "only {avail} basis terms exist under the degree caps: sizes above {} cannot be tried",
+            2 * avail
+        ));
+    }
+    let indices = multi_indices(dim, &caps, s.separable, kmax).expect("kmax <= available");
+    let (lo, hi) = segments(&sel.data, c, s, s.tolerance.dt);
+    let y: Vec<f64> = (0..sel.data.len()).map(|i| sel.data.yi(i, c)).collect();
+    Prepared::new(s.parametrization, s.basis, s.prefactor, sel.data.x.clone(), y, lo, hi, caps, indices, &s.qp)
+}
+
+/// Prepares, searches and reports one channel.
+fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<ChannelFit> {
+    let s = ctx.s;
+    let start = Instant::now();
+    let mut notes = vec![];
+    let mut prep = prepare_channel(sel, c, s, &mut notes);
+    let searched = match s.mode {
+        SearchMode::Split(np, nq) => {
+            let k = prep.indices.len();
+            if np > k || nq > k {
+                let avail = count_available(s.parametrization.dim(), &prep.caps, s.separable);
+                return Err(Error::Settings(format!(
+                    "split {np}/{nq} needs more basis terms than the {avail} available"
+                )));
+            }
+            ctx.one_split(&prep, np, nq)
+        }
+        SearchMode::Fixed(n) => ctx.fixed(&prep, n),
+        SearchMode::MinCoeffs => ctx.min_coeffs(&prep),
+        SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _) => {
+            let n = max_size(&s.mode, s.max_coeffs);
+            ctx.min_dt(&mut prep, n, |dt| segments(&sel.data, c, s, dt))
+        }
+    };
+    let Searched { sizes, best, dt } = searched;
+    let best = best.and_then(|i| sizes[i].best().cloned());
+    notes.extend(ill_conditioned_note(&sizes, s.basis));
+    if ctx.deadline.passed() {
+        notes.push(time_limit_note(best.as_ref()));
+    }
+    let undecided_sizes: Vec<usize> =
+        sizes.iter().filter(|r| r.verdict == super::outcome::SizeVerdict::Undecided).map(|r| r.n).collect();
+    let status = if best.is_some() {
+        ChannelStatus::Fitted
+    } else if ctx.deadline.passed() {
+        ChannelStatus::TimeLimit
+    } else if undecided_sizes.is_empty() {
+        ChannelStatus::NoFit
+    } else {
+        ChannelStatus::Undecided
+    };
+    let fitted = best.as_ref().map(|b| {
+        let (a, bb) = b.coeffs.clone().expect("feasible splits carry coefficients");
+        Fitted {
+            channel: Channel {
+                name: channel_name(data, c),
+                p: Poly { indices: prep.indices[..b.np].to_vec(), coeffs: a },
+                q: Poly { indices: prep.indices[..b.nq].to_vec(), coeffs: bb },
+                stats: ChannelStats { linf: b.linf, l2: b.l2, samples: prep.len() },
+            },
+            lo: prep.lo.clone(),
+            hi: prep.hi.clone(),
+        }
+    });
+    let (p_coeffs, q_coeffs) = best.as_ref().and_then(|b| b.coeffs.clone()).unwrap_or_default();
+    let qps = sizes.iter().flat_map(|s| &s.splits).map(|s| s.qps).sum();
+    let report = ChannelReport {
+        name: channel_name(data, c),
+        status,
+        samples: prep.len(),
+        degree_caps: prep.caps.clone(),
+        notes,
+        best,
+        p_coeffs,
+        q_coeffs,
+        dt,
+        sizes,
+        undecided_sizes,
+        qps,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    Ok(ChannelFit { report, fitted, domain: prep.domain })
+}
+
+/// The note on splits that fitted every sample but were rejected as
+/// ill-conditioned, if there were any.
+fn ill_conditioned_note(sizes: &[SizeReport], basis: Basis) -> Option<String> {
+    let ill: Vec<String> = sizes
+        .iter()
+        .flat_map(|sz| &sz.splits)
+        .filter(|s: &&SplitResult| s.status == SplitStatus::IllConditioned)
+        .map(|s| format!("{}/{} ({:.1e})", s.np, s.nq, s.eval_condition))
+        .collect();
+    (!ill.is_empty()).then(|| {
+        format!(
+            "{} split(s) fitted every sample but were rejected as ill-conditioned (evaluation condition above {:.0e}): {}{}",
+            ill.len(),
+            MAX_EVAL_CONDITION,
+            ill.iter().take(8).cloned().collect::<Vec<_>>().join(", "),
+            if basis == Basis::Monomial { "; the Chebyshev basis is far better conditioned" } else { "" }
+        )
+    })
+}
+
+fn time_limit_note(best: Option<&SplitResult>) -> String {
+    match best {
+        Some(b) => format!(
+            "time limit reached: N = {} is the smallest size found feasible, not proven minimal, and its best split is the best of the splits that finished",
+            b.np + b.nq
+        ),
+        None => "time limit reached before any size was found feasible".to_string(),
+    }
+}
+
+/// The model's metadata: generator, source, tolerance and selection.
+fn model_meta(data: &Dataset, settings: &FitSettings, dt: f64) -> Vec<(String, String)> {
+    let mut meta = vec![
+        ("generator".to_string(), format!("ratbrdf {}", env!("CARGO_PKG_VERSION"))),
+        ("source".to_string(), data.source.display().to_string()),
+        ("tolerance".to_string(), format!("{:?} {}", settings.tolerance.kind, dt).to_lowercase()),
+        ("retro_half".to_string(), settings.selection.retro_half.to_string()),
+        ("separable".to_string(), settings.separable.to_string()),
+    ];
+    if let Some(po) = &data.param_out {
+        meta.push(("param_out".to_string(), po.clone()));
+    }
+    meta
+}
+
+/// Last step: the channels' fits become one [`Model`], which
+/// [`verify`] checks through the renderer's evaluator; only a model that
+/// passes is put into the report.
+fn assemble_and_verify(report: &mut FitReport, data: &Dataset, sel: &Selected, fitted: Vec<Fitted>, domain: DomainMap) {
+    let settings = &report.settings;
+    let segs: Vec<(Vec<f64>, Vec<f64>)> = fitted.iter().map(|f| (f.lo.clone(), f.hi.clone())).collect();
+    let model = Model {
+        parametrization: settings.parametrization,
+        basis: settings.basis,
+        prefactor: settings.prefactor,
+        domain,
+        output: data.param_out.as_deref().and_then(OutputUnit::from_alta_name).unwrap_or_default(),
+        channels: fitted.into_iter().map(|f| f.channel).collect(),
+        meta: model_meta(data, settings, report.channels[0].dt),
+    };
+    let v = verify(&model, &sel.data, &segs, settings.qp.verify_grid);
+    if v.outside == 0 && v.q_min_rel >= POLE_MIN_REL && v.positivity.iter().all(|p| p.is_proven()) {
+        report.model = Some(model);
+    } else {
+        for ch in &mut report.channels {
+            ch.status = ChannelStatus::Undecided;
+            ch.notes.push("post-fit verification failed: model withheld".into());
+        }
+    }
+    report.verification = Some(v);
+}

@@ -1,0 +1,42 @@
+//! Progress events of a fit, for a progress bar or a log. The library never
+//! prints; the command line turns these into a bar or lines.
+
+use super::outcome::SizeVerdict;
+
+/// Progress events, for a progress bar. The library never prints.
+#[derive(Clone, Debug)]
+pub enum ProgressEvent {
+    /// A size is about to be tried with this many splits.
+    SizeStarted {
+        /// Channel index.
+        channel: usize,
+        /// Coefficient count.
+        n: usize,
+        /// Tolerance.
+        dt: f64,
+        /// Splits to try.
+        splits: usize,
+    },
+    /// One split finished.
+    SplitDone,
+    /// A size finished.
+    SizeDone {
+        /// Coefficient count.
+        n: usize,
+        /// Verdict.
+        verdict: SizeVerdict,
+    },
+}
+
+/// Receives [`ProgressEvent`]s; called from worker threads.
+pub trait Progress: Sync {
+    /// One event.
+    fn event(&self, e: ProgressEvent);
+}
+
+/// A [`Progress`] that ignores everything.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn event(&self, _: ProgressEvent) {}
+}

@@ -1,0 +1,225 @@
+//! The coefficient-count search, the smallest-tolerance search, and the fit
+//! report.
+//!
+//! # Minimal count
+//! Feasibility is monotone in `N = np + nq`: a feasible `(np, nq)` padded
+//! with one zero coefficient is feasible for `(np + 1, nq)` and
+//! `(np, nq + 1)` (the constraints are a cone, so margins rescale). The
+//! search therefore gallops upwards from `min_coeffs` (steps 1, 2, 4, ...)
+//! until a size is feasible, then bisects between the largest size found
+//! not feasible and the smallest feasible one. At every size probed, all
+//! splits `np = 1 .. N-1` run in parallel; a split dominated by a split
+//! already certified infeasible (`np' <= np`, `nq' <= nq`) is marked
+//! infeasible without a solve. The best split of the answer is the one of
+//! smallest L2, ties broken by Linf, then by `np`: a total order, so the
+//! answer does not depend on the thread count.
+//!
+//! A size with no feasible split but some undecided ones is reported as
+//! undecided, never as infeasible.
+//!
+//! # Smallest tolerance
+//! For a fixed `N`, feasibility is monotone in `dt` (wider segments relax
+//! every row). The search brackets the smallest feasible `dt` by halving or
+//! doubling from the requested `dt`, then bisects to the requested relative
+//! precision.
+use super::outcome::{SizeReport, SizeVerdict};
+use super::prepared::Prepared;
+use super::progress::{Progress, ProgressEvent};
+use super::settings::FitSettings;
+use super::split::{fit_split, Deadline, SplitResult, SplitStatus};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// What one search of one channel probed, and which size answered it.
+pub(crate) struct Searched {
+    /// Every size probed, in the order probed.
+    pub sizes: Vec<SizeReport>,
+    /// Index into `sizes` of the answer (a feasible size), if any.
+    pub best: Option<usize>,
+    /// Tolerance of the answer (the requested one except in min-dt mode).
+    pub dt: f64,
+}
+
+/// What the searches share: settings, the split thread pool, progress and
+/// the deadline of the whole fit.
+pub(crate) struct Ctx<'a> {
+    pub s: &'a FitSettings,
+    pub pool: rayon::ThreadPool,
+    pub progress: &'a dyn Progress,
+    pub deadline: Deadline,
+    pub channel: usize,
+}
+
+/// The verdict over one size's splits: feasible if any is, infeasible only
+/// if every one is certified so, undecided otherwise.
+fn size_verdict(results: &[SplitResult]) -> SizeVerdict {
+    if results.iter().any(|r| r.status == SplitStatus::Feasible) {
+        SizeVerdict::Feasible
+    } else if !results.is_empty() && results.iter().all(|r| r.status == SplitStatus::Infeasible) {
+        SizeVerdict::Infeasible
+    } else {
+        SizeVerdict::Undecided
+    }
+}
+
+impl Ctx<'_> {
+    /// Runs every split of size `n` (skipping those dominated by a certified
+    /// infeasible split in `known_infeasible`).
+    pub fn size(&self, prep: &Prepared, n: usize, dt: f64, known_infeasible: &mut Vec<(usize, usize)>) -> SizeReport {
+        let start = Instant::now();
+        let k = prep.indices.len();
+        let splits: Vec<(usize, usize)> =
+            (1..n).map(|np| (np, n - np)).filter(|&(np, nq)| np <= k && nq <= k).collect();
+        self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: splits.len() });
+        let dominated = |np: usize, nq: usize, known: &[(usize, usize)]| known.iter().any(|&(a, b)| np <= a && nq <= b);
+        let known = known_infeasible.clone();
+        let mut results: Vec<SplitResult> = self.pool.install(|| {
+            splits
+                .par_iter()
+                .map(|&(np, nq)| {
+                    // Implied by a certified infeasible split that dominates it.
+                    let r = if dominated(np, nq, &known) {
+                        SplitResult::empty(np, nq, SplitStatus::Infeasible)
+                    } else {
+                        fit_split(prep, np, nq, &self.s.qp, self.deadline)
+                    };
+                    self.progress.event(ProgressEvent::SplitDone);
+                    r
+                })
+                .collect()
+        });
+        results.sort_by_key(|r| r.np);
+        for r in &results {
+            if r.status == SplitStatus::Infeasible && r.qps > 0 {
+                known_infeasible.push((r.np, r.nq));
+            }
+        }
+        let verdict = size_verdict(&results);
+        self.progress.event(ProgressEvent::SizeDone { n, verdict });
+        SizeReport { n, dt, verdict, splits: results, seconds: start.elapsed().as_secs_f64() }
+    }
+
+    /// One given split (`SearchMode::Split`).
+    pub fn one_split(&self, prep: &Prepared, np: usize, nq: usize) -> Searched {
+        let dt = self.s.tolerance.dt;
+        let r = fit_split(prep, np, nq, &self.s.qp, self.deadline);
+        let verdict = size_verdict(std::slice::from_ref(&r));
+        let feasible = verdict == SizeVerdict::Feasible;
+        let sizes = vec![SizeReport { n: np + nq, dt, verdict, seconds: r.seconds, splits: vec![r] }];
+        Searched { sizes, best: feasible.then_some(0), dt }
+    }
+
+    /// Every split of one size (`SearchMode::Fixed`).
+    pub fn fixed(&self, prep: &Prepared, n: usize) -> Searched {
+        let dt = self.s.tolerance.dt;
+        let r = self.size(prep, n, dt, &mut vec![]);
+        let feasible = r.verdict == SizeVerdict::Feasible;
+        Searched { sizes: vec![r], best: feasible.then_some(0), dt }
+    }
+
+    /// The smallest feasible size (`SearchMode::MinCoeffs`): gallop upwards
+    /// from `min_coeffs`, then bisect between the largest size known not
+    /// feasible and the smallest feasible one.
+    pub fn min_coeffs(&self, prep: &Prepared) -> Searched {
+        let s = self.s;
+        let dt = s.tolerance.dt;
+        let mut sizes = vec![];
+        let mut known = vec![];
+        let top = s.max_coeffs.min(2 * prep.indices.len());
+        let mut lo_bad = s.min_coeffs - 1; // largest size known not feasible
+        let mut hi_ok: Option<usize> = None;
+        let mut step = 1;
+        let mut n = s.min_coeffs;
+        // Gallop.
+        while n <= top && !self.deadline.passed() {
+            let r = self.size(prep, n, dt, &mut known);
+            let ok = r.verdict == SizeVerdict::Feasible;
+            sizes.push(r);
+            if ok {
+                hi_ok = Some(n);
+                break;
+            }
+            lo_bad = n;
+            if n == top {
+                break;
+            }
+            n = (n + step).min(top);
+            step *= 2;
+        }
+        // Bisect.
+        let mut best = None;
+        if let Some(mut h) = hi_ok {
+            while h - lo_bad > 1 && !self.deadline.passed() {
+                let mid = lo_bad + (h - lo_bad) / 2;
+                let r = self.size(prep, mid, dt, &mut known);
+                let ok = r.verdict == SizeVerdict::Feasible;
+                sizes.push(r);
+                if ok {
+                    h = mid;
+                } else {
+                    lo_bad = mid;
+                }
+            }
+            best = sizes.iter().position(|r: &SizeReport| r.n == h && r.verdict == SizeVerdict::Feasible);
+        }
+        Searched { sizes, best, dt }
+    }
+
+    /// The smallest feasible tolerance at `n` coefficients
+    /// (`SearchMode::MinDt`, `MinDtSplit`): bracket by halving or doubling
+    /// the requested `dt`, then bisect to `dt_precision`. `segments(dt)`
+    /// gives the segments at a tolerance; on return `prep` holds those of
+    /// the answer (or of the last probe when none was feasible).
+    pub fn min_dt(&self, prep: &mut Prepared, n: usize, segments: impl Fn(f64) -> (Vec<f64>, Vec<f64>)) -> Searched {
+        let s = self.s;
+        let mut sizes = vec![];
+        // Certified infeasible splits hold at one dt only: a fresh list per probe.
+        let probe = |prep: &mut Prepared, dt: f64, sizes: &mut Vec<SizeReport>| {
+            (prep.lo, prep.hi) = segments(dt);
+            let r = self.size(prep, n, dt, &mut vec![]);
+            let ok = r.verdict == SizeVerdict::Feasible;
+            sizes.push(r);
+            ok
+        };
+        let mut good: Option<f64> = None;
+        let mut bad: Option<f64> = None;
+        let mut dt = s.tolerance.dt;
+        for _ in 0..40 {
+            if self.deadline.passed() {
+                break;
+            }
+            if probe(prep, dt, &mut sizes) {
+                good = Some(dt);
+                if bad.is_some() {
+                    break;
+                }
+                dt *= 0.5;
+            } else {
+                bad = Some(dt);
+                if good.is_some() {
+                    break;
+                }
+                dt *= 2.0;
+            }
+        }
+        if let (Some(mut g), Some(mut b)) = (good, bad) {
+            while (g - b).abs() > s.dt_precision * g && !self.deadline.passed() {
+                let mid = 0.5 * (g + b);
+                if probe(prep, mid, &mut sizes) {
+                    g = mid;
+                } else {
+                    b = mid;
+                }
+            }
+            good = Some(g);
+        }
+        match good {
+            Some(g) => {
+                (prep.lo, prep.hi) = segments(g);
+                let best = sizes.iter().rposition(|r| r.dt == g && r.verdict == SizeVerdict::Feasible);
+                Searched { sizes, best, dt: g }
+            }
+            None => Searched { sizes, best: None, dt: s.tolerance.dt },
+        }
+    }
+}

@@ -1,0 +1,550 @@
+//! One channel, one size: the vertical-segment QP on a growing active set,
+//! with `Q > 0` imposed on a grid over the whole domain and checked after
+//! every solve.
+//!
+//! # Constraints
+//! For a sample with prefactor `c`, basis row `B` (the tensor basis at the
+//! sample's mapped coordinates `u`) and segment `[lo, hi]`, the unknowns
+//! `z = (a, b)` (numerator then denominator coefficients) must satisfy
+//!
+//! * upper: `hi (B_q . b) - c (B_p . a) >= delta |r|`,
+//! * lower: `c (B_p . a) - lo (B_q . b) >= delta |r|`,
+//!
+//! with `r` the row's coefficient vector and `delta = 1` ([`SAMPLE_MARGIN`])
+//! fixing the otherwise free scale of `(a, b)`; and at every point `g` of
+//! the pole grid `B_q(g) . b >= delta |B_q(g)|` ([`POLE_MARGIN`]). The QP
+//! minimises `|z|^2` (see the private `qp` module).
+//!
+//! # Active set
+//! Round 0 holds both rows of a spread subset of samples and every coarse
+//! pole-grid row. After each solve every sample is checked exactly
+//! (`lo <= c P / Q <= hi`, `Q > 0`), and `Q` on a finer grid; up to
+//! `batch` of the most violated rows (only the violated side of a sample)
+//! and the worst grid points join the active set. When samples and grid
+//! pass, [`certify`] tries to prove `Q > 0` on the whole box;
+//! a witness point where it is not joins the pole rows. The loop ends when
+//! nothing is violated (a verified fit), when the active subproblem is
+//! infeasible (then the full problem is too: a certificate), or undecided.
+
+use super::poles::{certify, Positivity};
+use super::prepared::Prepared;
+use super::qp::{self, Limits, Outcome, Rows, Stall};
+use super::settings::{Objective, QpSettings};
+use super::tolerances::{MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
+use ratbrdf_eval::basis::{max_degrees, Tables};
+use ratbrdf_eval::Poly;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Grid points that fail the check and join the pole rows per round.
+const POLE_BATCH: usize = 64;
+
+/// Floor of the relative segment width used to scale sample margins, so
+/// that a zero-width segment still demands a strictly positive margin (and
+/// is therefore infeasible, as no smooth function meets it exactly in
+/// floating point).
+const MIN_RELATIVE_WIDTH: f64 = 1e-12;
+
+/// Relative width `(hi - lo) / (|hi| + |lo|)` of a segment, in `(0, 1]`.
+/// Sample rows require the margin `SAMPLE_MARGIN * w`: a fit whose error is
+/// a fixed fraction of every segment then has a max-margin value of order 1
+/// whatever the tolerance, so the infeasibility threshold of the
+/// max-margin problem means "no fit uses more than 1e-9 of its segments'
+/// room" on tight and loose tolerances alike (with unit margins a provably
+/// feasible fit at dt = 1e-8 had margin 7e-11 and was called infeasible).
+fn relative_width(lo: f64, hi: f64) -> f64 {
+    ((hi - lo) / (hi.abs() + lo.abs() + f64::MIN_POSITIVE)).clamp(MIN_RELATIVE_WIDTH, 1.0)
+}
+
+/// Verdict of one fixed-size fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SplitStatus {
+    /// A fit inside every segment with `Q > 0` on the verification grid.
+    Feasible,
+    /// No fit of this size exists (certified on an active subset).
+    Infeasible,
+    /// The solver hit its iteration limit.
+    MaxIterations,
+    /// A time limit was reached.
+    TimeLimit,
+    /// The solver failed numerically or stopped progressing.
+    NumericalError,
+    /// Solutions kept violating rows already in the active set.
+    Inaccurate,
+    /// The active-set round limit was reached.
+    MaxRounds,
+    /// Every sample fits, but `Q > 0` on the whole box could not be proven
+    /// within the certificate's budget.
+    PoleUnproven,
+    /// Every sample fits and `Q > 0` is proven, but evaluating the fit
+    /// amplifies rounding beyond [`MAX_EVAL_CONDITION`]: not trustworthy.
+    IllConditioned,
+}
+
+impl SplitStatus {
+    /// Neither feasible nor infeasible.
+    pub fn is_undecided(self) -> bool {
+        !matches!(self, SplitStatus::Feasible | SplitStatus::Infeasible)
+    }
+}
+
+impl From<Stall> for SplitStatus {
+    fn from(s: Stall) -> Self {
+        match s {
+            Stall::MaxIterations => SplitStatus::MaxIterations,
+            Stall::TimeLimit => SplitStatus::TimeLimit,
+            Stall::NumericalError | Stall::InsufficientProgress => SplitStatus::NumericalError,
+        }
+    }
+}
+
+/// Result of one fixed-size fit `(np, nq)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SplitResult {
+    /// Numerator terms.
+    pub np: usize,
+    /// Denominator terms.
+    pub nq: usize,
+    /// Verdict.
+    pub status: SplitStatus,
+    /// Max absolute error over all samples (feasible fits only, else NaN).
+    pub linf: f64,
+    /// RMS error over all samples (feasible fits only, else NaN).
+    pub l2: f64,
+    /// Smallest `Q / sum|b|` on the verification grid (feasible fits).
+    pub q_min_rel: f64,
+    /// Evaluation condition number at the samples:
+    /// `max_i (|c_i| sum_k |a_k B_ik| + |f_i| sum_k |b_k B_ik|) / (|Q_i| max(|f_i|, hi_i - lo_i))`,
+    /// the amplification of rounding in the sums into `f`, relative to
+    /// `max(|f|, segment width)` (checked fits, else NaN).
+    pub eval_condition: f64,
+    /// QPs solved (including max-margin second opinions).
+    pub qps: usize,
+    /// Interior-point iterations in all.
+    pub iterations: usize,
+    /// Active-set rounds.
+    pub rounds: usize,
+    /// Constraint rows in the final active set (samples and pole grid).
+    pub active_rows: usize,
+    /// Wall time in seconds.
+    pub seconds: f64,
+    /// Last outcome of the positivity certificate of `Q`, if it ran.
+    pub positivity: Option<Positivity>,
+    /// Coefficients `(a, b)` of a feasible fit.
+    #[serde(skip)]
+    pub coeffs: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl SplitResult {
+    /// A result with no solve behind it (yet): no errors, no statistics.
+    pub fn empty(np: usize, nq: usize, status: SplitStatus) -> SplitResult {
+        SplitResult {
+            np,
+            nq,
+            status,
+            linf: f64::NAN,
+            l2: f64::NAN,
+            q_min_rel: f64::NAN,
+            eval_condition: f64::NAN,
+            qps: 0,
+            iterations: 0,
+            rounds: 0,
+            active_rows: 0,
+            seconds: 0.0,
+            coeffs: None,
+            positivity: None,
+        }
+    }
+}
+
+/// Exact check of a candidate point against every sample and the pole grid.
+struct Check {
+    /// (normalised violation, sample, upper side)
+    violations: Vec<(f64, usize, bool)>,
+    /// (Q / sum|b|, grid point)
+    grid_violations: Vec<(f64, usize)>,
+    linf: f64,
+    l2: f64,
+    q_min_rel: f64,
+    eval_condition: f64,
+}
+
+fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
+    let (a, b) = z.split_at(np);
+    let k = prep.k();
+    let n = prep.len();
+    let mut violations = vec![];
+    let mut sum2 = 0.0;
+    let mut linf: f64 = 0.0;
+    let mut cond: f64 = 0.0;
+    for i in 0..n {
+        let (p, q) = prep.parts(i, a, b);
+        let f = p / q;
+        let row = &prep.design[i * k..(i + 1) * k];
+        let pa: f64 = a.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
+        let qa: f64 = b.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
+        let scale = f.abs().max(prep.hi[i] - prep.lo[i]).max(f64::MIN_POSITIVE);
+        cond = cond.max((prep.c[i].abs() * pa + f.abs() * qa) / (q.abs() * scale));
+        let ok_q = q > 0.0;
+        // Ordering key only: violation of the row over a bound of its norm.
+        if !ok_q || f > prep.hi[i] {
+            let v = (p - prep.hi[i] * q).max(0.0) + if ok_q { 0.0 } else { 1.0 };
+            violations.push((v / (prep.c[i].abs() + prep.hi[i].abs() + 1e-300), i, true));
+        }
+        if !ok_q || f < prep.lo[i] {
+            let v = (prep.lo[i] * q - p).max(0.0) + if ok_q { 0.0 } else { 1.0 };
+            violations.push((v / (prep.c[i].abs() + prep.lo[i].abs() + 1e-300), i, false));
+        }
+        let e = f - prep.y[i];
+        sum2 += e * e;
+        linf = linf.max(e.abs());
+    }
+    let s_abs: f64 = b.iter().map(|v| v.abs()).sum();
+    let mut grid_violations = vec![];
+    let mut q_min_rel = f64::INFINITY;
+    for g in 0..prep.pole_fine.len() / k {
+        let row = &prep.pole_fine[g * k..(g + 1) * k];
+        let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
+        let rel = q / s_abs;
+        q_min_rel = q_min_rel.min(rel);
+        if !(rel >= POLE_MIN_REL) {
+            grid_violations.push((rel, g));
+        }
+    }
+    Check { violations, grid_violations, linf, l2: (sum2 / n as f64).sqrt(), q_min_rel, eval_condition: cond }
+}
+
+/// Deadline of a whole search, checked between rounds.
+#[derive(Clone, Copy, Debug)]
+pub struct Deadline(pub Option<Instant>);
+
+impl Deadline {
+    /// True once the deadline is reached.
+    pub fn passed(&self) -> bool {
+        self.0.is_some_and(|d| Instant::now() >= d)
+    }
+}
+
+/// Initial active set: `count` samples evenly spread over the data order
+/// (the files are ordered by incidence, then by the view grid), plus the
+/// largest values, which decide most of the fit.
+fn initial_samples(prep: &Prepared, count: usize) -> Vec<usize> {
+    let n = prep.len();
+    let mut chosen = vec![false; n];
+    let step = (n as f64 / count.max(1) as f64).max(1.0);
+    let mut f = 0.0;
+    while (f as usize) < n {
+        chosen[f as usize] = true;
+        f += step;
+    }
+    let mut by_value: Vec<usize> = (0..n).collect();
+    by_value.sort_by(|&a, &b| prep.y[b].total_cmp(&prep.y[a]).then(a.cmp(&b)));
+    for &i in by_value.iter().take((count / 10).max(1)) {
+        chosen[i] = true;
+    }
+    (0..n).filter(|&i| chosen[i]).collect()
+}
+
+/// The active set of one split: the constraint rows handed to the solver
+/// and which samples, grid points and certificate witnesses they came from.
+struct ActiveSet<'a> {
+    prep: &'a Prepared,
+    np: usize,
+    nq: usize,
+    rows: Rows,
+    upper_in: Vec<bool>,
+    lower_in: Vec<bool>,
+    grid_in: Vec<bool>,
+    cert_points: Vec<Vec<f64>>,
+    /// Scratch row of length `np + nq`.
+    r: Vec<f64>,
+}
+
+/// What one round's check of the solver's point concluded.
+enum RoundEnd {
+    /// Every sample and grid point passes and `Q > 0` is proven.
+    Verified(Check),
+    /// Rows were added; solve again.
+    Grown,
+    /// Nothing could be added: the split ends with this status.
+    Stop(SplitStatus),
+}
+
+impl<'a> ActiveSet<'a> {
+    /// Round 0's rows: both sides of a spread subset of samples and every
+    /// coarse pole-grid point.
+    fn seed(prep: &'a Prepared, np: usize, nq: usize, initial: usize) -> Self {
+        let n = prep.len();
+        let gf = prep.pole_fine.len() / prep.k();
+        let mut set = ActiveSet {
+            prep,
+            np,
+            nq,
+            rows: Rows::new(np + nq),
+            upper_in: vec![false; n],
+            lower_in: vec![false; n],
+            grid_in: vec![false; gf],
+            cert_points: vec![],
+            r: vec![0.0; np + nq],
+        };
+        for i in initial_samples(prep, initial) {
+            set.add_sample(i, true);
+            set.add_sample(i, false);
+        }
+        let k = prep.k();
+        for g in 0..prep.pole_coarse.len() / k {
+            set.push_pole(&prep.pole_coarse[g * k..(g + 1) * k]);
+        }
+        set
+    }
+
+    /// Adds one side of sample `i` unless it is active already; true if added.
+    /// Upper: `hi Q - c P >= m |r|`; lower: `c P - lo Q >= m |r|`.
+    fn add_sample(&mut self, i: usize, upper: bool) -> bool {
+        let flag = if upper { &mut self.upper_in[i] } else { &mut self.lower_in[i] };
+        if *flag {
+            return false;
+        }
+        *flag = true;
+        let (prep, np, nq) = (self.prep, self.np, self.nq);
+        let k = prep.k();
+        let row = &prep.design[i * k..(i + 1) * k];
+        let s = if upper { -1.0 } else { 1.0 };
+        let bound = if upper { prep.hi[i] } else { prep.lo[i] };
+        for (rj, bj) in self.r[..np].iter_mut().zip(row) {
+            *rj = s * prep.c[i] * bj;
+        }
+        for (rj, bj) in self.r[np..np + nq].iter_mut().zip(row) {
+            *rj = -s * bound * bj;
+        }
+        self.rows.push_normalised(&self.r, SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]));
+        true
+    }
+
+    /// `Q(g) >= m |B_q(g)|` for basis values `vals` at a point `g`.
+    fn push_pole(&mut self, vals: &[f64]) {
+        let np = self.np;
+        self.r[..np].iter_mut().for_each(|v| *v = 0.0);
+        self.r[np..].copy_from_slice(&vals[..self.nq]);
+        self.rows.push_normalised(&self.r, POLE_MARGIN);
+    }
+
+    /// Adds fine-grid point `g` unless active already; true if added.
+    fn add_grid(&mut self, g: usize) -> bool {
+        if self.grid_in[g] {
+            return false;
+        }
+        self.grid_in[g] = true;
+        let k = self.prep.k();
+        let prep = self.prep;
+        self.push_pole(&prep.pole_fine[g * k..(g + 1) * k]);
+        true
+    }
+
+    /// Adds certificate witnesses (points in `u`) as pole rows; returns how
+    /// many were new.
+    fn add_witnesses(&mut self, points: Vec<Vec<f64>>) -> usize {
+        let prep = self.prep;
+        let degs = max_degrees(&prep.indices, prep.dim);
+        let mut added = 0;
+        for at in points {
+            if self.cert_points.contains(&at) {
+                continue;
+            }
+            let t = Tables::new(prep.basis, &at, &degs);
+            let vals: Vec<f64> = prep.indices.iter().map(|k| t.term(k)).collect();
+            self.push_pole(&vals);
+            self.cert_points.push(at);
+            added += 1;
+        }
+        added
+    }
+
+    /// The most violated new rows join: up to `batch` sample sides and
+    /// [`POLE_BATCH`] fine-grid points, in a total order (violation, then
+    /// index, then side), so the path does not depend on anything else.
+    fn grow(&mut self, mut viol: Vec<(f64, usize, bool)>, mut gviol: Vec<(f64, usize)>, batch: usize) -> usize {
+        viol.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        let mut added = 0;
+        for &(_, i, upper) in viol.iter() {
+            if added >= batch {
+                break;
+            }
+            if self.add_sample(i, upper) {
+                added += 1;
+            }
+        }
+        gviol.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        let mut gadded = 0;
+        for &(_, g) in gviol.iter() {
+            if gadded >= POLE_BATCH {
+                break;
+            }
+            if self.add_grid(g) {
+                gadded += 1;
+            }
+        }
+        added + gadded
+    }
+
+    /// Checks the solver's point `z` against everything and grows the set
+    /// where it fails: samples and the fine grid first; once they pass, the
+    /// positivity certificate of `Q`, whose witnesses become pole rows.
+    fn check_and_grow(&mut self, z: &[f64], qs: &QpSettings, result: &mut SplitResult) -> RoundEnd {
+        let (prep, np, nq) = (self.prep, self.np, self.nq);
+        let check = check_point(prep, z, np);
+        if !check.violations.is_empty() || !check.grid_violations.is_empty() {
+            return match self.grow(check.violations, check.grid_violations, qs.batch) {
+                // Every violated row is already active: the solver's point
+                // does not satisfy its own constraints.
+                0 => RoundEnd::Stop(SplitStatus::Inaccurate),
+                _ => RoundEnd::Grown,
+            };
+        }
+        // Samples and grid pass: prove Q > 0 on the whole box.
+        let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: z[np..].to_vec() };
+        let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
+        let witnesses = match &pos {
+            Positivity::Proven { .. } => None,
+            Positivity::Witness { at, .. } => Some(at.clone()),
+            Positivity::Unresolved { at, .. } => Some(vec![at.clone()]),
+        };
+        result.positivity = Some(pos);
+        match witnesses {
+            None => RoundEnd::Verified(check),
+            Some(points) => match self.add_witnesses(points) {
+                0 => RoundEnd::Stop(SplitStatus::PoleUnproven),
+                _ => RoundEnd::Grown,
+            },
+        }
+    }
+}
+
+/// One solve of the active rows with the objective in force.
+///
+/// Round 0 is where infeasible sizes show (the first active set already
+/// conflicts); the max-margin problem decides those in a third of the QP's
+/// iterations. Later rounds use the QP until it fails once (`qp_converges`
+/// turns false): on the dense data it failed every round, so going on
+/// trying it only doubled the time.
+fn solve(
+    rows: &Rows,
+    objective: Objective,
+    round: usize,
+    qp_converges: &mut bool,
+    limits: Limits,
+    stats: &mut qp::Stats,
+) -> Outcome {
+    match objective {
+        Objective::MaxMargin => qp::decide(rows, limits, stats),
+        Objective::MinNorm if round == 0 || !*qp_converges => qp::decide(rows, limits, stats),
+        Objective::MinNorm => match qp::min_norm(rows, limits, stats) {
+            Some(z) => Outcome::Point(z),
+            None => {
+                *qp_converges = false;
+                qp::decide(rows, limits, stats)
+            }
+        },
+    }
+}
+
+/// Records a verified point: errors, condition, coefficients; feasible
+/// unless evaluating it amplifies rounding beyond [`MAX_EVAL_CONDITION`].
+fn accept(result: &mut SplitResult, c: Check, z: &[f64], np: usize) {
+    result.eval_condition = c.eval_condition;
+    result.status =
+        if c.eval_condition <= MAX_EVAL_CONDITION { SplitStatus::Feasible } else { SplitStatus::IllConditioned };
+    result.linf = c.linf;
+    result.l2 = c.l2;
+    result.q_min_rel = c.q_min_rel;
+    let (a, b) = z.split_at(np);
+    result.coeffs = Some((a.to_vec(), b.to_vec()));
+}
+
+/// Fits `np + nq` coefficients. Deterministic for given inputs.
+///
+/// The active-set loop of `docs/method.md`: seed the rows, then per round
+/// solve, check the point against every sample, the fine grid and the
+/// positivity certificate, and either accept it, grow the rows, or stop
+/// (infeasible rows are a certificate for the whole problem).
+pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadline: Deadline) -> SplitResult {
+    let start = Instant::now();
+    let k = prep.k();
+    assert!(np <= k && nq <= k, "split exceeds the prepared basis");
+    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active);
+    let mut stats = qp::Stats::default();
+    let limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit };
+    let mut result = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
+    let mut qp_converges = true;
+    for round in 0..qs.max_rounds {
+        result.rounds = round + 1;
+        if deadline.passed() {
+            result.status = SplitStatus::TimeLimit;
+            break;
+        }
+        let z = match solve(&set.rows, qs.objective, round, &mut qp_converges, limits, &mut stats) {
+            Outcome::Point(z) => z,
+            Outcome::Infeasible => {
+                result.status = SplitStatus::Infeasible;
+                break;
+            }
+            Outcome::Undecided(s) => {
+                result.status = s.into();
+                break;
+            }
+        };
+        match set.check_and_grow(&z, qs, &mut result) {
+            RoundEnd::Verified(c) => {
+                accept(&mut result, c, &z, np);
+                break;
+            }
+            RoundEnd::Grown => {}
+            RoundEnd::Stop(status) => {
+                result.status = status;
+                break;
+            }
+        }
+    }
+    result.qps = stats.solves;
+    result.iterations = stats.iterations;
+    result.active_rows = set.rows.len();
+    result.seconds = start.elapsed().as_secs_f64();
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ratbrdf_eval::basis::multi_indices;
+    use ratbrdf_eval::{Basis, Parametrization, Prefactor};
+
+    fn prepared() -> Prepared {
+        // Samples along the second axis near u = 1, where B_1 = u ~ 1.
+        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
+        let y = vec![1.0; 20];
+        let lo = vec![0.5; 20];
+        let hi = vec![1.5; 20];
+        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
+        let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
+        Prepared::new(Parametrization::Native, Basis::Monomial, Prefactor::None, x, y, lo, hi, vec![0, 4, 0], idx, &qs)
+    }
+
+    #[test]
+    fn condition_of_a_benign_point_is_small() {
+        let p = prepared();
+        // P = 1, Q = 1.
+        let c = check_point(&p, &[1.0, 0.0, 1.0], 2);
+        assert!(c.violations.is_empty());
+        assert!(c.eval_condition <= 2.0 + 1e-12, "{}", c.eval_condition);
+    }
+
+    #[test]
+    fn cancelling_coefficients_are_ill_conditioned() {
+        let p = prepared();
+        // P = 1e12 (1 - u) + u ~ 1 near u = 1: huge terms cancelling.
+        let a = [1e12, -1e12 + 1.0];
+        let c = check_point(&p, &[a[0], a[1], 1.0], 2);
+        assert!(c.eval_condition > MAX_EVAL_CONDITION, "{}", c.eval_condition);
+    }
+}

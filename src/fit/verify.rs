@@ -1,0 +1,51 @@
+//! The post-fit check: a model, as a renderer will evaluate it, against every
+//! selected sample, a grid over the domain box, and the positivity
+//! certificate of each denominator. Nothing is trusted from the solver.
+
+use super::outcome::Verification;
+use super::poles::certify;
+use super::prepared::grid_points;
+use super::tolerances::DEFAULT_CELL_BUDGET;
+use crate::data::Dataset;
+use ratbrdf_eval::Model;
+
+/// Checks `model` against the samples of `data` (in the model's
+/// parametrization) and their segments `segs[c] = (lo, hi)`, through the
+/// renderer's evaluator, `Q` on a `grid^dim` grid over the domain box, and
+/// the positivity certificate of each denominator.
+pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid: usize) -> Verification {
+    let ev = model.evaluator();
+    let dim = model.dim();
+    let mut outside = 0;
+    let mut linf = vec![];
+    let mut l2 = vec![];
+    for (c, (lo, hi)) in segs.iter().enumerate() {
+        let mut m: f64 = 0.0;
+        let mut s2 = 0.0;
+        for i in 0..data.len() {
+            let (p, q) = ev.parts_coords(c, data.xi(i));
+            let f = p / q;
+            if !(q > 0.0 && f >= lo[i] && f <= hi[i]) {
+                outside += 1;
+            }
+            let e = f - data.yi(i, c);
+            m = m.max(e.abs());
+            s2 += e * e;
+        }
+        linf.push(m);
+        l2.push((s2 / data.len() as f64).sqrt());
+    }
+    let pts = grid_points(dim, grid);
+    let mut x = vec![0.0; dim];
+    let mut qmin = f64::INFINITY;
+    for c in 0..model.channels.len() {
+        let s = model.channels[c].q.abs_sum();
+        for g in pts.chunks(dim) {
+            model.domain.from_unit(g, &mut x);
+            let (_, q) = ev.parts_unit(c, &x);
+            qmin = qmin.min(q / s);
+        }
+    }
+    let positivity = model.channels.iter().map(|c| certify(model.basis, &c.q, dim, DEFAULT_CELL_BUDGET)).collect();
+    Verification { samples: data.len(), outside, q_min_rel: qmin, positivity, linf, l2 }
+}
