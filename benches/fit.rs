@@ -1,6 +1,8 @@
-//! Speed targets (issue 2): one fixed-size fit at 48 coefficients under
-//! 0.5 s; the whole minimal-count search on the yellow dense file under 10 s;
-//! model evaluation throughput. Figures are recorded in docs/benchmarks.md.
+//! Speed targets (issues 2 and 10): one feasible split at 48 coefficients on
+//! the yellow dense file (dt 1.0, np 19) under 0.5 s; all 47 splits of that
+//! size under 10 s on 2 cores; the minimal-count search; model evaluation
+//! throughput. The dense cases read ../shared/data and fall back to the
+//! bundled sparse file. Figures are recorded in docs/benchmarks.md.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ratbrdf::data::read_alta;
@@ -66,9 +68,34 @@ fn fixed_split(c: &mut Criterion) {
     g.finish();
 }
 
-fn full_search(c: &mut Criterion) {
+/// The yellow dense file, or the bundled sparse one without ../shared.
+fn dense_or_bundled() -> ratbrdf::data::Dataset {
     let dense = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/retro-3M-jaune-dense.dat");
-    let data = read_alta(&dense).unwrap_or_else(|_| bundled());
+    read_alta(&dense).unwrap_or_else(|_| bundled())
+}
+
+/// Issue 10's per-split and per-size targets on the yellow dense retro half
+/// at dt 1.0 (back, Chebyshev, cos-l-cos-v: the defaults).
+fn dense_sizes(c: &mut Criterion) {
+    let data = dense_or_bundled();
+    let mut g = c.benchmark_group("dense");
+    g.sample_size(10);
+    let mut one = settings(SearchMode::Split(19, 29));
+    one.tolerance.dt = 1.0;
+    one.threads = 1;
+    g.bench_function("split 19/29 (N=48), yellow dense retro half, dt 1.0, 1 thread (target < 0.5 s)", |b| {
+        b.iter(|| black_box(fit(&data, &one, &NoProgress).unwrap()))
+    });
+    let mut all = settings(SearchMode::Fixed(48));
+    all.tolerance.dt = 1.0;
+    g.bench_function("all 47 splits of N=48, yellow dense retro half, dt 1.0 (target < 10 s)", |b| {
+        b.iter(|| black_box(fit(&data, &all, &NoProgress).unwrap()))
+    });
+    g.finish();
+}
+
+fn full_search(c: &mut Criterion) {
+    let data = dense_or_bundled();
     let mut s = settings(SearchMode::MinCoeffs);
     s.max_coeffs = 48;
     let mut g = c.benchmark_group("search");
@@ -113,5 +140,5 @@ fn evaluation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, assembly, fixed_split, full_search, evaluation);
+criterion_group!(benches, assembly, fixed_split, dense_sizes, full_search, evaluation);
 criterion_main!(benches);

@@ -6,6 +6,7 @@
 //! mode. Each test states its expected outcome in its doc comment.
 
 mod common;
+mod verdicts;
 
 use common::*;
 use ratbrdf::data::parse_alta;

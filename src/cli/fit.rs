@@ -91,6 +91,10 @@ pub struct FitArgs {
     /// Points per dimension of the grid where Q > 0 is checked after each solve.
     #[arg(long, default_value_t = QpSettings::default().verify_grid)]
     verify_grid: usize,
+    /// Keep every row once added to a split's working set (the plain
+    /// growing active set; slower, for comparison).
+    #[arg(long)]
+    no_prune_rows: bool,
     /// Input parametrization when the file has no #PARAM_IN line (ALTA name).
     #[arg(long)]
     input_param: Option<String>,
@@ -128,6 +132,7 @@ fn settings_of(a: &FitArgs) -> FitSettings {
     s.qp.batch = a.batch;
     s.qp.pole_grid = a.pole_grid;
     s.qp.verify_grid = a.verify_grid;
+    s.qp.prune_rows = !a.no_prune_rows;
     s.tolerance.dt = a.dt;
     s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
     s.tolerance.dt_max = a.dt_max;

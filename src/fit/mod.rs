@@ -37,6 +37,6 @@ pub use prepared::{grid_points, Prepared};
 pub use progress::{NoProgress, Progress, ProgressEvent};
 pub use select::{distinct_per_dim, select, Selected};
 pub use settings::{DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind};
-pub use split::{fit_split, Deadline, SplitResult, SplitStatus};
+pub use split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 pub use verify::verify;

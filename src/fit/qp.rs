@@ -61,14 +61,40 @@ impl Rows {
     }
 
     /// Appends `r . z >= margin * |r|` as the unit row `r/|r| . z >= margin`.
-    /// Rows of norm 0 are skipped (they constrain nothing).
-    pub fn push_normalised(&mut self, r: &[f64], margin: f64) {
+    /// Rows of norm 0 are skipped (they constrain nothing): returns whether
+    /// the row was appended.
+    pub fn push_normalised(&mut self, r: &[f64], margin: f64) -> bool {
         let norm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
         if !(norm > 0.0) || !norm.is_finite() {
-            return;
+            return false;
         }
         self.a.extend(r.iter().map(|v| v / norm));
         self.margin.push(margin);
+        true
+    }
+
+    /// `row_i . z / margin_i`: 1 on a row that binds with its margin, more
+    /// on one with room to spare.
+    pub fn margin_ratio(&self, i: usize, z: &[f64]) -> f64 {
+        let row = &self.a[i * self.n..(i + 1) * self.n];
+        row.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() / self.margin[i]
+    }
+
+    /// Keeps the rows `i` with `keep[i]`, in order.
+    pub fn retain(&mut self, keep: &[bool]) {
+        let n = self.n;
+        let mut w = 0;
+        for (i, &k) in keep.iter().enumerate() {
+            if k {
+                if w != i {
+                    self.a.copy_within(i * n..(i + 1) * n, w * n);
+                    self.margin[w] = self.margin[i];
+                }
+                w += 1;
+            }
+        }
+        self.a.truncate(w * n);
+        self.margin.truncate(w);
     }
 }
 
@@ -84,8 +110,9 @@ pub(crate) enum Stall {
 /// Outcome of one solve.
 #[derive(Clone, Debug)]
 pub(crate) enum Outcome {
-    /// A point `z` satisfying the rows (to solver accuracy; the caller checks).
-    Point(Vec<f64>),
+    /// A point `z` satisfying the rows (to solver accuracy; the caller
+    /// checks), with the max-margin value `t*` when the LP produced it.
+    Point(Vec<f64>, Option<f64>),
     /// The rows admit no strictly feasible point (max-margin certificate `t* <= MIN_FEASIBLE_MARGIN`).
     Infeasible,
     /// Neither.
@@ -103,6 +130,15 @@ pub(crate) struct Stats {
 pub(crate) struct Limits {
     pub max_iter: u32,
     pub time_limit: f64,
+    /// Clarabel's iterative refinement of each Newton step. Off, a solve of
+    /// the shared dense data took 0.55-0.75x the time (refinement's
+    /// mat-vecs and triangular solves were a third of the profile) and met
+    /// the same termination tolerances, which Clarabel checks on the
+    /// unrefined KKT residuals either way; on stiff problems (degree-15
+    /// Chebyshev at dt 1e-7) its points then missed their own rows, so the
+    /// active-set loop turns it on for the rest of a split when a solve
+    /// stalls or is inaccurate (`fit::split`).
+    pub refine: bool,
 }
 
 fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
@@ -112,6 +148,7 @@ fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
         .time_limit(if l.time_limit > 0.0 { l.time_limit } else { f64::INFINITY })
         .tol_infeas_abs(TOL_INFEAS)
         .tol_infeas_rel(TOL_INFEAS)
+        .iterative_refinement_enable(l.refine)
         .build()
         .expect("static settings are valid")
 }
@@ -167,7 +204,9 @@ fn stall_of(s: SolverStatus) -> Stall {
 /// infeasibility, or undecided.
 pub(crate) fn decide(rows: &Rows, limits: Limits, stats: &mut Stats) -> Outcome {
     match max_margin(rows, limits, stats) {
-        MarginOutcome::Margin(t, z) if t > MIN_FEASIBLE_MARGIN => Outcome::Point(z.iter().map(|v| v / t).collect()),
+        MarginOutcome::Margin(t, z) if t > MIN_FEASIBLE_MARGIN => {
+            Outcome::Point(z.iter().map(|v| v / t).collect(), Some(t))
+        }
         MarginOutcome::Margin(_, _) => Outcome::Infeasible,
         MarginOutcome::Undecided(st) => Outcome::Undecided(st),
     }
@@ -239,7 +278,7 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
 mod tests {
     use super::*;
 
-    const L: Limits = Limits { max_iter: 200, time_limit: 0.0 };
+    const L: Limits = Limits { max_iter: 200, time_limit: 0.0, refine: true };
 
     #[test]
     fn min_norm_point() {
@@ -252,7 +291,7 @@ mod tests {
         assert!((z[0] - 1.0).abs() < 1e-6 && (z[1] - 2.0).abs() < 1e-6, "{z:?}");
         // The max-margin point satisfies every row with its margin.
         match decide(&r, L, &mut st) {
-            Outcome::Point(z) => assert!(z[0] >= 1.0 - 1e-7 && 3.0 * z[1] / 3.0 >= 2.0 - 1e-7, "{z:?}"),
+            Outcome::Point(z, _) => assert!(z[0] >= 1.0 - 1e-7 && 3.0 * z[1] / 3.0 >= 2.0 - 1e-7, "{z:?}"),
             o => panic!("{o:?}"),
         }
     }

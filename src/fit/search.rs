@@ -26,7 +26,7 @@ use super::outcome::{SizeReport, SizeVerdict};
 use super::prepared::Prepared;
 use super::progress::{Progress, ProgressEvent};
 use super::settings::FitSettings;
-use super::split::{fit_split, Deadline, SplitResult, SplitStatus};
+use super::split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -62,32 +62,63 @@ fn size_verdict(results: &[SplitResult]) -> SizeVerdict {
     }
 }
 
+/// Splits of one size are solved in batches of this many, in priority order
+/// (most balanced `np / nq` first). A batch is the unit of parallel work and
+/// of early stopping: a constant, not the thread count, so that which splits
+/// run, and so every result, is the same with 1 thread and with N. 8 keeps
+/// 2-8 cores busy; more would solve splits an early stop then discards.
+const SPLIT_BATCH: usize = 8;
+
+/// How much of a size to solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum SizeMode {
+    /// Every split: the best one is wanted.
+    Full,
+    /// Until the verdict is known: stop after the first batch with a
+    /// feasible split (an infeasible verdict needs every split anyway).
+    Verdict,
+}
+
+/// The splits `(np, n - np)` the prepared basis allows, most balanced first
+/// (ties: smaller `np` first).
+fn split_order(n: usize, k: usize) -> Vec<(usize, usize)> {
+    let mut splits: Vec<(usize, usize)> =
+        (1..n).map(|np| (np, n - np)).filter(|&(np, nq)| np <= k && nq <= k).collect();
+    splits.sort_by_key(|&(np, nq)| (np.abs_diff(nq), np));
+    splits
+}
+
+/// The finished split nearest to `np` with a working set to share (ties:
+/// the smaller `np`), from this size's earlier batches, else from `prev`.
+fn nearest_warm<'r>(np: usize, done: &'r [SplitResult], prev: &'r [SplitResult]) -> Option<&'r WarmStart> {
+    let pick = |rs: &'r [SplitResult]| {
+        rs.iter().filter(|r| !r.warm.is_empty()).min_by_key(|r| (r.np.abs_diff(np), r.np)).map(|r| &r.warm)
+    };
+    pick(done).or_else(|| pick(prev))
+}
+
 impl Ctx<'_> {
-    /// Runs every split of size `n` (skipping those dominated by a certified
-    /// infeasible split in `known_infeasible`).
-    pub fn size(&self, prep: &Prepared, n: usize, dt: f64, known_infeasible: &mut Vec<(usize, usize)>) -> SizeReport {
+    /// Runs the splits of size `n` (skipping those dominated by a certified
+    /// infeasible split in `known_infeasible`), in batches of
+    /// [`SPLIT_BATCH`], each split seeded with the working set of the
+    /// nearest finished split of this size or of `prev` (the previous size
+    /// or tolerance probed). With [`SizeMode::Verdict`] it stops after the
+    /// first batch that holds a feasible split; [`Ctx::complete`] runs the
+    /// rest later if that size turns out to be the answer.
+    pub fn size(
+        &self,
+        prep: &Prepared,
+        n: usize,
+        dt: f64,
+        known_infeasible: &mut Vec<(usize, usize)>,
+        prev: &[SplitResult],
+        mode: SizeMode,
+    ) -> SizeReport {
         let start = Instant::now();
-        let k = prep.indices.len();
-        let splits: Vec<(usize, usize)> =
-            (1..n).map(|np| (np, n - np)).filter(|&(np, nq)| np <= k && nq <= k).collect();
+        let splits = split_order(n, prep.indices.len());
         self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: splits.len() });
-        let dominated = |np: usize, nq: usize, known: &[(usize, usize)]| known.iter().any(|&(a, b)| np <= a && nq <= b);
         let known = known_infeasible.clone();
-        let mut results: Vec<SplitResult> = self.pool.install(|| {
-            splits
-                .par_iter()
-                .map(|&(np, nq)| {
-                    // Implied by a certified infeasible split that dominates it.
-                    let r = if dominated(np, nq, &known) {
-                        SplitResult::empty(np, nq, SplitStatus::Infeasible)
-                    } else {
-                        fit_split(prep, np, nq, &self.s.qp, self.deadline)
-                    };
-                    self.progress.event(ProgressEvent::SplitDone);
-                    r
-                })
-                .collect()
-        });
+        let mut results = self.run_splits(prep, &splits, vec![], &known, prev, mode);
         results.sort_by_key(|r| r.np);
         for r in &results {
             if r.status == SplitStatus::Infeasible && r.qps > 0 {
@@ -99,10 +130,65 @@ impl Ctx<'_> {
         SizeReport { n, dt, verdict, splits: results, seconds: start.elapsed().as_secs_f64() }
     }
 
+    /// Solves the splits of `report`'s size that a [`SizeMode::Verdict`]
+    /// run left out, so that its best split is the best of all.
+    pub fn complete(&self, prep: &Prepared, report: &mut SizeReport, known_infeasible: &[(usize, usize)]) {
+        let start = Instant::now();
+        let todo: Vec<(usize, usize)> = split_order(report.n, prep.indices.len())
+            .into_iter()
+            .filter(|&(np, _)| !report.splits.iter().any(|r| r.np == np))
+            .collect();
+        if todo.is_empty() {
+            return;
+        }
+        let done = std::mem::take(&mut report.splits);
+        let mut results = self.run_splits(prep, &todo, done, known_infeasible, &[], SizeMode::Full);
+        results.sort_by_key(|r| r.np);
+        report.verdict = size_verdict(&results);
+        report.splits = results;
+        report.seconds += start.elapsed().as_secs_f64();
+    }
+
+    /// The batch loop of [`Ctx::size`]; `done` are results already in hand.
+    fn run_splits(
+        &self,
+        prep: &Prepared,
+        splits: &[(usize, usize)],
+        mut done: Vec<SplitResult>,
+        known: &[(usize, usize)],
+        prev: &[SplitResult],
+        mode: SizeMode,
+    ) -> Vec<SplitResult> {
+        let dominated = |np: usize, nq: usize| known.iter().any(|&(a, b)| np <= a && nq <= b);
+        for batch in splits.chunks(SPLIT_BATCH) {
+            let results: Vec<SplitResult> = self.pool.install(|| {
+                batch
+                    .par_iter()
+                    .map(|&(np, nq)| {
+                        // Implied by a certified infeasible split that dominates it.
+                        let r = if dominated(np, nq) {
+                            SplitResult::empty(np, nq, SplitStatus::Infeasible)
+                        } else {
+                            let warm = nearest_warm(np, &done, prev);
+                            fit_split(prep, np, nq, &self.s.qp, self.deadline, warm)
+                        };
+                        self.progress.event(ProgressEvent::SplitDone);
+                        r
+                    })
+                    .collect()
+            });
+            done.extend(results);
+            if mode == SizeMode::Verdict && done.iter().any(|r| r.status == SplitStatus::Feasible) {
+                break;
+            }
+        }
+        done
+    }
+
     /// One given split (`SearchMode::Split`).
     pub fn one_split(&self, prep: &Prepared, np: usize, nq: usize) -> Searched {
         let dt = self.s.tolerance.dt;
-        let r = fit_split(prep, np, nq, &self.s.qp, self.deadline);
+        let r = fit_split(prep, np, nq, &self.s.qp, self.deadline, None);
         let verdict = size_verdict(std::slice::from_ref(&r));
         let feasible = verdict == SizeVerdict::Feasible;
         let sizes = vec![SizeReport { n: np + nq, dt, verdict, seconds: r.seconds, splits: vec![r] }];
@@ -112,7 +198,7 @@ impl Ctx<'_> {
     /// Every split of one size (`SearchMode::Fixed`).
     pub fn fixed(&self, prep: &Prepared, n: usize) -> Searched {
         let dt = self.s.tolerance.dt;
-        let r = self.size(prep, n, dt, &mut vec![]);
+        let r = self.size(prep, n, dt, &mut vec![], &[], SizeMode::Full);
         let feasible = r.verdict == SizeVerdict::Feasible;
         Searched { sizes: vec![r], best: feasible.then_some(0), dt }
     }
@@ -132,7 +218,8 @@ impl Ctx<'_> {
         let mut n = s.min_coeffs;
         // Gallop.
         while n <= top && !self.deadline.passed() {
-            let r = self.size(prep, n, dt, &mut known);
+            let prev = sizes.last().map_or(&[][..], |r: &SizeReport| &r.splits[..]);
+            let r = self.size(prep, n, dt, &mut known, prev, SizeMode::Verdict);
             let ok = r.verdict == SizeVerdict::Feasible;
             sizes.push(r);
             if ok {
@@ -151,7 +238,8 @@ impl Ctx<'_> {
         if let Some(mut h) = hi_ok {
             while h - lo_bad > 1 && !self.deadline.passed() {
                 let mid = lo_bad + (h - lo_bad) / 2;
-                let r = self.size(prep, mid, dt, &mut known);
+                let prev = sizes.last().map_or(&[][..], |r: &SizeReport| &r.splits[..]);
+                let r = self.size(prep, mid, dt, &mut known, prev, SizeMode::Verdict);
                 let ok = r.verdict == SizeVerdict::Feasible;
                 sizes.push(r);
                 if ok {
@@ -161,6 +249,10 @@ impl Ctx<'_> {
                 }
             }
             best = sizes.iter().position(|r: &SizeReport| r.n == h && r.verdict == SizeVerdict::Feasible);
+            if let Some(i) = best {
+                // The answer: every split, for the best one.
+                self.complete(prep, &mut sizes[i], &known);
+            }
         }
         Searched { sizes, best, dt }
     }
@@ -176,7 +268,8 @@ impl Ctx<'_> {
         // Certified infeasible splits hold at one dt only: a fresh list per probe.
         let probe = |prep: &mut Prepared, dt: f64, sizes: &mut Vec<SizeReport>| {
             (prep.lo, prep.hi) = segments(dt);
-            let r = self.size(prep, n, dt, &mut vec![]);
+            let prev = sizes.last().map(|r: &SizeReport| r.splits.clone()).unwrap_or_default();
+            let r = self.size(prep, n, dt, &mut vec![], &prev, SizeMode::Verdict);
             let ok = r.verdict == SizeVerdict::Feasible;
             sizes.push(r);
             ok
@@ -217,6 +310,9 @@ impl Ctx<'_> {
             Some(g) => {
                 (prep.lo, prep.hi) = segments(g);
                 let best = sizes.iter().rposition(|r| r.dt == g && r.verdict == SizeVerdict::Feasible);
+                if let Some(i) = best {
+                    self.complete(prep, &mut sizes[i], &[]);
+                }
                 Searched { sizes, best, dt: g }
             }
             None => Searched { sizes, best: None, dt: s.tolerance.dt },

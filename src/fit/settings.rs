@@ -137,6 +137,16 @@ pub struct QpSettings {
     pub max_iter: u32,
     /// Wall-clock limit per QP in seconds (0 = none). Default: 30.
     pub qp_time_limit: f64,
+    /// Remove rows that do not bind from the working set between rounds
+    /// (each row at most once, only after the round's optimum strictly
+    /// improved; `docs/method.md` section 6). Default: true. False keeps
+    /// every row once added (the method's plain growing active set).
+    #[serde(default = "default_true")]
+    pub prune_rows: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 impl Default for QpSettings {
@@ -151,6 +161,7 @@ impl Default for QpSettings {
             pole_cells: DEFAULT_CELL_BUDGET,
             max_iter: 200,
             qp_time_limit: 30.0,
+            prune_rows: true,
         }
     }
 }

@@ -39,6 +39,29 @@ use std::time::Instant;
 /// Grid points that fail the check and join the pole rows per round.
 const POLE_BATCH: usize = 64;
 
+/// A row leaves the working set when the solver's point satisfies it with
+/// this much room beyond its margin (`row . z >= (1 + PRUNE_SLACK) m`):
+/// such a row does not bind at that optimum. 1 (twice the margin) keeps
+/// rows that are nearly binding, whose removal would only bring them back
+/// a round later.
+const PRUNE_SLACK: f64 = 1.0;
+
+/// In the rounds that still add samples, rows are removed only from a
+/// working set of more than this many rows per unknown. Removing them there
+/// on every round made feasible splits take twice the rounds (samples left
+/// and came back), but without any removal a hard split grew without bound:
+/// the dense yellow split 52/48 at dt 0.5 reached 19,784 rows in 52 rounds
+/// (163 s). Ordinary splits stay below 70 rows per unknown (2,300-3,300
+/// rows at N = 48); at 64 per unknown, infeasible gray-tape splits at N = 48
+/// that the plain method decides in 7 rounds ran into the round limit (the
+/// verdict fixture caught it), so the bound is twice that.
+const PRUNE_ROWS_PER_VAR: usize = 128;
+
+/// Relative change of the objective that counts as a strict improvement,
+/// the condition for pruning after a round (interior-point optima are
+/// accurate to about 1e-8 relative; below that a change is noise).
+const PRUNE_PROGRESS: f64 = 1e-6;
+
 /// Floor of the relative segment width used to scale sample margins, so
 /// that a zero-width segment still demands a strictly positive margin (and
 /// is therefore infeasible, as no smooth function meets it exactly in
@@ -134,6 +157,28 @@ pub struct SplitResult {
     /// Coefficients `(a, b)` of a feasible fit.
     #[serde(skip)]
     pub coeffs: Option<(Vec<f64>, Vec<f64>)>,
+    /// The final working set, to seed a neighbouring split's fit.
+    #[serde(skip)]
+    pub warm: WarmStart,
+}
+
+/// The rows of a finished split's working set by origin (sample sides, fine
+/// pole-grid points, certificate witnesses): a starting set for another
+/// split of the same channel (another `np`, size or tolerance), whose rows
+/// they name independently of the split. Seeding with them changes where
+/// the active-set method starts, never what it accepts or certifies.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStart {
+    samples: Vec<(usize, bool)>,
+    fine: Vec<usize>,
+    witnesses: Vec<Vec<f64>>,
+}
+
+impl WarmStart {
+    /// True when there is nothing to seed with.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty() && self.fine.is_empty() && self.witnesses.is_empty()
+    }
 }
 
 impl SplitResult {
@@ -154,6 +199,7 @@ impl SplitResult {
             seconds: 0.0,
             coeffs: None,
             positivity: None,
+            warm: WarmStart::default(),
         }
     }
 }
@@ -164,6 +210,8 @@ struct Check {
     violations: Vec<(f64, usize, bool)>,
     /// (Q / sum|b|, grid point)
     grid_violations: Vec<(f64, usize)>,
+    /// The [`POLE_BATCH`] grid points of smallest `Q / sum|b|` (passing or not).
+    grid_lowest: Vec<(f64, usize)>,
     linf: f64,
     l2: f64,
     q_min_rel: f64,
@@ -203,6 +251,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
     let s_abs: f64 = b.iter().map(|v| v.abs()).sum();
     let mut grid_violations = vec![];
     let mut q_min_rel = f64::INFINITY;
+    let mut all = Vec::with_capacity(prep.pole_fine.len() / k);
     for g in 0..prep.pole_fine.len() / k {
         let row = &prep.pole_fine[g * k..(g + 1) * k];
         let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
@@ -211,8 +260,23 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
         if !(rel >= POLE_MIN_REL) {
             grid_violations.push((rel, g));
         }
+        all.push((rel, g));
     }
-    Check { violations, grid_violations, linf, l2: (sum2 / n as f64).sqrt(), q_min_rel, eval_condition: cond }
+    let order = |x: &(f64, usize), y: &(f64, usize)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
+    if all.len() > POLE_BATCH {
+        all.select_nth_unstable_by(POLE_BATCH, order);
+        all.truncate(POLE_BATCH);
+    }
+    all.sort_by(order);
+    Check {
+        violations,
+        grid_violations,
+        grid_lowest: all,
+        linf,
+        l2: (sum2 / n as f64).sqrt(),
+        q_min_rel,
+        eval_condition: cond,
+    }
 }
 
 /// Deadline of a whole search, checked between rounds.
@@ -246,6 +310,40 @@ fn initial_samples(prep: &Prepared, count: usize) -> Vec<usize> {
     (0..n).filter(|&i| chosen[i]).collect()
 }
 
+/// What one round's check of the solver's point concluded.
+enum RoundEnd {
+    /// Every sample and grid point passes and `Q > 0` is proven.
+    Verified(Check),
+    /// Sample or grid rows were added; solve again.
+    Grown,
+    /// Every sample and grid point passes; certificate witnesses were
+    /// added as pole rows. Solve again.
+    Witnessed,
+    /// Nothing could be added: the split ends with this status.
+    Stop(SplitStatus),
+}
+
+/// Where an active row came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Origin {
+    /// One side of a sample.
+    Sample { i: usize, upper: bool },
+    /// A coarse pole-grid point.
+    Coarse(usize),
+    /// A fine pole-grid point.
+    Fine(usize),
+    /// A witness of the positivity certificate (index into `witnesses`).
+    Witness(usize),
+}
+
+/// Per candidate row: whether it is in the active set, and whether it was
+/// ever removed from it (a row is removed at most once, see [`ActiveSet::prune`]).
+#[derive(Clone, Copy, Debug, Default)]
+struct RowState {
+    active: bool,
+    removed: bool,
+}
+
 /// The active set of one split: the constraint rows handed to the solver
 /// and which samples, grid points and certificate witnesses they came from.
 struct ActiveSet<'a> {
@@ -253,22 +351,16 @@ struct ActiveSet<'a> {
     np: usize,
     nq: usize,
     rows: Rows,
-    upper_in: Vec<bool>,
-    lower_in: Vec<bool>,
-    grid_in: Vec<bool>,
-    cert_points: Vec<Vec<f64>>,
+    /// Origin of each row of `rows`.
+    origins: Vec<Origin>,
+    upper: Vec<RowState>,
+    lower: Vec<RowState>,
+    coarse: Vec<RowState>,
+    fine: Vec<RowState>,
+    /// Certificate witnesses (points in `u`) and their state.
+    witnesses: Vec<(Vec<f64>, RowState)>,
     /// Scratch row of length `np + nq`.
     r: Vec<f64>,
-}
-
-/// What one round's check of the solver's point concluded.
-enum RoundEnd {
-    /// Every sample and grid point passes and `Q > 0` is proven.
-    Verified(Check),
-    /// Rows were added; solve again.
-    Grown,
-    /// Nothing could be added: the split ends with this status.
-    Stop(SplitStatus),
 }
 
 impl<'a> ActiveSet<'a> {
@@ -276,87 +368,105 @@ impl<'a> ActiveSet<'a> {
     /// coarse pole-grid point.
     fn seed(prep: &'a Prepared, np: usize, nq: usize, initial: usize) -> Self {
         let n = prep.len();
-        let gf = prep.pole_fine.len() / prep.k();
+        let k = prep.k();
         let mut set = ActiveSet {
             prep,
             np,
             nq,
             rows: Rows::new(np + nq),
-            upper_in: vec![false; n],
-            lower_in: vec![false; n],
-            grid_in: vec![false; gf],
-            cert_points: vec![],
+            origins: vec![],
+            upper: vec![RowState::default(); n],
+            lower: vec![RowState::default(); n],
+            coarse: vec![RowState::default(); prep.pole_coarse.len() / k],
+            fine: vec![RowState::default(); prep.pole_fine.len() / k],
+            witnesses: vec![],
             r: vec![0.0; np + nq],
         };
         for i in initial_samples(prep, initial) {
-            set.add_sample(i, true);
-            set.add_sample(i, false);
+            set.add(Origin::Sample { i, upper: true });
+            set.add(Origin::Sample { i, upper: false });
         }
-        let k = prep.k();
-        for g in 0..prep.pole_coarse.len() / k {
-            set.push_pole(&prep.pole_coarse[g * k..(g + 1) * k]);
+        for g in 0..set.coarse.len() {
+            set.add(Origin::Coarse(g));
         }
         set
     }
 
-    /// Adds one side of sample `i` unless it is active already; true if added.
-    /// Upper: `hi Q - c P >= m |r|`; lower: `c P - lo Q >= m |r|`.
-    fn add_sample(&mut self, i: usize, upper: bool) -> bool {
-        let flag = if upper { &mut self.upper_in[i] } else { &mut self.lower_in[i] };
-        if *flag {
+    fn state(&mut self, o: Origin) -> &mut RowState {
+        match o {
+            Origin::Sample { i, upper: true } => &mut self.upper[i],
+            Origin::Sample { i, upper: false } => &mut self.lower[i],
+            Origin::Coarse(g) => &mut self.coarse[g],
+            Origin::Fine(g) => &mut self.fine[g],
+            Origin::Witness(w) => &mut self.witnesses[w].1,
+        }
+    }
+
+    /// Adds the row of `o` unless it is active already; true if added.
+    ///
+    /// Sample rows: upper `hi Q - c P >= m |r|`, lower `c P - lo Q >= m |r|`
+    /// with `m` = [`SAMPLE_MARGIN`] times the segment's relative width;
+    /// pole rows: `Q(g) >= POLE_MARGIN |B_q(g)|`.
+    fn add(&mut self, o: Origin) -> bool {
+        if self.state(o).active {
             return false;
         }
-        *flag = true;
         let (prep, np, nq) = (self.prep, self.np, self.nq);
         let k = prep.k();
-        let row = &prep.design[i * k..(i + 1) * k];
-        let s = if upper { -1.0 } else { 1.0 };
-        let bound = if upper { prep.hi[i] } else { prep.lo[i] };
-        for (rj, bj) in self.r[..np].iter_mut().zip(row) {
-            *rj = s * prep.c[i] * bj;
+        let pushed = match o {
+            Origin::Sample { i, upper } => {
+                let row = &prep.design[i * k..(i + 1) * k];
+                let s = if upper { -1.0 } else { 1.0 };
+                let bound = if upper { prep.hi[i] } else { prep.lo[i] };
+                for (rj, bj) in self.r[..np].iter_mut().zip(row) {
+                    *rj = s * prep.c[i] * bj;
+                }
+                for (rj, bj) in self.r[np..np + nq].iter_mut().zip(row) {
+                    *rj = -s * bound * bj;
+                }
+                self.rows.push_normalised(&self.r, SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]))
+            }
+            Origin::Coarse(g) => self.push_pole_values(&prep.pole_coarse[g * k..(g + 1) * k]),
+            Origin::Fine(g) => self.push_pole_values(&prep.pole_fine[g * k..(g + 1) * k]),
+            Origin::Witness(w) => {
+                let degs = max_degrees(&prep.indices, prep.dim);
+                let t = Tables::new(prep.basis, &self.witnesses[w].0, &degs);
+                let vals: Vec<f64> = prep.indices[..nq].iter().map(|k| t.term(k)).collect();
+                self.push_pole_values(&vals)
+            }
+        };
+        // A row of norm 0 constrains nothing; it counts as active so that it
+        // is not offered again.
+        self.state(o).active = true;
+        if pushed {
+            self.origins.push(o);
         }
-        for (rj, bj) in self.r[np..np + nq].iter_mut().zip(row) {
-            *rj = -s * bound * bj;
-        }
-        self.rows.push_normalised(&self.r, SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]));
         true
     }
 
     /// `Q(g) >= m |B_q(g)|` for basis values `vals` at a point `g`.
-    fn push_pole(&mut self, vals: &[f64]) {
+    fn push_pole_values(&mut self, vals: &[f64]) -> bool {
         let np = self.np;
         self.r[..np].iter_mut().for_each(|v| *v = 0.0);
         self.r[np..].copy_from_slice(&vals[..self.nq]);
-        self.rows.push_normalised(&self.r, POLE_MARGIN);
-    }
-
-    /// Adds fine-grid point `g` unless active already; true if added.
-    fn add_grid(&mut self, g: usize) -> bool {
-        if self.grid_in[g] {
-            return false;
-        }
-        self.grid_in[g] = true;
-        let k = self.prep.k();
-        let prep = self.prep;
-        self.push_pole(&prep.pole_fine[g * k..(g + 1) * k]);
-        true
+        self.rows.push_normalised(&self.r, POLE_MARGIN)
     }
 
     /// Adds certificate witnesses (points in `u`) as pole rows; returns how
-    /// many were new.
+    /// many were added (new points, or known ones no longer active).
     fn add_witnesses(&mut self, points: Vec<Vec<f64>>) -> usize {
-        let prep = self.prep;
-        let degs = max_degrees(&prep.indices, prep.dim);
         let mut added = 0;
         for at in points {
-            if self.cert_points.contains(&at) {
-                continue;
+            let w = match self.witnesses.iter().position(|(p, _)| *p == at) {
+                Some(w) => w,
+                None => {
+                    self.witnesses.push((at, RowState::default()));
+                    self.witnesses.len() - 1
+                }
+            };
+            if self.add(Origin::Witness(w)) {
+                added += 1;
             }
-            let t = Tables::new(prep.basis, &at, &degs);
-            let vals: Vec<f64> = prep.indices.iter().map(|k| t.term(k)).collect();
-            self.push_pole(&vals);
-            self.cert_points.push(at);
-            added += 1;
         }
         added
     }
@@ -371,7 +481,7 @@ impl<'a> ActiveSet<'a> {
             if added >= batch {
                 break;
             }
-            if self.add_sample(i, upper) {
+            if self.add(Origin::Sample { i, upper }) {
                 added += 1;
             }
         }
@@ -381,11 +491,84 @@ impl<'a> ActiveSet<'a> {
             if gadded >= POLE_BATCH {
                 break;
             }
-            if self.add_grid(g) {
+            if self.add(Origin::Fine(g)) {
                 gadded += 1;
             }
         }
         added + gadded
+    }
+
+    /// Removes the rows that have room to spare at the solver's point `z`
+    /// (`row . z >= (1 + PRUNE_SLACK) margin`) and were never removed
+    /// before; returns how many. Called only after a round in which every
+    /// sample fitted and whose optimum strictly improved on the previous
+    /// round's (see `docs/method.md`, section 6): removing rows that do not
+    /// bind at an optimum leaves it optimal, so the optimum stays monotone
+    /// over the rounds, and since a row is removed at most once the loop
+    /// still ends. An infeasible verdict stays a certificate: the rows are a
+    /// subset of the full problem's whatever was removed.
+    fn prune(&mut self, z: &[f64]) -> usize {
+        let keep: Vec<bool> = (0..self.rows.len())
+            .map(|i| {
+                let o = self.origins[i];
+                self.state_of(o).removed || !(self.rows.margin_ratio(i, z) >= 1.0 + PRUNE_SLACK)
+            })
+            .collect();
+        let mut removed = 0;
+        for (i, &k) in keep.iter().enumerate() {
+            if !k {
+                let st = self.state(self.origins[i]);
+                st.active = false;
+                st.removed = true;
+                removed += 1;
+            }
+        }
+        if removed > 0 {
+            self.rows.retain(&keep);
+            let mut it = keep.iter();
+            self.origins.retain(|_| *it.next().expect("one flag per row"));
+        }
+        removed
+    }
+
+    /// Seeds the set with another split's final rows (those this set can
+    /// express: fine-grid indices and samples of the same prepared channel).
+    fn add_warm(&mut self, w: &WarmStart) {
+        for &(i, upper) in &w.samples {
+            if i < self.upper.len() {
+                self.add(Origin::Sample { i, upper });
+            }
+        }
+        for &g in &w.fine {
+            if g < self.fine.len() {
+                self.add(Origin::Fine(g));
+            }
+        }
+        self.add_witnesses(w.witnesses.clone());
+    }
+
+    /// The active rows by origin (coarse-grid rows are in every seed anyway).
+    fn warm_start(&self) -> WarmStart {
+        let mut w = WarmStart::default();
+        for &o in &self.origins {
+            match o {
+                Origin::Sample { i, upper } => w.samples.push((i, upper)),
+                Origin::Fine(g) => w.fine.push(g),
+                Origin::Witness(j) => w.witnesses.push(self.witnesses[j].0.clone()),
+                Origin::Coarse(_) => {}
+            }
+        }
+        w
+    }
+
+    fn state_of(&self, o: Origin) -> RowState {
+        match o {
+            Origin::Sample { i, upper: true } => self.upper[i],
+            Origin::Sample { i, upper: false } => self.lower[i],
+            Origin::Coarse(g) => self.coarse[g],
+            Origin::Fine(g) => self.fine[g],
+            Origin::Witness(w) => self.witnesses[w].1,
+        }
     }
 
     /// Checks the solver's point `z` against everything and grows the set
@@ -415,8 +598,39 @@ impl<'a> ActiveSet<'a> {
             None => RoundEnd::Verified(check),
             Some(points) => match self.add_witnesses(points) {
                 0 => RoundEnd::Stop(SplitStatus::PoleUnproven),
-                _ => RoundEnd::Grown,
+                _ => {
+                    // The next solve moves `Q`'s dip; pinning the grid points
+                    // where `Q` is lowest keeps it from moving next door.
+                    for &(_, g) in &check.grid_lowest {
+                        self.add(Origin::Fine(g));
+                    }
+                    RoundEnd::Witnessed
+                }
             },
+        }
+    }
+}
+
+/// The optimum of one round's problem, to tell whether the working set's
+/// problem got strictly tighter from one round to the next.
+#[derive(Clone, Copy, Debug)]
+enum Optimum {
+    /// Max-margin LP: `t*`, which only decreases as rows are added.
+    Margin(f64),
+    /// Min-norm QP: `|z*|^2`, which only increases as rows are added.
+    Norm2(f64),
+}
+
+impl Optimum {
+    /// True in round 0 (`last` is `None`) and when the optimum moved strictly
+    /// in its direction since the last round of the same problem; a change
+    /// of problem (QP to LP) does not count.
+    fn improves_on(self, last: Option<Optimum>) -> bool {
+        match (last, self) {
+            (None, _) => true,
+            (Some(Optimum::Margin(a)), Optimum::Margin(b)) => b < a * (1.0 - PRUNE_PROGRESS),
+            (Some(Optimum::Norm2(a)), Optimum::Norm2(b)) => b > a * (1.0 + PRUNE_PROGRESS),
+            _ => false,
         }
     }
 }
@@ -440,7 +654,7 @@ fn solve(
         Objective::MaxMargin => qp::decide(rows, limits, stats),
         Objective::MinNorm if round == 0 || !*qp_converges => qp::decide(rows, limits, stats),
         Objective::MinNorm => match qp::min_norm(rows, limits, stats) {
-            Some(z) => Outcome::Point(z),
+            Some(z) => Outcome::Point(z, None),
             None => {
                 *qp_converges = false;
                 qp::decide(rows, limits, stats)
@@ -468,26 +682,57 @@ fn accept(result: &mut SplitResult, c: Check, z: &[f64], np: usize) {
 /// solve, check the point against every sample, the fine grid and the
 /// positivity certificate, and either accept it, grow the rows, or stop
 /// (infeasible rows are a certificate for the whole problem).
-pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadline: Deadline) -> SplitResult {
+///
+/// `warm` (another split's [`SplitResult::warm`]) joins the first round's
+/// rows.
+pub fn fit_split(
+    prep: &Prepared,
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    deadline: Deadline,
+    warm: Option<&WarmStart>,
+) -> SplitResult {
     let start = Instant::now();
     let k = prep.k();
     assert!(np <= k && nq <= k, "split exceeds the prepared basis");
     let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active);
+    if let Some(w) = warm {
+        set.add_warm(w);
+    }
     let mut stats = qp::Stats::default();
-    let limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit };
+    let mut limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false };
     let mut result = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
     let mut qp_converges = true;
+    let mut last: Option<Optimum> = None;
     for round in 0..qs.max_rounds {
         result.rounds = round + 1;
         if deadline.passed() {
             result.status = SplitStatus::TimeLimit;
             break;
         }
-        let z = match solve(&set.rows, qs.objective, round, &mut qp_converges, limits, &mut stats) {
-            Outcome::Point(z) => z,
+        let (z, objective) = match solve(&set.rows, qs.objective, round, &mut qp_converges, limits, &mut stats) {
+            Outcome::Point(z, t) => {
+                let o = match t {
+                    Some(t) => Optimum::Margin(t),
+                    None => Optimum::Norm2(z.iter().map(|v| v * v).sum()),
+                };
+                (z, o)
+            }
+            Outcome::Infeasible if !limits.refine => {
+                // A certificate only from a refined solve: the same rows
+                // again, with iterative refinement from here on.
+                limits.refine = true;
+                continue;
+            }
             Outcome::Infeasible => {
                 result.status = SplitStatus::Infeasible;
                 break;
+            }
+            Outcome::Undecided(_) if !limits.refine => {
+                // Solve again, with iterative refinement from here on.
+                limits.refine = true;
+                continue;
             }
             Outcome::Undecided(s) => {
                 result.status = s.into();
@@ -499,7 +744,26 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
                 accept(&mut result, c, &z, np);
                 break;
             }
-            RoundEnd::Grown => {}
+            RoundEnd::Grown => {
+                // While samples are still being added, rows are removed only
+                // from a working set that has grown large (see PRUNE_ROWS_PER_VAR).
+                if qs.prune_rows && set.rows.len() > PRUNE_ROWS_PER_VAR * (np + nq) && objective.improves_on(last) {
+                    set.prune(&z);
+                }
+                last = Some(objective);
+            }
+            RoundEnd::Witnessed => {
+                // Every sample fits: from here on only pole rows are added,
+                // and the rows that do not bind can go (see `ActiveSet::prune`).
+                if qs.prune_rows && objective.improves_on(last) {
+                    set.prune(&z);
+                }
+                last = Some(objective);
+            }
+            RoundEnd::Stop(SplitStatus::Inaccurate) if !limits.refine => {
+                // The point missed its own rows: solve again, refined.
+                limits.refine = true;
+            }
             RoundEnd::Stop(status) => {
                 result.status = status;
                 break;
@@ -509,6 +773,7 @@ pub fn fit_split(prep: &Prepared, np: usize, nq: usize, qs: &QpSettings, deadlin
     result.qps = stats.solves;
     result.iterations = stats.iterations;
     result.active_rows = set.rows.len();
+    result.warm = set.warm_start();
     result.seconds = start.elapsed().as_secs_f64();
     result
 }

@@ -1,0 +1,110 @@
+//! The verdict fixture: per-split verdicts recorded before the speed work
+//! (`fixtures/verdicts-526099d.csv`, every split of sizes 24, 48 and 65 at
+//! dt 0.5 and 1.0 on the sparse and dense yellow and the dense gray file).
+//! A solver or search change may make an undecided split decided; it must
+//! never change a certified verdict (feasible or infeasible).
+
+use ratbrdf::data::read_alta;
+use ratbrdf::fit::SplitStatus;
+use ratbrdf::{fit, FitSettings, NoProgress, Parametrization, SearchMode};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// `(data, dt, n)` -> `np` -> recorded verdict.
+type Fixture = BTreeMap<(String, String, usize), BTreeMap<usize, String>>;
+
+fn fixture() -> Fixture {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("solver-tests/fixtures/verdicts-526099d.csv");
+    let text = std::fs::read_to_string(&path).expect("the committed fixture");
+    let mut out = Fixture::new();
+    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f.len(), 7, "{line}");
+        let key = (f[0].to_string(), f[1].to_string(), f[2].parse().unwrap());
+        out.entry(key).or_default().insert(f[3].parse().unwrap(), f[5].to_string());
+    }
+    out
+}
+
+/// The data file of a fixture row: the bundled copy of the sparse yellow
+/// file, the others from ../shared/data when it is there.
+fn data_file(name: &str) -> Option<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let bundled = root.join("data").join(format!("{name}.dat"));
+    let shared = root.join("../shared/data").join(format!("{name}.dat"));
+    [bundled, shared].into_iter().find(|p| p.exists())
+}
+
+fn verdict(s: SplitStatus) -> &'static str {
+    match s {
+        SplitStatus::Feasible => "feasible",
+        SplitStatus::Infeasible => "infeasible",
+        _ => "undecided",
+    }
+}
+
+/// Re-runs the fixture's sizes for which `pick` holds and returns every
+/// certified verdict that changed.
+fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
+    let mut checked = 0;
+    let mut changed = vec![];
+    for ((name, dt, n), want) in fixture() {
+        if !pick(&name, &dt, n) {
+            continue;
+        }
+        let Some(path) = data_file(&name) else {
+            eprintln!("skipping {name}: not in data/ or ../shared/data");
+            continue;
+        };
+        let data = read_alta(&path).unwrap();
+        let mut s = FitSettings {
+            parametrization: Parametrization::Back,
+            mode: SearchMode::Fixed(n),
+            ..FitSettings::default()
+        };
+        s.tolerance.dt = dt.parse().unwrap();
+        s.selection.retro_half = true;
+        let rep = fit(&data, &s, &NoProgress).unwrap();
+        let got: BTreeMap<usize, &str> =
+            rep.channels[0].sizes[0].splits.iter().map(|r| (r.np, verdict(r.status))).collect();
+        assert_eq!(got.len(), want.len(), "{name} dt {dt} N {n}: split count");
+        for (np, w) in &want {
+            checked += 1;
+            let g = got[np];
+            if w != "undecided" && g != w {
+                changed.push(format!("{name} dt {dt} N {n} np {np}: recorded {w}, now {g}"));
+            }
+        }
+        if let Some(m) = &rep.model {
+            // Every returned model is verified against every sample.
+            assert_eq!(rep.verification.as_ref().unwrap().outside, 0);
+            assert!(m.channels[0].coeff_count() == n);
+        }
+    }
+    (checked, changed)
+}
+
+/// The sparse yellow file (bundled) and the cheap dense cases, every time.
+#[test]
+fn certified_verdicts_are_kept() {
+    let (checked, changed) = replay(|name, dt, n| {
+        name == "retro-3M-jaune"
+            || dt == "0.5"
+            || (dt == "1.0" && n == 24)
+            || (name == "retro-gray-tape-dense" && n <= 48)
+    });
+    assert!(checked >= 6 * 45, "checked only {checked} splits");
+    assert!(changed.is_empty(), "certified verdicts changed:\n{}", changed.join("\n"));
+}
+
+/// The rest of the fixture (dense files at dt 1.0, N = 48 and 65, where
+/// most splits are feasible): minutes, so run on demand with
+/// `cargo test --release --test solver -- --ignored verdicts`.
+#[test]
+#[ignore]
+fn certified_verdicts_are_kept_dense() {
+    let (_, changed) = replay(|name, dt, n| {
+        name != "retro-3M-jaune" && dt == "1.0" && n >= 48 && !(name == "retro-gray-tape-dense" && n == 48)
+    });
+    assert!(changed.is_empty(), "certified verdicts changed:\n{}", changed.join("\n"));
+}
