@@ -364,6 +364,34 @@ fn thread_count_does_not_change_the_model() {
     assert_eq!(verdicts(&one), verdicts(&two));
 }
 
+/// The bundled sparse yellow retro half at dt 1.5 (the default job): sizes
+/// that stop at their first feasible batch, warm starts between splits and
+/// sizes. 1, 2 and 3 threads solve the same splits (batches are a constant,
+/// not the thread count) and return the same model and the same per-split
+/// statuses.
+#[test]
+fn thread_count_does_not_change_an_early_stopping_search() {
+    let data = ratbrdf::data::read_alta(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat")).unwrap();
+    let mut s = ratbrdf::FitSettings { parametrization: Parametrization::Back, ..ratbrdf::FitSettings::default() };
+    s.tolerance.dt = 1.5;
+    s.selection.retro_half = true;
+    let splits = |r: &ratbrdf::FitReport| -> Vec<(usize, usize, SplitStatus, usize)> {
+        r.channels[0].sizes.iter().flat_map(|z| z.splits.iter().map(move |x| (z.n, x.np, x.status, x.rounds))).collect()
+    };
+    let mut runs = vec![];
+    for t in [1, 2, 3] {
+        s.threads = t;
+        runs.push(fit(&data, &s, &NoProgress).unwrap());
+    }
+    assert_verified(&runs[0]);
+    // Some size stopped early: fewer splits solved than it has.
+    assert!(runs[0].channels[0].sizes.iter().any(|z| z.splits.len() < z.n - 1), "{}", summary(&runs[0]));
+    for r in &runs[1..] {
+        assert_eq!(r.model, runs[0].model);
+        assert_eq!(splits(r), splits(&runs[0]));
+    }
+}
+
 // ---------------------------------------------------------------------------
 // 8. Pole safety between incidences
 // ---------------------------------------------------------------------------
