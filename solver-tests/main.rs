@@ -636,6 +636,19 @@ fn tight_tolerance_feasible_split_is_not_certified_infeasible() {
 // 10. Bad settings
 // ---------------------------------------------------------------------------
 
+/// A time limit too large for a duration (`inf`, `1e300`) means no limit: the
+/// fit runs and returns, no panic (it panicked in `Duration::from_secs_f64`).
+#[test]
+fn huge_time_limits_mean_no_limit() {
+    let data = dataset(Parametrization::Native, native(0.5, 0.3, 1.0).to_vec(), vec![0.7]);
+    for t in [f64::INFINITY, 1e300] {
+        let mut s = settings(ToleranceKind::Absolute, 0.1, SearchMode::MinCoeffs);
+        s.time_limit = t;
+        let rep = fit(&data, &s, &NoProgress).unwrap();
+        assert_eq!(rep.channels[0].status, ChannelStatus::Fitted, "{}", summary(&rep));
+    }
+}
+
 /// `dt = 0`, `dt < 0`, `dt = NaN`, and `min_coeffs > max_coeffs` are
 /// rejected with `Error::Settings` before any solve.
 #[test]

@@ -32,7 +32,12 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         .num_threads(settings.threads)
         .build()
         .map_err(|e| Error::Settings(format!("cannot start {} threads: {e}", settings.threads)))?;
-    let deadline = Deadline((settings.time_limit > 0.0).then(|| start + Duration::from_secs_f64(settings.time_limit)));
+    // A limit too large for a `Duration` (`inf`, 1e300 s) is no limit.
+    let deadline = Deadline(
+        (settings.time_limit > 0.0)
+            .then(|| Duration::try_from_secs_f64(settings.time_limit).ok().and_then(|d| start.checked_add(d)))
+            .flatten(),
+    );
     let mut ctx = Ctx { s: settings, pool, progress, deadline, channel: 0 };
     let mut channels = vec![];
     let mut fitted = vec![];
