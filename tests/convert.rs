@@ -187,3 +187,13 @@ fn cli_converts_and_rejects_bad_input() {
     let e = read_data(&o).unwrap_err().to_string();
     assert!(e.contains("o.rbdata") && e.contains("invalid payload"), "{e}");
 }
+
+/// A corrupt length prefix in a `.rbdata` file is an error naming the file,
+/// not a multi-exabyte allocation (issue 13, item 1).
+#[test]
+fn rbdata_length_bomb_is_an_error() {
+    let hex = "524244415441000a0100fd0000000000000010";
+    let bytes: Vec<u8> = (0..hex.len()).step_by(2).map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap()).collect();
+    let e = ratbrdf::data::rbdata::decode_rbdata(&bytes, std::path::Path::new("bomb.rbdata")).unwrap_err().to_string();
+    assert!(e.contains("bomb.rbdata"), "{e}");
+}

@@ -37,6 +37,11 @@ pub struct DataFileV1 {
     /// Other header lines.
     pub meta: Vec<String>,
 }
+/// Most bytes a `.rbdata` payload may claim while it is decoded: 4 GiB
+/// (a MERL file's 1.46 M samples of 3 channels take 70 MB). A length prefix
+/// beyond it is an error, not an allocation.
+pub const MAX_DECODE_BYTES: usize = 1 << 32;
+
 /// Encodes a dataset as `.rbdata` bytes.
 pub fn encode_rbdata(data: &Dataset) -> Result<Vec<u8>> {
     let file = DataFileV1 {
@@ -72,8 +77,10 @@ pub fn decode_rbdata(bytes: &[u8], path: &Path) -> Result<Dataset> {
         return Err(err(format!("unsupported data file version {version} (this build reads version {VERSION})")));
     }
     let body = &rest[2..];
-    let (f, used): (DataFileV1, usize) = bincode::serde::decode_from_slice(body, bincode::config::standard())
-        .map_err(|e| err(format!("invalid payload: {e}")))?;
+    // Length prefixes are checked against the limit before anything is allocated.
+    let limit = bincode::config::standard().with_limit::<MAX_DECODE_BYTES>();
+    let (f, used): (DataFileV1, usize) =
+        bincode::serde::decode_from_slice(body, limit).map_err(|e| err(format!("invalid payload: {e}")))?;
     if used != body.len() {
         return Err(err(format!("{} trailing bytes", body.len() - used)));
     }

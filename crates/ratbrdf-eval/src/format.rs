@@ -178,6 +178,24 @@ pub fn encode_binary(m: &Model) -> Result<Vec<u8>, FormatError> {
     Ok(out)
 }
 
+/// Most bytes a binary model's payload may claim while it is decoded
+/// (strings and sequences count their declared length before anything is
+/// allocated): 256 MiB, about 30 times the largest model a 100-term,
+/// 3-channel fit makes even with 6-D indices. A length prefix beyond it
+/// (a corrupt or hostile file) is an error, not an allocation.
+pub const MAX_DECODE_BYTES: usize = 1 << 28;
+
+/// The message of a bincode decode error; a length prefix beyond the limit
+/// is named as such.
+pub(crate) fn decode_error_text(e: bincode::error::DecodeError, limit: usize) -> String {
+    match e {
+        bincode::error::DecodeError::LimitExceeded => {
+            format!("a length prefix claims more than the decoder's limit of {limit} bytes (corrupt or truncated file)")
+        }
+        e => e.to_string(),
+    }
+}
+
 /// Decodes either encoding, recognised by its first bytes.
 pub fn decode(bytes: &[u8]) -> Result<Model, FormatError> {
     if bytes.starts_with(MAGIC) {
@@ -190,8 +208,8 @@ pub fn decode(bytes: &[u8]) -> Result<Model, FormatError> {
             return Err(FormatError::Version(version as u32));
         }
         let (file, used): (ModelFileV1, usize) =
-            bincode::serde::decode_from_slice(&rest[2..], bincode::config::standard())
-                .map_err(|e| FormatError::Binary(e.to_string()))?;
+            bincode::serde::decode_from_slice(&rest[2..], bincode::config::standard().with_limit::<MAX_DECODE_BYTES>())
+                .map_err(|e| FormatError::Binary(decode_error_text(e, MAX_DECODE_BYTES)))?;
         if used != rest.len() - 2 {
             return Err(FormatError::Binary(format!("{} trailing bytes", rest.len() - 2 - used)));
         }

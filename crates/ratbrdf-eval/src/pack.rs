@@ -158,6 +158,11 @@ impl Pack {
     }
 }
 
+/// Most bytes a pack's payload may claim while it is decoded: 1 GiB (a
+/// scene of thousands of materials stays far below it). A length prefix
+/// beyond it is an error, not an allocation.
+pub const MAX_DECODE_BYTES: usize = 1 << 30;
+
 /// Encodes a pack: magic, version, bincode payload.
 pub fn encode(pack: &Pack) -> Result<Vec<u8>, PackError> {
     let file = PackFileV1 {
@@ -188,8 +193,10 @@ pub fn decode(bytes: &[u8]) -> Result<Pack, PackError> {
         return Err(PackError::Version(version as u32));
     }
     let body = &rest[2..];
-    let (file, used): (PackFileV1, usize) = bincode::serde::decode_from_slice(body, bincode::config::standard())
-        .map_err(|e| PackError::Binary(e.to_string()))?;
+    // Length prefixes are checked against the limit before anything is allocated.
+    let limit = bincode::config::standard().with_limit::<MAX_DECODE_BYTES>();
+    let (file, used): (PackFileV1, usize) = bincode::serde::decode_from_slice(body, limit)
+        .map_err(|e| PackError::Binary(crate::format::decode_error_text(e, MAX_DECODE_BYTES)))?;
     if used != body.len() {
         return Err(PackError::Binary(format!("{} trailing bytes", body.len() - used)));
     }
