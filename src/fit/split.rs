@@ -511,7 +511,11 @@ impl<'a> ActiveSet<'a> {
         let keep: Vec<bool> = (0..self.rows.len())
             .map(|i| {
                 let o = self.origins[i];
-                self.state_of(o).removed || !(self.rows.margin_ratio(i, z) >= 1.0 + PRUNE_SLACK)
+                // Pole rows stay: they are what holds `Q` up between the
+                // samples, and a dip let back in costs a certificate round.
+                !matches!(o, Origin::Sample { .. })
+                    || self.state_of(o).removed
+                    || !(self.rows.margin_ratio(i, z) >= 1.0 + PRUNE_SLACK)
             })
             .collect();
         let mut removed = 0;
