@@ -498,7 +498,7 @@ impl<'a> ActiveSet<'a> {
         added + gadded
     }
 
-    /// Removes the rows that have room to spare at the solver's point `z`
+    /// Removes the sample rows that have room to spare at the solver's point `z`
     /// (`row . z >= (1 + PRUNE_SLACK) margin`) and were never removed
     /// before; returns how many. Called only after a round in which every
     /// sample fitted and whose optimum strictly improved on the previous
