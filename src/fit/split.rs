@@ -210,7 +210,8 @@ struct Check {
     violations: Vec<(f64, usize, bool)>,
     /// (Q / sum|b|, grid point)
     grid_violations: Vec<(f64, usize)>,
-    /// The [`POLE_BATCH`] grid points of smallest `Q / sum|b|` (passing or not).
+    /// The [`POLE_BATCH`] grid points of smallest `Q / sum|b|` (passing or
+    /// not); empty when some sample is violated (then they are not used).
     grid_lowest: Vec<(f64, usize)>,
     linf: f64,
     l2: f64,
@@ -251,7 +252,9 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
     let s_abs: f64 = b.iter().map(|v| v.abs()).sum();
     let mut grid_violations = vec![];
     let mut q_min_rel = f64::INFINITY;
-    let mut all = Vec::with_capacity(prep.pole_fine.len() / k);
+    // The lowest grid points are used only in witness rounds (every sample fits).
+    let want_lowest = violations.is_empty();
+    let mut all = Vec::with_capacity(if want_lowest { prep.pole_fine.len() / k } else { 0 });
     for g in 0..prep.pole_fine.len() / k {
         let row = &prep.pole_fine[g * k..(g + 1) * k];
         let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
@@ -260,7 +263,9 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
         if !(rel >= POLE_MIN_REL) {
             grid_violations.push((rel, g));
         }
-        all.push((rel, g));
+        if want_lowest {
+            all.push((rel, g));
+        }
     }
     let order = |x: &(f64, usize), y: &(f64, usize)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
     if all.len() > POLE_BATCH {
@@ -359,6 +364,8 @@ struct ActiveSet<'a> {
     fine: Vec<RowState>,
     /// Certificate witnesses (points in `u`) and their state.
     witnesses: Vec<(Vec<f64>, RowState)>,
+    /// Highest degree per dimension of the prepared terms (for witness rows).
+    degs: Vec<usize>,
     /// Scratch row of length `np + nq`.
     r: Vec<f64>,
 }
@@ -380,6 +387,7 @@ impl<'a> ActiveSet<'a> {
             coarse: vec![RowState::default(); prep.pole_coarse.len() / k],
             fine: vec![RowState::default(); prep.pole_fine.len() / k],
             witnesses: vec![],
+            degs: max_degrees(&prep.indices, prep.dim),
             r: vec![0.0; np + nq],
         };
         for i in initial_samples(prep, initial) {
@@ -429,8 +437,7 @@ impl<'a> ActiveSet<'a> {
             Origin::Coarse(g) => self.push_pole_values(&prep.pole_coarse[g * k..(g + 1) * k]),
             Origin::Fine(g) => self.push_pole_values(&prep.pole_fine[g * k..(g + 1) * k]),
             Origin::Witness(w) => {
-                let degs = max_degrees(&prep.indices, prep.dim);
-                let t = Tables::new(prep.basis, &self.witnesses[w].0, &degs);
+                let t = Tables::new(prep.basis, &self.witnesses[w].0, &self.degs);
                 let vals: Vec<f64> = prep.indices[..nq].iter().map(|k| t.term(k)).collect();
                 self.push_pole_values(&vals)
             }
