@@ -159,6 +159,8 @@ fn settings_of(a: &FitArgs) -> FitSettings {
 }
 
 pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
+    let outputs: Vec<&std::path::Path> = a.output.iter().chain(&a.report_json).map(|p| p.as_path()).collect();
+    ratbrdf::io::check_outputs(&[&a.data], &outputs)?;
     let data = load_data(&a.data, a.input_param.as_deref())?;
     let s = settings_of(a);
     s.validate()?;
@@ -173,14 +175,27 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
     let report = ratbrdf::fit(&data, &s, &Bar(bar.clone()))?;
     bar.finish_and_clear();
     print_report(&report);
-    if let Some(p) = &a.report_json {
-        let text = serde_json::to_string_pretty(&report)
-            .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?;
-        ratbrdf::io::write_bytes_atomic(p, text.as_bytes())?;
+    let report_text = match &a.report_json {
+        Some(p) => Some(
+            serde_json::to_string_pretty(&report)
+                .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?,
+        ),
+        None => None,
+    };
+    if let (Some(m), Some(o)) = (&report.model, &a.output) {
+        models::save(m, o)?;
+    }
+    if let (Some(p), Some(text)) = (&a.report_json, &report_text) {
+        if let Err(e) = ratbrdf::io::write_bytes_atomic(p, text.as_bytes()) {
+            // All outputs or none: take the model back.
+            if let (Some(_), Some(o)) = (&report.model, &a.output) {
+                let _ = std::fs::remove_file(o);
+            }
+            return Err(e);
+        }
     }
     match (&report.model, &a.output) {
-        (Some(m), Some(o)) => {
-            models::save(m, o)?;
+        (Some(_), Some(o)) => {
             println!("model written to {}", o.display());
             Ok(ExitCode::SUCCESS)
         }
@@ -204,8 +219,11 @@ fn print_report(r: &FitReport) {
         }
         for sz in &c.sizes {
             let count = |f: &dyn Fn(&ratbrdf::fit::SplitResult) -> bool| sz.splits.iter().filter(|s| f(s)).count();
+            // The weakest proof of the size's infeasible verdicts (solved, not implied).
+            let proof = sz.splits.iter().map(|s| s.proof_margin).filter(|p| !p.is_nan()).fold(f64::NAN, f64::max);
+            let proof = if proof.is_nan() { String::new() } else { format!("  proof margin <= {proof:.1e}") };
             println!(
-                "  N = {:3}  dt = {:.4}  {:10}  feasible {:2}  infeasible {:2}  undecided {:2}  {:.2} s",
+                "  N = {:3}  dt = {:.4}  {:10}  feasible {:2}  infeasible {:2}  undecided {:2}  {:.2} s{proof}",
                 sz.n,
                 sz.dt,
                 format!("{:?}", sz.verdict),

@@ -34,7 +34,23 @@ const TOL_INFEAS: f64 = 1e-12;
 /// feasible: with `|z|_inf <= 1` and unit rows, `t* = 1e-9` is still ~1e6
 /// times double precision rounding of a row product, so the scaled point
 /// `z / t*` is representable and is then checked sample by sample anyway.
+/// Below it the LP's duals are checked as a Farkas certificate
+/// ([`farkas_bound`]): the LP's `t*` itself is only as accurate as
+/// Clarabel's tolerances (`t*` of -3e-7 was seen on feasible-looking
+/// `AlmostSolved` ends), so it never certifies anything by itself.
 pub(crate) const MIN_FEASIBLE_MARGIN: f64 = 1e-9;
+
+/// Smallest Farkas bound ([`farkas_bound`]) accepted as a certificate: the
+/// verdict then claims that no coefficient vector meets the rows with a
+/// relative margin above `1 / bound`, at most 1e-4. Clarabel's LP ends
+/// `AlmostSolved` on most infeasible row sets of the shared data (it stalls
+/// at the degenerate corner `z = 0, t = 0`, where every row binds), and
+/// its duals then give bounds of 1.4e4 to 1e10 (median 3.6e7, the
+/// fixture's infeasible splits, measured 2026-12-17); fits of the same
+/// files have LP margins of 7e-7 to 5e-4. Each verdict records its own
+/// bound ([`super::split::SplitResult::proof_margin`]); below this one the
+/// split is [`Stall::Unproven`].
+pub(crate) const MIN_FARKAS_BOUND: f64 = 1e4;
 
 /// Iteration cap of the minimum-norm QP. Feasible QPs of the shared data converge in 15-40
 /// iterations; infeasible ones never certify with [`TOL_INFEAS`] and ran to
@@ -105,6 +121,9 @@ pub(crate) enum Stall {
     TimeLimit,
     NumericalError,
     InsufficientProgress,
+    /// The LP's margin is below [`MIN_FEASIBLE_MARGIN`], but its duals
+    /// prove less than [`MIN_FARKAS_BOUND`]: neither a point nor a proof.
+    Unproven,
 }
 
 /// Outcome of one solve.
@@ -113,8 +132,10 @@ pub(crate) enum Outcome {
     /// A point `z` satisfying the rows (to solver accuracy; the caller
     /// checks), with the max-margin value `t*` when the LP produced it.
     Point(Vec<f64>, Option<f64>),
-    /// The rows admit no strictly feasible point (max-margin certificate `t* <= MIN_FEASIBLE_MARGIN`).
-    Infeasible,
+    /// The rows admit no point `z` with margin above `proof * |z|_inf`
+    /// (relative margin `proof`, at most `1 / MIN_FARKAS_BOUND`): a Farkas
+    /// vector checked by [`farkas_bound`] proves it.
+    Infeasible(f64),
     /// Neither.
     Undecided(Stall),
 }
@@ -204,11 +225,58 @@ fn stall_of(s: SolverStatus) -> Stall {
 /// infeasibility, or undecided.
 pub(crate) fn decide(rows: &Rows, limits: Limits, stats: &mut Stats) -> Outcome {
     match max_margin(rows, limits, stats) {
-        MarginOutcome::Margin(t, z) if t > MIN_FEASIBLE_MARGIN => {
+        MarginOutcome::Margin(t, z, _) if t > MIN_FEASIBLE_MARGIN => {
             Outcome::Point(z.iter().map(|v| v / t).collect(), Some(t))
         }
-        MarginOutcome::Margin(_, _) => Outcome::Infeasible,
+        MarginOutcome::Margin(_, _, y) => match farkas_bound(rows, &y) {
+            b if b >= MIN_FARKAS_BOUND => Outcome::Infeasible(1.0 / b),
+            _ => Outcome::Undecided(Stall::Unproven),
+        },
         MarginOutcome::Undecided(st) => Outcome::Undecided(st),
+    }
+}
+
+/// `k u / (1 - k u)` with `u` the unit roundoff: Higham's bound on the
+/// relative rounding of a `k`-term sum of products.
+fn gamma(k: usize) -> f64 {
+    let ku = k as f64 * (f64::EPSILON / 2.0);
+    ku / (1.0 - ku)
+}
+
+/// Farkas' lemma with rounding bounded: for weights `y >= 0` (negative and
+/// non-finite entries count as 0) every `z` with `r_i . z >= m_i` for all
+/// rows satisfies `|z|_inf >= m.y / |R^T y|_1`, because
+/// `m.y <= y^T R z = (R^T y) . z <= |R^T y|_1 |z|_inf`. Returns that bound,
+/// with `m.y` rounded down and `|R^T y|_1` up by Higham's `gamma` (the sums
+/// here, plus a relative `(n + 4) u` per stored unit-row entry, its own
+/// normalisation), so it holds for the rows as stored, not only for the
+/// computed numbers. 0 proves nothing; an exact certificate (`R^T y = 0`) gets about
+/// `1 / ((m + n) u)`, the rounding left.
+pub(crate) fn farkas_bound(rows: &Rows, y: &[f64]) -> f64 {
+    let n = rows.n;
+    let m = rows.len();
+    let mut g = vec![0.0; n];
+    let mut abs = vec![0.0; n];
+    let mut my = 0.0;
+    for (i, &yi) in y.iter().enumerate().take(m) {
+        if !(yi > 0.0) || !yi.is_finite() {
+            continue;
+        }
+        my += yi * rows.margin[i];
+        for (j, &r) in rows.a[i * n..(i + 1) * n].iter().enumerate() {
+            g[j] += yi * r;
+            abs[j] += (yi * r).abs();
+        }
+    }
+    let err = gamma(m + 1) + (n + 4) as f64 * (f64::EPSILON / 2.0);
+    let g1 = g.iter().zip(&abs).map(|(g, a)| g.abs() + err * a).sum::<f64>() * (1.0 + gamma(n + 1));
+    let my = my * (1.0 - gamma(m + 1));
+    if !(my > 0.0) || !g1.is_finite() {
+        0.0
+    } else if g1 == 0.0 {
+        f64::INFINITY
+    } else {
+        my / g1 * (1.0 - gamma(2))
     }
 }
 
@@ -232,7 +300,8 @@ pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option
 }
 
 enum MarginOutcome {
-    Margin(f64, Vec<f64>),
+    /// `t*`, `z*`, and the duals `y` of the rows (Clarabel's `z` block).
+    Margin(f64, Vec<f64>, Vec<f64>),
     Undecided(Stall),
 }
 
@@ -265,7 +334,7 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
             match s.solution.status {
                 SolverStatus::Solved | SolverStatus::AlmostSolved if s.solution.x.iter().all(|v| v.is_finite()) => {
                     let t = s.solution.x[n];
-                    MarginOutcome::Margin(t, s.solution.x[..n].to_vec())
+                    MarginOutcome::Margin(t, s.solution.x[..n].to_vec(), s.solution.z[..m0].to_vec())
                 }
                 st => MarginOutcome::Undecided(stall_of(st)),
             }
@@ -277,6 +346,49 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Soundness of the certificate: for rows that a known `z` meets,
+        /// no weight vector proves a bound above `|z|_inf`.
+        #[test]
+        fn farkas_bound_never_exceeds_a_feasible_point(
+            n in 1usize..6,
+            raw in proptest::collection::vec(-1.0f64..1.0, 6 * 40),
+            z in proptest::collection::vec(-3.0f64..3.0, 6),
+            y in proptest::collection::vec(0.0f64..1.0, 40),
+            slack in proptest::collection::vec(0.0f64..0.1, 40),
+        ) {
+            let z = &z[..n];
+            let mut rows = Rows::new(n);
+            for (i, r) in raw.chunks(6).enumerate().take(40) {
+                let r = &r[..n];
+                let norm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let v: f64 = r.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() / norm;
+                // A margin this row meets at z (rows it cannot meet are flipped).
+                let (r, v): (Vec<f64>, f64) = if v > 0.0 { (r.to_vec(), v) } else { (r.iter().map(|x| -x).collect(), -v) };
+                if v > 1e-3 {
+                    rows.push_normalised(&r, v * (1.0 - slack[i]));
+                }
+            }
+            prop_assume!(rows.len() > 0);
+            let zinf = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            prop_assert!(farkas_bound(&rows, &y) <= zinf, "bound {} > |z|_inf {}", farkas_bound(&rows, &y), zinf);
+        }
+    }
+
+    #[test]
+    fn farkas_bound_of_an_exact_certificate_is_rounding_level() {
+        let mut r = Rows::new(2);
+        r.push_normalised(&[1.0, 1.0], 1.0);
+        r.push_normalised(&[-1.0, -1.0], 1.0);
+        r.push_normalised(&[0.0, 1.0], 1.0);
+        assert!(farkas_bound(&r, &[1.0, 1.0, 0.0]) > 1e14);
+        // Negative and non-finite weights count as 0: nothing is proven.
+        assert_eq!(farkas_bound(&r, &[-1.0, f64::NAN, 0.0]), 0.0);
+        // A wrong vector proves only a finite bound.
+        assert!(farkas_bound(&r, &[1.0, 0.5, 0.0]).is_finite());
+    }
 
     const L: Limits = Limits { max_iter: 200, time_limit: 0.0, refine: true };
 
@@ -303,7 +415,10 @@ mod tests {
         r.push_normalised(&[1.0], 1.0);
         r.push_normalised(&[-1.0], 1.0);
         let mut st = Stats::default();
-        assert!(matches!(decide(&r, L, &mut st), Outcome::Infeasible));
+        match decide(&r, L, &mut st) {
+            Outcome::Infeasible(p) => assert!(p < 1e-6, "Farkas vector near (1/2, 1/2), proof margin {p:e}"),
+            o => panic!("{o:?}"),
+        }
         assert_eq!(st.solves, 1);
         assert!(min_norm(&r, L, &mut st).is_none(), "no QP point for infeasible rows");
     }

@@ -79,6 +79,10 @@ fn relative_width(lo: f64, hi: f64) -> f64 {
     ((hi - lo) / (hi.abs() + lo.abs() + f64::MIN_POSITIVE)).clamp(MIN_RELATIVE_WIDTH, 1.0)
 }
 
+fn nan() -> f64 {
+    f64::NAN
+}
+
 /// Verdict of one fixed-size fit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -95,6 +99,10 @@ pub enum SplitStatus {
     NumericalError,
     /// Solutions kept violating rows already in the active set.
     Inaccurate,
+    /// The rows looked infeasible (max-margin `t*` below
+    /// `MIN_FEASIBLE_MARGIN`), but no Farkas vector proving it could be
+    /// checked: neither a fit nor a proof.
+    Unproven,
     /// The active-set round limit was reached.
     MaxRounds,
     /// Every sample fits, but `Q > 0` on the whole box could not be proven
@@ -118,6 +126,7 @@ impl From<Stall> for SplitStatus {
             Stall::MaxIterations => SplitStatus::MaxIterations,
             Stall::TimeLimit => SplitStatus::TimeLimit,
             Stall::NumericalError | Stall::InsufficientProgress => SplitStatus::NumericalError,
+            Stall::Unproven => SplitStatus::Unproven,
         }
     }
 }
@@ -154,6 +163,14 @@ pub struct SplitResult {
     pub seconds: f64,
     /// Last outcome of the positivity certificate of `Q`, if it ran.
     pub positivity: Option<Positivity>,
+    /// For a split certified [`SplitStatus::Infeasible`] by its own solve:
+    /// what is proven, as a relative margin `p` such that no coefficient
+    /// vector `z` meets the split's rows with margins above `p * |z|_inf`
+    /// (`1 / farkas_bound` of the LP's duals, at most 1e-4; 0 for an exact
+    /// certificate). NaN otherwise, and for a verdict implied by a
+    /// dominating split. See docs/method.md section 5.
+    #[serde(default = "nan")]
+    pub proof_margin: f64,
     /// Coefficients `(a, b)` of a feasible fit.
     #[serde(skip)]
     pub coeffs: Option<(Vec<f64>, Vec<f64>)>,
@@ -192,6 +209,7 @@ impl SplitResult {
             l2: f64::NAN,
             q_min_rel: f64::NAN,
             eval_condition: f64::NAN,
+            proof_margin: f64::NAN,
             qps: 0,
             iterations: 0,
             rounds: 0,
@@ -730,14 +748,15 @@ pub fn fit_split(
                 };
                 (z, o)
             }
-            Outcome::Infeasible if !limits.refine => {
+            Outcome::Infeasible(_) if !limits.refine => {
                 // A certificate only from a refined solve: the same rows
                 // again, with iterative refinement from here on.
                 limits.refine = true;
                 continue;
             }
-            Outcome::Infeasible => {
+            Outcome::Infeasible(proof) => {
                 result.status = SplitStatus::Infeasible;
+                result.proof_margin = proof;
                 break;
             }
             Outcome::Undecided(_) if !limits.refine => {
