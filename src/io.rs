@@ -1,13 +1,90 @@
-//! Output files are written to a temporary file in the target directory and
-//! renamed into place, so a failure never leaves a half-written file.
+//! Output files are written to a temporary file in the target directory,
+//! synced, and renamed into place, so a failure never leaves a half-written
+//! file; [`check_outputs`] refuses, before any work, outputs that would
+//! clobber an input or each other, or that could not be written.
 
 use crate::error::{Error, Result};
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Where writing `path` really goes: a symlink is written through to its
+/// target (the link stays a link); anything else is the path itself.
+fn resolve(path: &Path) -> PathBuf {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
+        _ => path.to_path_buf(),
+    }
+}
+
+/// A key that is equal for two paths naming the same file: the canonical
+/// path of an existing file, else the canonical directory joined with the
+/// file name (an output that does not exist yet).
+fn identity(path: &Path) -> Option<PathBuf> {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return Some(p);
+    }
+    let name = path.file_name()?;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    Some(std::fs::canonicalize(dir).ok()?.join(name))
+}
+
+/// Checks the output paths of one command before it does any work:
+/// no output is one of `inputs` or another output, each output's directory
+/// exists, and an existing output (after following symlinks) is a regular
+/// file, never a directory, FIFO or device. A long fit into a missing
+/// directory thus fails at once instead of after the fit, and `export m.json
+/// -o m.json` cannot replace the model it reads.
+pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
+    let settings = |msg: String| Err(Error::Settings(msg));
+    let ins: Vec<(PathBuf, &Path)> = inputs.iter().filter_map(|p| identity(p).map(|i| (i, *p))).collect();
+    let mut seen: Vec<(PathBuf, &Path)> = vec![];
+    for &out in outputs {
+        let dir = match out.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        if !dir.is_dir() {
+            return settings(format!("cannot write {}: directory {} does not exist", out.display(), dir.display()));
+        }
+        if let Ok(m) = std::fs::metadata(out) {
+            if !m.is_file() {
+                return settings(format!("refusing to replace {}: it is not a regular file", out.display()));
+            }
+        }
+        let Some(id) = identity(out) else { continue };
+        if let Some((_, i)) = ins.iter().find(|(k, _)| *k == id) {
+            return settings(format!(
+                "output {} is the input {}: refusing to overwrite it",
+                out.display(),
+                i.display()
+            ));
+        }
+        if let Some((_, o)) = seen.iter().find(|(k, _)| *k == id) {
+            return settings(format!("outputs {} and {} are the same file", o.display(), out.display()));
+        }
+        seen.push((id, out));
+    }
+    Ok(())
+}
 
 /// Writes `path` atomically: `body` writes into a temporary file beside it,
-/// which is renamed over `path` only when `body` and the flush succeed.
+/// which is synced to disk and renamed over `path` only when `body`, the
+/// flush and the sync succeed. A symlink at `path` is written through to its
+/// target; an existing `path` that is not a regular file (a directory, FIFO
+/// or device such as `/dev/null`) is refused, never replaced. On any error
+/// the temporary file is removed.
 pub fn write_atomic(path: &Path, body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    let shown = path;
+    let target = resolve(path);
+    let path = target.as_path();
+    if let Ok(m) = std::fs::metadata(path) {
+        if !m.is_file() {
+            return Err(Error::Settings(format!("refusing to replace {}: it is not a regular file", shown.display())));
+        }
+    }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -19,6 +96,7 @@ pub fn write_atomic(path: &Path, body: impl FnOnce(&mut dyn Write) -> std::io::R
         body(&mut w).map_err(|e| Error::io(path, e))?;
         w.flush().map_err(|e| Error::io(path, e))?;
     }
+    tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
     // Temporary files are created 0600; give the result ordinary permissions.
     #[cfg(unix)]
     {
@@ -43,4 +121,46 @@ pub fn read_text(path: &Path) -> Result<String> {
         let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
         Error::Parse { path: path.into(), line, msg: "not valid UTF-8 text".into() }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outputs_that_clobber_are_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let input = d.path().join("m.json");
+        std::fs::write(&input, "{}").unwrap();
+        let same = d.path().join(".").join("m.json");
+        let e = check_outputs(&[&input], &[&same]).unwrap_err().to_string();
+        assert!(e.contains("is the input"), "{e}");
+        let a = d.path().join("a.txt");
+        let e = check_outputs(&[], &[&a, &d.path().join("./a.txt")]).unwrap_err().to_string();
+        assert!(e.contains("are the same file"), "{e}");
+        let e = check_outputs(&[], &[&d.path().join("missing/x.json")]).unwrap_err().to_string();
+        assert!(e.contains("does not exist"), "{e}");
+        let e = check_outputs(&[], &[d.path()]).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        check_outputs(&[&input], &[&a]).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn symlinks_are_written_through_and_devices_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let target = d.path().join("target.txt");
+        std::fs::write(&target, "old").unwrap();
+        let link = d.path().join("link.txt");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        write_bytes_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "the link stays a link");
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
+        let e = write_bytes_atomic(Path::new("/dev/null"), b"x").unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        let e = write_bytes_atomic(d.path(), b"x").unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        let left: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left.len(), 2, "no temporary left behind: {left:?}");
+    }
 }

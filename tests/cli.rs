@@ -124,3 +124,39 @@ fn no_fit_exits_1_without_model() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("NoFit"));
     assert!(!m.exists());
 }
+
+/// Issue 13, items 4, 6 and 7: an output that is an input or another output,
+/// or that lies in a missing directory, is refused before any work (exit 2,
+/// one line), and the input is left as it was.
+#[test]
+fn outputs_that_would_clobber_are_refused_up_front() {
+    let d = tmpdir();
+    let data = write(d.path(), "j.dat", &small_data());
+    let before = std::fs::read(&data).unwrap();
+    let same = fit_to(&data, &data, &[]);
+    let err = String::from_utf8_lossy(&same.stderr);
+    assert_eq!(same.status.code(), Some(2), "{err}");
+    assert!(err.contains("is the input"), "{err}");
+    assert_eq!(std::fs::read(&data).unwrap(), before, "the data file is untouched");
+
+    let m = d.path().join("m.json");
+    let both = fit_to(&data, &m, &["--report-json", m.to_str().unwrap()]);
+    fails_cleanly(&both, "are the same file", &m);
+
+    // A missing directory fails at once, before the fit, and leaves no report.
+    let r = d.path().join("r.json");
+    let missing = d.path().join("nope/m.json");
+    let out = fit_to(&data, &missing, &["--report-json", r.to_str().unwrap()]);
+    fails_cleanly(&out, "does not exist", &r);
+
+    // export onto its own model, moments onto its data.
+    let ok = fit_to(&data, &m, &[]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let model = std::fs::read(&m).unwrap();
+    let out = bin().arg("export").arg(&m).arg("--glsl").arg("-o").arg(&m).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(std::fs::read(&m).unwrap(), model, "the model is untouched");
+    let out = bin().arg("moments").arg(&data).arg("--svg").arg(&data).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read(&data).unwrap(), before);
+}

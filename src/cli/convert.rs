@@ -32,6 +32,7 @@ fn param(name: &str, flag: &str) -> Result<Parametrization, ratbrdf::Error> {
 
 /// Runs `ratbrdf convert`.
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    ratbrdf::io::check_outputs(&[&a.input], &[&a.output])?;
     let to = a.param.as_deref().map(|p| param(p, "--param")).transpose()?;
     let from = a.input_param.as_deref().map(|p| param(p, "--input-param")).transpose()?;
     let r = ratbrdf::data::convert::convert(&a.input, &a.output, to, from)?;

@@ -32,6 +32,9 @@ pub struct Args {
 
 /// Runs `ratbrdf export`.
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    if let Some(o) = &a.output {
+        ratbrdf::io::check_outputs(&[&a.model], &[o])?;
+    }
     let lang = if a.glsl { ShaderLang::Glsl } else { ShaderLang::Wgsl };
     let opts = ExportOptions { lang, channels: a.channels.clone(), function_name: a.name.clone() };
     let code = export_file(&a.model, &opts)?;

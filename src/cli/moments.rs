@@ -156,6 +156,9 @@ fn print_table(r: &MomentReport) {
 
 /// Runs `ratbrdf moments`.
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    if let Some(svg) = &a.svg {
+        ratbrdf::io::check_outputs(&[&a.data], &[svg])?;
+    }
     let data = ratbrdf::data::read_alta(&a.data)?;
     let main_param: Parametrization = a.param.into();
     let report = moments(&data, &settings(a, main_param))?;

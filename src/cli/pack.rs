@@ -19,8 +19,38 @@ pub struct Args {
 
 /// Runs `ratbrdf pack`.
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
+    let ext = a.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if matches!(ext.as_str(), "json" | "rbrdf" | "dat" | "txt" | "csv" | "toml") {
+        return Err(ratbrdf::Error::Settings(format!(
+            "{}: a pack is not a .{ext} file; name it .rbpack",
+            a.output.display()
+        )));
+    }
+    let outputs: Vec<&std::path::Path> =
+        std::iter::once(&a.output).chain(&a.report_json).map(|p| p.as_path()).collect();
+    ratbrdf::io::check_outputs(&[&a.manifest], &outputs)?;
     let (pack, report) = ratbrdf::output::scene::build_pack(&a.manifest)?;
+    // The models the manifest lists are inputs too.
+    let inputs: Vec<&std::path::Path> =
+        std::iter::once(a.manifest.as_path()).chain(report.materials.iter().map(|m| m.model.as_path())).collect();
+    ratbrdf::io::check_outputs(&inputs, &outputs)?;
+    // The report is encoded before anything is written, so that a failure
+    // leaves neither file.
+    let report_text = match &a.report_json {
+        Some(p) => Some(
+            serde_json::to_string_pretty(&report)
+                .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?,
+        ),
+        None => None,
+    };
     ratbrdf::output::scene::write_pack(&pack, &a.output)?;
+    if let (Some(p), Some(text)) = (&a.report_json, &report_text) {
+        if let Err(e) = ratbrdf::io::write_bytes_atomic(p, text.as_bytes()) {
+            // All outputs or none: take the pack back.
+            let _ = std::fs::remove_file(&a.output);
+            return Err(e);
+        }
+    }
     for m in &report.materials {
         println!("material {} ({})", m.name, m.model.display());
         for c in &m.channels {
@@ -43,11 +73,6 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
                 println!("    dropped {} {:?} {:e}", d.poly, d.index, d.coeff);
             }
         }
-    }
-    if let Some(p) = &a.report_json {
-        let text = serde_json::to_string_pretty(&report)
-            .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?;
-        ratbrdf::io::write_bytes_atomic(p, text.as_bytes())?;
     }
     println!("{} material(s) written to {}", pack.len(), a.output.display());
     Ok(ExitCode::SUCCESS)
