@@ -1,7 +1,7 @@
 //! Fit settings: plain structs with documented defaults, checked once by
 //! [`FitSettings::validate`] at the entry point of a fit.
 
-use super::tolerances::DEFAULT_CELL_BUDGET;
+use super::tolerances::{grid_within, DEFAULT_CELL_BUDGET, MAX_GRID_POINTS, MAX_POLE_GRID_POINTS};
 use crate::error::{Error, Result};
 use ratbrdf_eval::{Basis, Parametrization, Prefactor};
 use serde::{Deserialize, Serialize};
@@ -304,6 +304,21 @@ impl FitSettings {
         if q.pole_grid < 2 || q.verify_grid < 2 {
             return bad("pole grids need at least 2 points per dimension".into());
         }
+        let points = |m: usize| m.checked_pow(dim as u32).unwrap_or(usize::MAX);
+        if points(q.pole_grid) > MAX_POLE_GRID_POINTS {
+            return bad(format!(
+                "--pole-grid {0} means {0}^{dim} grid points; at most {MAX_POLE_GRID_POINTS} are allowed (--pole-grid {1} or less in {dim}-D)",
+                q.pole_grid,
+                grid_within(dim, q.pole_grid, MAX_POLE_GRID_POINTS)
+            ));
+        }
+        if points(q.verify_grid) > MAX_GRID_POINTS {
+            return bad(format!(
+                "--verify-grid {0} means {0}^{dim} grid points; at most {MAX_GRID_POINTS} are allowed (--verify-grid {1} or less in {dim}-D)",
+                q.verify_grid,
+                grid_within(dim, q.verify_grid, MAX_GRID_POINTS)
+            ));
+        }
         if !(self.time_limit >= 0.0 && q.qp_time_limit >= 0.0) {
             return bad("time limits must be >= 0".into());
         }
@@ -334,5 +349,16 @@ mod tests {
         assert!(s.validate().unwrap_err().to_string().contains("larger than max-coeffs"));
         s.min_coeffs = 1;
         assert!(s.validate().is_err());
+        // Grids beyond their point budgets (they used to abort allocating).
+        let mut s = FitSettings::default();
+        s.qp.verify_grid = 1000;
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("--verify-grid 1000") && e.contains("--verify-grid 100 or less"), "{e}");
+        let mut s = FitSettings::default();
+        s.qp.pole_grid = 100_000;
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("--pole-grid 100000") && e.contains("--pole-grid 27 or less"), "{e}");
+        s.qp.pole_grid = usize::MAX;
+        assert!(s.validate().is_err(), "overflowing grid sizes are errors too");
     }
 }

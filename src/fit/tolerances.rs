@@ -30,3 +30,42 @@ pub const MAX_EVAL_CONDITION: f64 = 1e10;
 /// ([`super::poles::certify`]). Each costs `prod (d_j + 1)` evaluations of
 /// `Q` (147 for degrees (2, 6, 6)) and a small transform.
 pub const DEFAULT_CELL_BUDGET: usize = 20_000;
+
+/// Points in all of one grid over the domain box (the verification grid,
+/// the pole grids): 1e6 points hold 24 MB of coordinates in 3-D and take
+/// about 0.1 s to evaluate at 50 terms. `--verify-grid 1000` used to
+/// allocate 24 GB and abort, and `eval` of a valid 6-D model tried 25^6
+/// points (11.7 GB). Fit settings beyond it are an error
+/// ([`super::FitSettings::validate`]); [`super::verify`] thins its grid to
+/// fit it, so a model of any dimension verifies within memory.
+pub const MAX_GRID_POINTS: usize = 1_000_000;
+
+/// Points of the coarse pole grid, each an LP row from the first round:
+/// 343 by default (7^3); 20,000 rows of 100 variables are about 16 MB per
+/// solve and several seconds per interior-point solve.
+pub const MAX_POLE_GRID_POINTS: usize = 20_000;
+
+/// Points per dimension, at most `m`, such that a `dim`-D tensor grid stays
+/// within `budget` points (and at least 2, the box corners).
+pub fn grid_within(dim: usize, m: usize, budget: usize) -> usize {
+    // k^dim <= budget needs k <= budget: start there, not at a huge m.
+    let mut k = m.min(budget).max(2);
+    while k > 2 && k.checked_pow(dim as u32).is_none_or(|t| t > budget) {
+        k -= 1;
+    }
+    k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grids_are_thinned_to_the_budget() {
+        assert_eq!(grid_within(3, 25, MAX_GRID_POINTS), 25);
+        assert_eq!(grid_within(6, 25, MAX_GRID_POINTS), 10);
+        assert_eq!(grid_within(3, 1000, MAX_GRID_POINTS), 100);
+        assert_eq!(grid_within(64, 25, MAX_GRID_POINTS), 2);
+        assert_eq!(grid_within(3, usize::MAX, MAX_POLE_GRID_POINTS), 27);
+    }
+}

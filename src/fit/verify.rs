@@ -5,13 +5,14 @@
 use super::outcome::Verification;
 use super::poles::certify;
 use super::prepared::grid_points;
-use super::tolerances::DEFAULT_CELL_BUDGET;
+use super::tolerances::{grid_within, DEFAULT_CELL_BUDGET, MAX_GRID_POINTS};
 use crate::data::Dataset;
 use ratbrdf_eval::Model;
 
 /// Checks `model` against the samples of `data` (in the model's
 /// parametrization) and their segments `segs[c] = (lo, hi)`, through the
-/// renderer's evaluator, `Q` on a `grid^dim` grid over the domain box, and
+/// renderer's evaluator, `Q` on a `grid^dim` grid over the domain box (fewer
+/// points per dimension when that exceeds [`MAX_GRID_POINTS`]), and
 /// the positivity certificate of each denominator.
 pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid: usize) -> Verification {
     let ev = model.evaluator();
@@ -35,7 +36,7 @@ pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid
         linf.push(m);
         l2.push((s2 / data.len() as f64).sqrt());
     }
-    let pts = grid_points(dim, grid);
+    let pts = grid_points(dim, grid_within(dim, grid, MAX_GRID_POINTS));
     let mut x = vec![0.0; dim];
     let mut qmin = f64::INFINITY;
     for c in 0..model.channels.len() {
