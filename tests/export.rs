@@ -444,3 +444,91 @@ fn yellow_dense_model_exports_and_validates() {
     eprintln!("yellow dense N = 100: max relative difference f32 vs f64: {worst:.3e}");
     assert!(worst < 1e-2, "max relative difference {worst:e}");
 }
+
+/// Issue 13, item 10: every function name is either refused with a clear
+/// error or gives a shader that naga parses and validates (`--wgsl --name fn`
+/// and `--glsl --name main` used to emit invalid code).
+#[test]
+fn function_names_are_refused_or_valid() {
+    let m = reference();
+    let names = [
+        "brdf",
+        "my_brdf",
+        "_x",
+        "fn",
+        "main",
+        "let",
+        "loop",
+        "mat3x3",
+        "vec3",
+        "float",
+        "in",
+        "out",
+        "dot",
+        "normalize",
+        "sqrt",
+        "atan",
+        "wi",
+        "wo",
+        "u",
+        "p",
+        "q",
+        "x",
+        "f32",
+        "uniform",
+        "texture",
+        "sample",
+        "Self",
+        "2x",
+        "a-b",
+        "",
+        "__x",
+        "gl_Pos",
+    ];
+    let mut refused = 0;
+    for lang in [ShaderLang::Glsl, ShaderLang::Wgsl] {
+        for name in names {
+            let mut o = ExportOptions::new(lang);
+            o.function_name = name.to_string();
+            match export_shader(&m, &o) {
+                Err(e) => {
+                    let e = e.to_string();
+                    assert!(e.contains(&format!("function name '{name}'")), "{e}");
+                    refused += 1;
+                }
+                Ok(code) => match lang {
+                    ShaderLang::Glsl => check_glsl_named(&code, name),
+                    ShaderLang::Wgsl => check_wgsl_named(&code, name),
+                },
+            }
+        }
+    }
+    assert!(refused >= 10, "the clashing names are refused ({refused})");
+}
+
+fn check_glsl_named(function: &str, name: &str) {
+    let src = format!(
+        "#version 450\nlayout(location = 0) in vec3 in_wi;\nlayout(location = 1) in vec3 in_wo;\n\
+         layout(location = 0) out vec4 out_color;\n{function}\n\
+         void main() {{\n    out_color = vec4({name}(in_wi, in_wo), 1.0);\n}}\n"
+    );
+    let mut fe = naga::front::glsl::Frontend::default();
+    let opts = naga::front::glsl::Options::from(naga::ShaderStage::Fragment);
+    let module = match fe.parse(&opts, &src) {
+        Ok(m) => m,
+        Err(e) => panic!("name '{name}': GLSL does not parse: {e:?}"),
+    };
+    validate(&module, &format!("GLSL, name '{name}'"), "");
+}
+
+fn check_wgsl_named(function: &str, name: &str) {
+    let src = format!(
+        "{function}\n@fragment\nfn frag_entry(@location(0) wi_in: vec3<f32>, @location(1) wo_in: vec3<f32>) -> @location(0) vec4<f32> {{\n    \
+         return vec4<f32>({name}(wi_in, wo_in), 1.0);\n}}\n"
+    );
+    let module = match naga::front::wgsl::parse_str(&src) {
+        Ok(m) => m,
+        Err(e) => panic!("name '{name}': WGSL does not parse: {}", e.emit_to_string(&src)),
+    };
+    validate(&module, &format!("WGSL, name '{name}'"), "");
+}
