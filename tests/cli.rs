@@ -160,3 +160,28 @@ fn outputs_that_would_clobber_are_refused_up_front() {
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(std::fs::read(&data).unwrap(), before);
 }
+
+/// Issue 13, items 11 and 14: `eval --dt` must be a finite positive number
+/// (exit 2), and a check that leaves samples outside exits 1 with channel
+/// names in the table.
+#[test]
+fn eval_validates_dt_and_fails_a_failed_check() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let m = d.path().join("m.json");
+    let out = fit_to(&data, &m, &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for dt in ["0", "-1", "NaN", "inf"] {
+        let ev = bin().arg("eval").arg(&m).arg(&data).arg(format!("--dt={dt}")).output().unwrap();
+        let err = String::from_utf8_lossy(&ev.stderr);
+        assert_eq!(ev.status.code(), Some(2), "--dt {dt}: {err}");
+        assert!(err.contains("--dt must be a finite number > 0"), "{err}");
+    }
+    let ok = bin().arg("eval").arg(&m).arg(&data).output().unwrap();
+    assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("channel 0: Linf"), "channels are named");
+    let tight = bin().arg("eval").arg(&m).arg(&data).args(["--dt", "1e-9"]).output().unwrap();
+    let err = String::from_utf8_lossy(&tight.stderr);
+    assert_eq!(tight.status.code(), Some(1), "{err}");
+    assert!(err.contains("check failed"), "{err}");
+}

@@ -123,5 +123,20 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         println!("report written to {}", p.display());
     }
     println!("total {:.1} s", report.seconds);
+    // Exit 1 when rational fits were asked for and none was verified: the
+    // comparison then lacks the model it is about (README, exit codes).
+    let rational: Vec<&ratbrdf::analysis::compare::RationalResult> = report
+        .rows
+        .iter()
+        .flat_map(|r| [&r.back, &r.light_view])
+        .filter_map(|f| match f {
+            Some(ratbrdf::analysis::compare::Fitted::Rational(x)) => Some(x),
+            _ => None,
+        })
+        .collect();
+    if s.rational && !rational.iter().any(|r| r.verified) {
+        eprintln!("no verified rational fit (back or light-view): exit 1");
+        return Ok(ExitCode::from(1));
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -51,6 +51,9 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
             }
         }
     }
+    if !(s.tolerance.dt.is_finite() && s.tolerance.dt > 0.0) {
+        return Err(ratbrdf::Error::Settings(format!("--dt must be a finite number > 0, got {}", s.tolerance.dt)));
+    }
     let sel = ratbrdf::fit::select(&data, &s)?;
     if sel.data.nout != model.channels.len() {
         return Err(ratbrdf::Error::Settings(format!(
@@ -72,10 +75,23 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
         })
         .collect();
     let v = ratbrdf::fit::verify(&model, &sel.data, &segs, s.qp.verify_grid);
+    let names: Vec<String> = model.channels.iter().map(|c| c.name.clone()).collect();
     if a.json {
         println!("{}", serde_json::to_string_pretty(&v).expect("plain struct"));
     } else {
-        print_verification(&v);
+        print_verification(&v, &names);
+    }
+    // Exit 1 when the check fails (README, exit codes): scripts must not
+    // take a model that leaves samples outside or has an unproven Q > 0.
+    let proven = v.positivity.iter().all(|p| p.is_proven());
+    if v.outside > 0 || !proven {
+        eprintln!(
+            "check failed: {} of {} samples outside their segments{}",
+            v.outside,
+            v.samples,
+            if proven { "" } else { "; Q > 0 not proven on the box" }
+        );
+        return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -255,7 +255,8 @@ fn print_report(r: &FitReport) {
         }
     }
     if let Some(v) = &r.verification {
-        print_verification(v);
+        let names: Vec<String> = r.channels.iter().map(|c| c.name.clone()).collect();
+        print_verification(v, &names);
     }
     println!("total {:.2} s", r.seconds);
 }
