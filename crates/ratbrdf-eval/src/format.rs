@@ -165,11 +165,14 @@ impl ModelFileV1 {
 
 /// Encodes a model as pretty-printed JSON.
 pub fn encode_json(m: &Model) -> Result<String, FormatError> {
+    // Never write a file that would not decode (a NaN statistic became `null`).
+    m.check().map_err(FormatError::Invalid)?;
     Ok(serde_json::to_string_pretty(&ModelFileV1::from(m))?)
 }
 
 /// Encodes a model in the binary format (magic, version, bincode payload).
 pub fn encode_binary(m: &Model) -> Result<Vec<u8>, FormatError> {
+    m.check().map_err(FormatError::Invalid)?;
     let mut out = MAGIC.to_vec();
     out.extend_from_slice(&VERSION.to_le_bytes());
     let payload = bincode::serde::encode_to_vec(ModelFileV1::from(m), bincode::config::standard())
@@ -226,7 +229,10 @@ pub fn decode(bytes: &[u8]) -> Result<Model, FormatError> {
     }
     let head: Head = serde_json::from_str(text)?;
     if head.format != JSON_FORMAT_TAG {
-        return Err(FormatError::NotAModel);
+        return Err(FormatError::Invalid(format!(
+            "JSON with format tag '{}', not '{JSON_FORMAT_TAG}'",
+            head.format.chars().take(64).collect::<String>()
+        )));
     }
     if head.version != 1 {
         return Err(FormatError::Version(head.version));

@@ -30,6 +30,14 @@
 //! from the surface. Directions below the surface give 0.
 
 use crate::basis::{max_degrees, Basis, Tables, MAX_DEGREE, MAX_DIM};
+
+/// Most terms of one polynomial a model may hold. A fit has at most a few
+/// hundred (the search stops at `max_coeffs`, 100 by default); a 300,000-term
+/// model, which decodes within the byte limit, made `eval` take 37 s.
+pub const MAX_TERMS: usize = 65_536;
+
+/// Most channels of one model (spectral data has a few hundred at most).
+pub const MAX_CHANNELS: usize = 4_096;
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::{AvxProof, W4Avx};
 use crate::lanes::{Lane, W4, W8};
@@ -257,8 +265,25 @@ impl Model {
         if self.channels.is_empty() {
             return Err("model has no channel".into());
         }
+        if self.channels.len() > MAX_CHANNELS {
+            return Err(format!("{} channels exceed the limit of {MAX_CHANNELS}", self.channels.len()));
+        }
         for ch in &self.channels {
+            let st = &ch.stats;
+            if !(st.linf.is_finite() && st.linf >= 0.0 && st.l2.is_finite() && st.l2 >= 0.0) {
+                return Err(format!(
+                    "channel {}: error statistics must be finite and >= 0 (linf {}, l2 {})",
+                    ch.name, st.linf, st.l2
+                ));
+            }
             for (name, poly) in [("P", &ch.p), ("Q", &ch.q)] {
+                if poly.coeffs.len() > MAX_TERMS {
+                    return Err(format!(
+                        "channel {}: {name} has {} terms, more than the limit of {MAX_TERMS}",
+                        ch.name,
+                        poly.coeffs.len()
+                    ));
+                }
                 if poly.indices.len() != poly.coeffs.len() {
                     return Err(format!(
                         "channel {}: {name} has {} indices but {} coefficients",
@@ -281,6 +306,9 @@ impl Model {
             }
             if ch.q.coeffs.is_empty() {
                 return Err(format!("channel {}: empty denominator", ch.name));
+            }
+            if ch.q.coeffs.iter().all(|&c| c == 0.0) {
+                return Err(format!("channel {}: the denominator Q is identically zero", ch.name));
             }
         }
         Ok(())
