@@ -141,7 +141,11 @@ fn compare_command() {
         .arg(&js)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Up to 8 coefficients no rational fit exists here: the table is still
+    // written, and the exit status says the comparison lacks its model.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no verified rational fit"), "{err}");
     let table = std::fs::read_to_string(&md).unwrap();
     assert!(table.contains("paper L2 yellow") && table.contains("0.443 (0.454)"), "{table}");
     assert!(table.contains("| Rational (dt 0.5) |"), "{table}");
