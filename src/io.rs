@@ -113,19 +113,37 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Reads a text file: an I/O error names the file, bytes that are not UTF-8
-/// name the line they are on.
+/// name the line they are on. A UTF-8 byte-order mark is dropped, and a file
+/// whose lines end in CR alone (classic Mac) gets LF line ends, so that
+/// editors' conventions never turn a valid file into "no header".
 pub fn read_text(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    String::from_utf8(bytes).map_err(|e| {
+    let mut bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if bytes.starts_with(&[0xEF, 0xBB, 0xBF]) {
+        bytes.drain(..3);
+    }
+    let text = String::from_utf8(bytes).map_err(|e| {
         let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
         let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
         Error::Parse { path: path.into(), line, msg: "not valid UTF-8 text".into() }
-    })
+    })?;
+    Ok(if text.contains('\r') && !text.contains('\n') { text.replace('\r', "\n") } else { text })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn byte_order_marks_and_cr_line_ends_are_read() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("t.dat");
+        std::fs::write(&p, b"\xEF\xBB\xBF#DIM 3 1\r1 2 3 4\r").unwrap();
+        assert_eq!(read_text(&p).unwrap(), "#DIM 3 1\n1 2 3 4\n");
+        std::fs::write(&p, b"#DIM 3 1\r\n1 2 3 4\r\n").unwrap();
+        assert_eq!(read_text(&p).unwrap().lines().collect::<Vec<_>>(), ["#DIM 3 1", "1 2 3 4"]);
+        std::fs::write(&p, b"ok\n\xFF\n").unwrap();
+        assert!(read_text(&p).unwrap_err().to_string().contains(":2: not valid UTF-8"));
+    }
 
     #[test]
     fn outputs_that_clobber_are_refused() {

@@ -185,3 +185,49 @@ fn eval_validates_dt_and_fails_a_failed_check() {
     assert_eq!(tight.status.code(), Some(1), "{err}");
     assert!(err.contains("check failed"), "{err}");
 }
+
+/// Issue 13, item 12: `moments` reads every data format `fit` reads (a
+/// `.rbdata` input said "not valid UTF-8"), and `--threads 10000` is refused
+/// at once.
+#[test]
+fn analysis_verbs_read_binary_data_and_threads_are_bounded() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let bin_data = d.path().join("s.rbdata");
+    let conv = bin().arg("convert").arg(&data).arg(&bin_data).output().unwrap();
+    assert!(conv.status.success(), "{}", String::from_utf8_lossy(&conv.stderr));
+    let out = bin().arg("moments").arg(&bin_data).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(2), "{err}");
+    assert!(!err.contains("UTF-8"), "{err}");
+    let out = bin().arg("fit").arg(&data).args(["--threads", "10000", "-q"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--threads 10000"), "{err}");
+}
+
+/// Issue 13, item 13: with stderr not a terminal (as here, a pipe), a fit
+/// prints one line per finished size as it goes; `-q` prints none.
+#[test]
+fn progress_lines_off_a_terminal() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let out = bin()
+        .arg("fit")
+        .arg(&data)
+        .args(["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains("channel 0") && l.contains("N = ")).collect();
+    assert!(lines.len() >= 2, "one line per size: {err}");
+    assert!(lines.iter().all(|l| l.starts_with('[') && l.contains("dt = 0.0500")), "{err}");
+    let quiet = bin()
+        .arg("fit")
+        .arg(&data)
+        .args(["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none", "-q"])
+        .output()
+        .unwrap();
+    assert!(!String::from_utf8_lossy(&quiet.stderr).contains("N = "), "-q is quiet");
+}

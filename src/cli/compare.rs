@@ -76,7 +76,7 @@ impl Progress for Lines {
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let outputs: Vec<&std::path::Path> = a.markdown.iter().chain(&a.json).map(|p| p.as_path()).collect();
     ratbrdf::io::check_outputs(&[&a.data], &outputs)?;
-    let data = ratbrdf::data::read_alta(&a.data)?;
+    let data = super::shared::load_data(&a.data, None)?;
     let mut fit = FitSettings {
         max_coeffs: a.max_coeffs,
         time_limit: a.time_limit,

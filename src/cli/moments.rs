@@ -159,7 +159,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     if let Some(svg) = &a.svg {
         ratbrdf::io::check_outputs(&[&a.data], &[svg])?;
     }
-    let data = ratbrdf::data::read_alta(&a.data)?;
+    let data = super::shared::load_data(&a.data, None)?;
     let main_param: Parametrization = a.param.into();
     let report = moments(&data, &settings(a, main_param))?;
     if let Some(svg) = &a.svg {

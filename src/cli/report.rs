@@ -137,7 +137,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     if !(a.plane_tol.is_finite() && a.plane_tol >= 0.0) {
         return Err(ratbrdf::Error::Settings(format!("--plane-tol must be >= 0, got {}", a.plane_tol)));
     }
-    let data = ratbrdf::data::read_alta(&a.data)?;
+    let data = super::shared::load_data(&a.data, None)?;
     let base = FitOptions {
         dt: a.dt,
         relative: a.relative,

@@ -3,6 +3,11 @@
 
 use super::tolerances::{grid_within, DEFAULT_CELL_BUDGET, MAX_GRID_POINTS, MAX_POLE_GRID_POINTS};
 use crate::error::{Error, Result};
+
+/// Most worker threads accepted: far above any machine the engine runs on,
+/// and low enough that the pool is not the first thing to fail
+/// (`--threads 10000` failed only after 47 s of reading and preparing).
+pub const MAX_THREADS: usize = 1024;
 use ratbrdf_eval::{Basis, Parametrization, Prefactor};
 use serde::{Deserialize, Serialize};
 
@@ -297,6 +302,9 @@ impl FitSettings {
                 return bad(format!("degree caps need {dim} values, got {}", c.len()));
             }
         }
+        if self.threads > MAX_THREADS {
+            return bad(format!("--threads {} is more than {MAX_THREADS}", self.threads));
+        }
         let q = &self.qp;
         if q.initial_active == 0 || q.batch == 0 || q.max_rounds == 0 {
             return bad("initial active set, batch and rounds must be positive".into());
@@ -349,6 +357,8 @@ mod tests {
         assert!(s.validate().unwrap_err().to_string().contains("larger than max-coeffs"));
         s.min_coeffs = 1;
         assert!(s.validate().is_err());
+        let s = FitSettings { threads: 10_000, ..FitSettings::default() };
+        assert!(s.validate().unwrap_err().to_string().contains("--threads 10000"));
         // Grids beyond their point budgets (they used to abort allocating).
         let mut s = FitSettings::default();
         s.qp.verify_grid = 1000;
