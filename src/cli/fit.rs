@@ -172,7 +172,7 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} splits  {msg}")
             .expect("static template"),
     );
-    let report = ratbrdf::fit(&data, &s, &Bar(bar.clone()))?;
+    let report = ratbrdf::fit(&data, &s, &Bar::new(bar.clone(), a.quiet))?;
     bar.finish_and_clear();
     print_report(&report);
     let report_text = match &a.report_json {

@@ -124,6 +124,16 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     let s = ctx.s;
     let start = Instant::now();
     let mut notes = vec![];
+    if sel.data.len() < data.len() {
+        notes.push(format!(
+            "selection kept {} of {} samples ({} removed by{}{})",
+            sel.data.len(),
+            data.len(),
+            data.len() - sel.data.len(),
+            if s.selection.retro_half { " --retro-half" } else { "" },
+            if s.selection.min.is_some() || s.selection.max.is_some() { " the --min/--max box" } else { "" }
+        ));
+    }
     let mut prep = prepare_channel(sel, c, s, &mut notes);
     let searched = match s.mode {
         SearchMode::Split(np, nq) => {
