@@ -112,6 +112,18 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| w.write_all(bytes))
 }
 
+/// The last output of a command that writes several: writes `bytes` to
+/// `path` atomically, and if that fails removes the outputs in `written`
+/// (already written by the same command), so that a command leaves all its
+/// outputs or none.
+pub fn write_last_or_remove(path: &Path, bytes: &[u8], written: &[&Path]) -> Result<()> {
+    write_bytes_atomic(path, bytes).inspect_err(|_| {
+        for w in written {
+            let _ = std::fs::remove_file(w);
+        }
+    })
+}
+
 /// Reads a text file: an I/O error names the file, bytes that are not UTF-8
 /// name the line they are on. A UTF-8 byte-order mark is dropped, and a file
 /// whose lines end in CR alone (classic Mac) gets LF line ends, so that

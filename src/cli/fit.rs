@@ -186,13 +186,9 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
         models::save(m, o)?;
     }
     if let (Some(p), Some(text)) = (&a.report_json, &report_text) {
-        if let Err(e) = ratbrdf::io::write_bytes_atomic(p, text.as_bytes()) {
-            // All outputs or none: take the model back.
-            if let (Some(_), Some(o)) = (&report.model, &a.output) {
-                let _ = std::fs::remove_file(o);
-            }
-            return Err(e);
-        }
+        let written: Vec<&std::path::Path> =
+            a.output.iter().filter(|_| report.model.is_some()).map(|o| o.as_path()).collect();
+        ratbrdf::io::write_last_or_remove(p, text.as_bytes(), &written)?;
     }
     match (&report.model, &a.output) {
         (Some(_), Some(o)) => {

@@ -45,11 +45,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     };
     ratbrdf::output::scene::write_pack(&pack, &a.output)?;
     if let (Some(p), Some(text)) = (&a.report_json, &report_text) {
-        if let Err(e) = ratbrdf::io::write_bytes_atomic(p, text.as_bytes()) {
-            // All outputs or none: take the pack back.
-            let _ = std::fs::remove_file(&a.output);
-            return Err(e);
-        }
+        ratbrdf::io::write_last_or_remove(p, text.as_bytes(), &[&a.output])?;
     }
     for m in &report.materials {
         println!("material {} ({})", m.name, m.model.display());

@@ -1,13 +1,8 @@
 //! Fit settings: plain structs with documented defaults, checked once by
 //! [`FitSettings::validate`] at the entry point of a fit.
 
-use super::tolerances::{grid_within, DEFAULT_CELL_BUDGET, MAX_GRID_POINTS, MAX_POLE_GRID_POINTS};
+use super::tolerances::{grid_within, DEFAULT_CELL_BUDGET, MAX_GRID_POINTS, MAX_POLE_GRID_POINTS, MAX_THREADS};
 use crate::error::{Error, Result};
-
-/// Most worker threads accepted: far above any machine the engine runs on,
-/// and low enough that the pool is not the first thing to fail
-/// (`--threads 10000` failed only after 47 s of reading and preparing).
-pub const MAX_THREADS: usize = 1024;
 use ratbrdf_eval::{Basis, Parametrization, Prefactor};
 use serde::{Deserialize, Serialize};
 

@@ -45,6 +45,11 @@ pub const MAX_GRID_POINTS: usize = 1_000_000;
 /// solve and several seconds per interior-point solve.
 pub const MAX_POLE_GRID_POINTS: usize = 20_000;
 
+/// Most worker threads accepted: far above any machine the engine runs on,
+/// and low enough that the pool is not the first thing to fail
+/// (`--threads 10000` failed only after 47 s of reading and preparing).
+pub const MAX_THREADS: usize = 1024;
+
 /// Points per dimension, at most `m`, such that a `dim`-D tensor grid stays
 /// within `budget` points (and at least 2, the box corners).
 pub fn grid_within(dim: usize, m: usize, budget: usize) -> usize {
