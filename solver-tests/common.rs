@@ -186,3 +186,14 @@ pub fn smallest_right_singular_vector(a: &[f64], n: usize, m: usize) -> (f64, Ve
     let j = (0..m).min_by(|&i, &k| dot(&cols[i], &cols[i]).total_cmp(&dot(&cols[k], &cols[k]))).unwrap();
     (dot(&cols[j], &cols[j]).sqrt(), v[j].clone())
 }
+
+/// The default job's data and settings: the bundled sparse yellow file's
+/// retro half, back parametrization, absolute dt 1.5.
+pub fn default_job() -> (Dataset, FitSettings) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat");
+    let data = ratbrdf::data::read_alta(path).unwrap();
+    let mut s = FitSettings { parametrization: Parametrization::Back, ..FitSettings::default() };
+    s.tolerance.dt = 1.5;
+    s.selection.retro_half = true;
+    (data, s)
+}

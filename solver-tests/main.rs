@@ -14,7 +14,7 @@ use ratbrdf::eval::basis::{max_degrees, multi_indices, Tables, MAX_DEGREE};
 use ratbrdf::eval::{DomainMap, Poly};
 use ratbrdf::fit::SplitStatus;
 use ratbrdf::{
-    fit, Basis, ChannelStatus, DegreeCaps, Error, NoProgress, Parametrization, SearchMode, SizeVerdict, ToleranceKind,
+    fit, Basis, ChannelStatus, DegreeCaps, Error, NoProgress, Objective, Parametrization, SearchMode, SizeVerdict, ToleranceKind,
 };
 use std::f64::consts::PI;
 use std::path::Path;
@@ -109,6 +109,26 @@ fn exact_rational_recovery_at_its_own_size() {
         tested += 1;
     }
     assert!(worst < 1e-5, "largest relative deviation from r on fresh points: {worst:e}\n{}", summary(&rep));
+}
+
+/// The L2 objective (`Objective::L2`) on the samples of the 7/4 rational
+/// with a wide band (relative 0.3): the min-norm fit only has to stay inside
+/// the band, the least-squares fit inside it must come back to `r` itself
+/// (its L2 error a small fraction of the min-norm one), and it is verified
+/// like any other fit.
+#[test]
+fn l2_objective_recovers_the_rational_inside_a_wide_band() {
+    let (data, _) = rational_samples();
+    let run = |objective| {
+        let mut s = settings(ToleranceKind::Relative, 0.3, SearchMode::Split(R_NP, R_NQ));
+        s.qp.objective = objective;
+        let rep = fit(&data, &s, &NoProgress).unwrap();
+        assert_verified(&rep);
+        rep.channels[0].best.as_ref().unwrap().l2
+    };
+    let min_norm = run(Objective::MinNorm);
+    let l2 = run(Objective::L2);
+    assert!(l2 < 1e-3 * min_norm, "L2 objective {l2:e}, min-norm {min_norm:e}");
 }
 
 /// The same samples with one coefficient fewer (`Fixed(10)`, all splits
@@ -371,10 +391,7 @@ fn thread_count_does_not_change_the_model() {
 /// statuses.
 #[test]
 fn thread_count_does_not_change_an_early_stopping_search() {
-    let data = ratbrdf::data::read_alta(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat")).unwrap();
-    let mut s = ratbrdf::FitSettings { parametrization: Parametrization::Back, ..ratbrdf::FitSettings::default() };
-    s.tolerance.dt = 1.5;
-    s.selection.retro_half = true;
+    let (data, mut s) = default_job();
     let splits = |r: &ratbrdf::FitReport| -> Vec<(usize, usize, SplitStatus, usize)> {
         r.channels[0].sizes.iter().flat_map(|z| z.splits.iter().map(move |x| (z.n, x.np, x.status, x.rounds))).collect()
     };
@@ -390,6 +407,35 @@ fn thread_count_does_not_change_an_early_stopping_search() {
         assert_eq!(r.model, runs[0].model);
         assert_eq!(splits(r), splits(&runs[0]));
     }
+}
+
+/// The bundled default job: the answer's note says what the infeasibility
+/// proofs below it cover (the weakest proof margin) and the fit's own
+/// margin, which is positive and finite; every solved infeasible split has
+/// a proof margin of at most 1e-4 (`MIN_FARKAS_BOUND`).
+#[test]
+fn minimality_is_stated_with_the_proofs_margin() {
+    let (data, s) = default_job();
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let ch = &rep.channels[0];
+    let best = ch.best.as_ref().unwrap();
+    assert!(best.fit_margin > 0.0 && best.fit_margin.is_finite(), "{}", best.fit_margin);
+    let n = best.np + best.nq;
+    let weakest = ch
+        .sizes
+        .iter()
+        .filter(|z| z.n < n)
+        .flat_map(|z| &z.splits)
+        .filter(|x| x.status == SplitStatus::Infeasible && x.qps > 0)
+        .map(|x| {
+            assert!(x.proof_margin >= 0.0 && x.proof_margin <= 1e-4, "{}/{}: {}", x.np, x.nq, x.proof_margin);
+            x.proof_margin
+        })
+        .fold(0.0f64, f64::max);
+    let note = ch.notes.iter().find(|t| t.starts_with(&format!("N = {n} is minimal"))).expect("a minimality note");
+    assert!(note.contains(&format!("{weakest:.1e}")), "{note}");
+    assert!(note.contains(&format!("{:.1e}", best.fit_margin)), "{note}");
 }
 
 // ---------------------------------------------------------------------------

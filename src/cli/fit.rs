@@ -76,7 +76,8 @@ pub struct FitArgs {
     /// Time limit for the whole search, seconds (0 = none).
     #[arg(long, default_value_t = 0.0)]
     time_limit: f64,
-    /// Point each solve returns: min-norm (the method's QP, default) or max-margin (LP).
+    /// Point each solve returns: min-norm (the method's QP, default), max-margin (LP), or l2 (min-norm to
+    /// decide, then the least-squares fit inside the band for the answer's splits).
     #[arg(long, value_enum, default_value = "min-norm")]
     objective: ObjectiveArg,
     /// Samples in the first active set.
@@ -127,6 +128,7 @@ fn settings_of(a: &FitArgs) -> FitSettings {
     s.qp.objective = match a.objective {
         ObjectiveArg::MaxMargin => Objective::MaxMargin,
         ObjectiveArg::MinNorm => Objective::MinNorm,
+        ObjectiveArg::L2 => Objective::L2,
     };
     s.qp.initial_active = a.initial_active;
     s.qp.batch = a.batch;
@@ -231,13 +233,14 @@ fn print_report(r: &FitReport) {
         }
         if let Some(b) = &c.best {
             println!(
-                "  best: N = {} (np {}, nq {}), Linf {:.4}, L2 {:.4}, min Q/sum|b| on grid {:.3e}",
+                "  best: N = {} (np {}, nq {}), Linf {:.4}, L2 {:.4}, min Q/sum|b| on grid {:.3e}, margin {:.1e}",
                 b.np + b.nq,
                 b.np,
                 b.nq,
                 b.linf,
                 b.l2,
-                b.q_min_rel
+                b.q_min_rel,
+                b.fit_margin
             );
         }
         if !c.undecided_sizes.is_empty() {

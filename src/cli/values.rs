@@ -66,4 +66,5 @@ impl From<PrefactorArg> for Prefactor {
 pub enum ObjectiveArg {
     MaxMargin,
     MinNorm,
+    L2,
 }

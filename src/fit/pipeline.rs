@@ -156,6 +156,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     let Searched { sizes, best, dt } = searched;
     let best = best.and_then(|i| sizes[i].best().cloned());
     notes.extend(ill_conditioned_note(&sizes, s.basis));
+    notes.extend(best.as_ref().and_then(|b| minimality_note(&sizes, b)));
     if ctx.deadline.passed() {
         notes.push(time_limit_note(best.as_ref()));
     }
@@ -201,6 +202,34 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok(ChannelFit { report, fitted, domain: prep.domain })
+}
+
+/// What the infeasibility proofs below the answer cover: each proves that
+/// no fit of its split has a relative margin above its `proof_margin`, so
+/// the answer is minimal among fits with margins above the weakest of them
+/// (docs/method.md section 5). Says whether the answer's own fit clears it.
+fn minimality_note(sizes: &[SizeReport], best: &SplitResult) -> Option<String> {
+    let n = best.np + best.nq;
+    let weakest = sizes
+        .iter()
+        .filter(|z| z.n < n && z.verdict == super::outcome::SizeVerdict::Infeasible)
+        .flat_map(|z| &z.splits)
+        .map(|s| s.proof_margin)
+        .filter(|p| !p.is_nan())
+        .fold(f64::NAN, f64::max);
+    if weakest.is_nan() {
+        return None;
+    }
+    let own = best.fit_margin;
+    Some(if own >= weakest {
+        format!(
+            "N = {n} is minimal among fits with relative margin above {weakest:.1e} (the weakest infeasibility proof below it); this fit's margin is {own:.1e}"
+        )
+    } else {
+        format!(
+            "N = {n} is minimal among fits with relative margin above {weakest:.1e} (the weakest infeasibility proof below it); this fit's own margin is {own:.1e}, so a smaller fit with a margin that small is not ruled out"
+        )
+    })
 }
 
 /// The note on splits that fitted every sample but were rejected as

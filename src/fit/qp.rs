@@ -299,6 +299,43 @@ pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option
         .then(|| s.solution.x.clone())
 }
 
+/// The minimum-norm point of rows with one normalising equality:
+/// `min 1/2 |w|^2  s.t.  e . w = 1,  r_i . w >= m_i`. The L2 objective
+/// ([`super::l2`]) hands in rows already whitened, so that `|w|^2` is its
+/// weighted residual. `AlmostSolved` points are returned too: the caller
+/// checks every point exactly, and adds the rows it misses.
+pub(crate) fn min_norm_normalised(rows: &Rows, e: &[f64], limits: Limits, stats: &mut Stats) -> Option<Vec<f64>> {
+    let n = rows.n;
+    let m0 = rows.len();
+    let p = identity_upper(n, |_| 1.0);
+    let q = vec![0.0; n];
+    // Row 0: e . w + s = 1, s in {0}; rows 1..: -r_i . w + s = -m_i, s >= 0.
+    let mut tri = sprs::TriMat::with_capacity((m0 + 1, n), rows.a.len() + n);
+    for (j, &v) in e.iter().enumerate() {
+        if v != 0.0 {
+            tri.add_triplet(0, j, v);
+        }
+    }
+    for i in 0..m0 {
+        for (j, &v) in rows.a[i * n..(i + 1) * n].iter().enumerate() {
+            if v != 0.0 {
+                tri.add_triplet(i + 1, j, -v);
+            }
+        }
+    }
+    let a = to_clarabel(tri);
+    let mut b = vec![1.0];
+    b.extend(rows.margin.iter().map(|m| -m));
+    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(m0)];
+    let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(limits)).ok()?;
+    s.solve();
+    stats.solves += 1;
+    stats.iterations += s.solution.iterations as usize;
+    (matches!(s.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+        && s.solution.x.iter().all(|v| v.is_finite()))
+    .then(|| s.solution.x.clone())
+}
+
 enum MarginOutcome {
     /// `t*`, `z*`, and the duals `y` of the rows (Clarabel's `z` block).
     Margin(f64, Vec<f64>, Vec<f64>),

@@ -5,7 +5,8 @@
 //! Feasibility is monotone in `N = np + nq`: a feasible `(np, nq)` padded
 //! with one zero coefficient is feasible for `(np + 1, nq)` and
 //! `(np, nq + 1)` (the constraints are a cone, so margins rescale). The
-//! search therefore gallops upwards from `min_coeffs` (steps 1, 2, 4, ...)
+//! search therefore gallops upwards from `min_coeffs` (steps 1, 2, 4, ...,
+//! at most 16)
 //! until a size is feasible, then bisects between the largest size found
 //! not feasible and the smallest feasible one. At every size probed, all
 //! splits `np = 1 .. N-1` run in parallel; a split dominated by a split
@@ -26,8 +27,10 @@ use super::outcome::{SizeReport, SizeVerdict};
 use super::prepared::Prepared;
 use super::progress::{Progress, ProgressEvent};
 use super::settings::FitSettings;
-use super::split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
+use super::settings::Objective;
+use super::split::{fit_split, fit_split_until, polish_l2, Deadline, SplitResult, SplitStatus, WarmStart};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// What one search of one channel probed, and which size answered it.
@@ -69,6 +72,13 @@ fn size_verdict(results: &[SplitResult]) -> SizeVerdict {
 /// 2-8 cores busy; more would solve splits an early stop then discards.
 const SPLIT_BATCH: usize = 8;
 
+/// Largest step of the gallop. A size costs more the larger it is, and each
+/// size seeds the next one's splits: on the yellow dense retro half at
+/// dt 0.5 the uncapped gallop probed N = 65 seeded from 33 (79 s) and then
+/// 100 (71 s), the capped one 49 (8 s), 65 seeded from 49 (22 s) and 81
+/// (8 s). See docs/method.md section 7.
+const GALLOP_MAX_STEP: usize = 16;
+
 /// How much of a size to solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum SizeMode {
@@ -79,12 +89,24 @@ pub(crate) enum SizeMode {
     Verdict,
 }
 
-/// The splits `(np, n - np)` the prepared basis allows, most balanced first
-/// (ties: smaller `np` first).
-fn split_order(n: usize, k: usize) -> Vec<(usize, usize)> {
+/// The numerator size of the best split of the last feasible size probed.
+fn np_ref(sizes: &[SizeReport]) -> Option<usize> {
+    sizes.iter().rev().find(|r| r.verdict == SizeVerdict::Feasible).and_then(|r| r.best()).map(|b| b.np)
+}
+
+/// The splits `(np, n - np)` the prepared basis allows, in the order they
+/// are tried: nearest to `np_ref` first when a feasible split of another
+/// size is known (the numerator size a material needs changes little from
+/// size to size: the yellow dense file's feasible splits had np 53 at
+/// N = 77, 53-56 at N = 82), else most balanced first; ties to the
+/// smaller `np`.
+fn split_order(n: usize, k: usize, np_ref: Option<usize>) -> Vec<(usize, usize)> {
     let mut splits: Vec<(usize, usize)> =
         (1..n).map(|np| (np, n - np)).filter(|&(np, nq)| np <= k && nq <= k).collect();
-    splits.sort_by_key(|&(np, nq)| (np.abs_diff(nq), np));
+    match np_ref {
+        Some(r) => splits.sort_by_key(|&(np, _)| (np.abs_diff(r), np)),
+        None => splits.sort_by_key(|&(np, nq)| (np.abs_diff(nq), np)),
+    }
     splits
 }
 
@@ -100,22 +122,25 @@ fn nearest_warm<'r>(np: usize, done: &'r [SplitResult], prev: &'r [SplitResult])
 impl Ctx<'_> {
     /// Runs the splits of size `n` (skipping those dominated by a certified
     /// infeasible split in `known_infeasible`), in batches of
-    /// [`SPLIT_BATCH`], each split seeded with the working set of the
-    /// nearest finished split of this size or of `prev` (the previous size
-    /// or tolerance probed). With [`SizeMode::Verdict`] it stops after the
-    /// first batch that holds a feasible split; [`Ctx::complete`] runs the
-    /// rest later if that size turns out to be the answer.
+    /// [`SPLIT_BATCH`], in the order of [`split_order`] with the best
+    /// numerator size of the last feasible size in `earlier` (the sizes or
+    /// tolerances probed so far), each split seeded with the working set of
+    /// the nearest finished split of this size or of the last of `earlier`.
+    /// With [`SizeMode::Verdict`] it stops at the first feasible split;
+    /// [`Ctx::complete`] runs the rest later if that size turns out to be
+    /// the answer.
     pub fn size(
         &self,
         prep: &Prepared,
         n: usize,
         dt: f64,
         known_infeasible: &mut Vec<(usize, usize)>,
-        prev: &[SplitResult],
+        earlier: &[SizeReport],
         mode: SizeMode,
     ) -> SizeReport {
         let start = Instant::now();
-        let splits = split_order(n, prep.indices.len());
+        let prev = earlier.last().map_or(&[][..], |r| &r.splits[..]);
+        let splits = split_order(n, prep.indices.len(), np_ref(earlier));
         self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: splits.len() });
         let known = known_infeasible.clone();
         let mut results = self.run_splits(prep, &splits, vec![], &known, prev, mode);
@@ -134,7 +159,7 @@ impl Ctx<'_> {
     /// run left out, so that its best split is the best of all.
     pub fn complete(&self, prep: &Prepared, report: &mut SizeReport, known_infeasible: &[(usize, usize)]) {
         let start = Instant::now();
-        let todo: Vec<(usize, usize)> = split_order(report.n, prep.indices.len())
+        let todo: Vec<(usize, usize)> = split_order(report.n, prep.indices.len(), None)
             .into_iter()
             .filter(|&(np, _)| !report.splits.iter().any(|r| r.np == np))
             .collect();
@@ -149,6 +174,21 @@ impl Ctx<'_> {
         report.seconds += start.elapsed().as_secs_f64();
     }
 
+    /// With [`Objective::L2`]: the least-squares fit inside the band for
+    /// every feasible split of `splits` (in parallel; each is independent,
+    /// so the result does not depend on the thread count).
+    pub fn polish(&self, prep: &Prepared, splits: &mut [SplitResult]) {
+        if self.s.qp.objective != Objective::L2 {
+            return;
+        }
+        self.pool.install(|| {
+            splits
+                .par_iter_mut()
+                .filter(|r| r.status == SplitStatus::Feasible)
+                .for_each(|r| polish_l2(prep, r, &self.s.qp, self.deadline));
+        });
+    }
+
     /// The batch loop of [`Ctx::size`]; `done` are results already in hand.
     fn run_splits(
         &self,
@@ -161,23 +201,43 @@ impl Ctx<'_> {
     ) -> Vec<SplitResult> {
         let dominated = |np: usize, nq: usize| known.iter().any(|&(a, b)| np <= a && nq <= b);
         for batch in splits.chunks(SPLIT_BATCH) {
-            let results: Vec<SplitResult> = self.pool.install(|| {
+            // In verdict mode, the batch's first feasible split (in priority
+            // order) settles the size: splits after it are abandoned, and
+            // their results dropped whether they finished or not, so what
+            // is kept is the same with any thread count. A split before it
+            // is never abandoned (the index only decreases).
+            let first_feasible = AtomicUsize::new(usize::MAX);
+            let settled = |j: usize| mode == SizeMode::Verdict && first_feasible.load(Ordering::Relaxed) < j;
+            let results: Vec<Option<SplitResult>> = self.pool.install(|| {
                 batch
                     .par_iter()
-                    .map(|&(np, nq)| {
-                        // Implied by a certified infeasible split that dominates it.
-                        let r = if dominated(np, nq) {
-                            SplitResult::empty(np, nq, SplitStatus::Infeasible)
+                    .enumerate()
+                    .map(|(j, &(np, nq))| {
+                        let r = if settled(j) {
+                            None
+                        } else if dominated(np, nq) {
+                            // Implied by a certified infeasible split that dominates it.
+                            Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
                         } else {
                             let warm = nearest_warm(np, &done, prev);
-                            fit_split(prep, np, nq, &self.s.qp, self.deadline, warm)
+                            let cancelled = || settled(j);
+                            let r = fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled);
+                            if r.status == SplitStatus::Feasible {
+                                first_feasible.fetch_min(j, Ordering::Relaxed);
+                            }
+                            Some(r)
                         };
                         self.progress.event(ProgressEvent::SplitDone);
                         r
                     })
                     .collect()
             });
-            done.extend(results);
+            let cut = first_feasible.into_inner();
+            for (j, r) in results.into_iter().enumerate() {
+                if mode == SizeMode::Full || j <= cut {
+                    done.push(r.expect("a split up to the first feasible one is never abandoned"));
+                }
+            }
             if mode == SizeMode::Verdict && done.iter().any(|r| r.status == SplitStatus::Feasible) {
                 break;
             }
@@ -188,7 +248,8 @@ impl Ctx<'_> {
     /// One given split (`SearchMode::Split`).
     pub fn one_split(&self, prep: &Prepared, np: usize, nq: usize) -> Searched {
         let dt = self.s.tolerance.dt;
-        let r = fit_split(prep, np, nq, &self.s.qp, self.deadline, None);
+        let mut r = fit_split(prep, np, nq, &self.s.qp, self.deadline, None);
+        self.polish(prep, std::slice::from_mut(&mut r));
         let verdict = size_verdict(std::slice::from_ref(&r));
         let feasible = verdict == SizeVerdict::Feasible;
         let sizes = vec![SizeReport { n: np + nq, dt, verdict, seconds: r.seconds, splits: vec![r] }];
@@ -198,7 +259,8 @@ impl Ctx<'_> {
     /// Every split of one size (`SearchMode::Fixed`).
     pub fn fixed(&self, prep: &Prepared, n: usize) -> Searched {
         let dt = self.s.tolerance.dt;
-        let r = self.size(prep, n, dt, &mut vec![], &[], SizeMode::Full);
+        let mut r = self.size(prep, n, dt, &mut vec![], &[], SizeMode::Full);
+        self.polish(prep, &mut r.splits);
         let feasible = r.verdict == SizeVerdict::Feasible;
         Searched { sizes: vec![r], best: feasible.then_some(0), dt }
     }
@@ -218,8 +280,7 @@ impl Ctx<'_> {
         let mut n = s.min_coeffs;
         // Gallop.
         while n <= top && !self.deadline.passed() {
-            let prev = sizes.last().map_or(&[][..], |r: &SizeReport| &r.splits[..]);
-            let r = self.size(prep, n, dt, &mut known, prev, SizeMode::Verdict);
+            let r = self.size(prep, n, dt, &mut known, &sizes, SizeMode::Verdict);
             let ok = r.verdict == SizeVerdict::Feasible;
             sizes.push(r);
             if ok {
@@ -231,15 +292,14 @@ impl Ctx<'_> {
                 break;
             }
             n = (n + step).min(top);
-            step *= 2;
+            step = (step * 2).min(GALLOP_MAX_STEP);
         }
         // Bisect.
         let mut best = None;
         if let Some(mut h) = hi_ok {
             while h - lo_bad > 1 && !self.deadline.passed() {
                 let mid = lo_bad + (h - lo_bad) / 2;
-                let prev = sizes.last().map_or(&[][..], |r: &SizeReport| &r.splits[..]);
-                let r = self.size(prep, mid, dt, &mut known, prev, SizeMode::Verdict);
+                let r = self.size(prep, mid, dt, &mut known, &sizes, SizeMode::Verdict);
                 let ok = r.verdict == SizeVerdict::Feasible;
                 sizes.push(r);
                 if ok {
@@ -252,6 +312,7 @@ impl Ctx<'_> {
             if let Some(i) = best {
                 // The answer: every split, for the best one.
                 self.complete(prep, &mut sizes[i], &known);
+                self.polish(prep, &mut sizes[i].splits);
             }
         }
         Searched { sizes, best, dt }
@@ -268,8 +329,7 @@ impl Ctx<'_> {
         // Certified infeasible splits hold at one dt only: a fresh list per probe.
         let probe = |prep: &mut Prepared, dt: f64, sizes: &mut Vec<SizeReport>| {
             (prep.lo, prep.hi) = segments(dt);
-            let prev = sizes.last().map(|r: &SizeReport| r.splits.clone()).unwrap_or_default();
-            let r = self.size(prep, n, dt, &mut vec![], &prev, SizeMode::Verdict);
+            let r = self.size(prep, n, dt, &mut vec![], sizes, SizeMode::Verdict);
             let ok = r.verdict == SizeVerdict::Feasible;
             sizes.push(r);
             ok
@@ -312,10 +372,27 @@ impl Ctx<'_> {
                 let best = sizes.iter().rposition(|r| r.dt == g && r.verdict == SizeVerdict::Feasible);
                 if let Some(i) = best {
                     self.complete(prep, &mut sizes[i], &[]);
+                    self.polish(prep, &mut sizes[i].splits);
                 }
                 Searched { sizes, best, dt: g }
             }
             None => Searched { sizes, best: None, dt: s.tolerance.dt },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_order_prefers_balance_then_the_reference_numerator() {
+        let n = |v: Vec<(usize, usize)>| v.into_iter().map(|(np, _)| np).collect::<Vec<_>>();
+        assert_eq!(n(split_order(6, 10, None)), vec![3, 2, 4, 1, 5]);
+        assert_eq!(n(split_order(6, 10, Some(5))), vec![5, 4, 3, 2, 1]);
+        // Limited by the prepared terms: np <= 3 and nq <= 3.
+        assert_eq!(split_order(6, 3, Some(1)), vec![(3, 3)]);
+        assert!(split_order(10, 12, Some(40)).iter().all(|&(np, nq)| np + nq == 10));
+        assert_eq!(split_order(10, 12, Some(40))[0], (9, 1));
     }
 }

@@ -109,6 +109,14 @@ pub enum Objective {
     /// gives the max-margin result at the max-margin cost.
     #[default]
     MinNorm,
+    /// The least-squares fit inside the band: each split is decided as
+    /// with [`Objective::MinNorm`]; then the feasible splits of the size
+    /// that answers the search (and of `Fixed` and `Split` runs) are
+    /// improved by Sanathanan-Koerner steps that minimise
+    /// `sum_i ((c P - y Q) / Q_0)^2` over the same band, rows and
+    /// certificate (see `docs/method.md`). Every returned fit is verified
+    /// exactly like the others; the L2 error never increases.
+    L2,
 }
 
 /// Solver and active-set settings of one fixed-size fit.

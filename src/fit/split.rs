@@ -26,6 +26,7 @@
 //! nothing is violated (a verified fit), when the active subproblem is
 //! infeasible (then the full problem is too: a certificate), or undecided.
 
+use super::l2::{Whitening, L2_MARGIN_FRACTION};
 use super::poles::{certify, Positivity};
 use super::prepared::Prepared;
 use super::qp::{self, Limits, Outcome, Rows, Stall};
@@ -171,6 +172,13 @@ pub struct SplitResult {
     /// dominating split. See docs/method.md section 5.
     #[serde(default = "nan")]
     pub proof_margin: f64,
+    /// For a feasible fit: its relative margin over the split's rows,
+    /// `min_i r_i . z / (m_i |z|_inf)` over every sample side and both
+    /// pole grids, the quantity `proof_margin` bounds. A fit can exist
+    /// where a proof says infeasible only if its margin is below that
+    /// proof's margin. NaN otherwise.
+    #[serde(default = "nan")]
+    pub fit_margin: f64,
     /// Coefficients `(a, b)` of a feasible fit.
     #[serde(skip)]
     pub coeffs: Option<(Vec<f64>, Vec<f64>)>,
@@ -210,6 +218,7 @@ impl SplitResult {
             q_min_rel: f64::NAN,
             eval_condition: f64::NAN,
             proof_margin: f64::NAN,
+            fit_margin: f64::NAN,
             qps: 0,
             iterations: 0,
             rounds: 0,
@@ -235,6 +244,11 @@ struct Check {
     l2: f64,
     q_min_rel: f64,
     eval_condition: f64,
+    /// The point's relative margin over the full problem's rows (every
+    /// sample side, both pole grids): `min_i r_i . z / (m_i |z|_inf)` with
+    /// `r_i` the unit row and `m_i` its margin, the quantity an
+    /// infeasibility proof's `proof_margin` bounds.
+    margin: f64,
 }
 
 fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
@@ -245,12 +259,25 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
     let mut sum2 = 0.0;
     let mut linf: f64 = 0.0;
     let mut cond: f64 = 0.0;
+    let zmax = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut margin = f64::INFINITY;
     for i in 0..n {
         let (p, q) = prep.parts(i, a, b);
         let f = p / q;
         let row = &prep.design[i * k..(i + 1) * k];
         let pa: f64 = a.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
         let qa: f64 = b.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
+        {
+            let p2: f64 = row[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
+            let q2: f64 = row[..b.len()].iter().map(|v| v * v).sum();
+            let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
+            for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
+                let norm = (p2 + bound * bound * q2).sqrt();
+                if norm > 0.0 {
+                    margin = margin.min(value / norm / m);
+                }
+            }
+        }
         let scale = f.abs().max(prep.hi[i] - prep.lo[i]).max(f64::MIN_POSITIVE);
         cond = cond.max((prep.c[i].abs() * pa + f.abs() * qa) / (q.abs() * scale));
         let ok_q = q > 0.0;
@@ -273,9 +300,18 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
     // The lowest grid points are used only in witness rounds (every sample fits).
     let want_lowest = violations.is_empty();
     let mut all = Vec::with_capacity(if want_lowest { prep.pole_fine.len() / k } else { 0 });
+    let pole_margin = |row: &[f64]| {
+        let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
+        let norm = row[..b.len()].iter().map(|v| v * v).sum::<f64>().sqrt();
+        (q, if norm > 0.0 { q / norm / (POLE_MARGIN * zmax) } else { f64::INFINITY })
+    };
+    for row in prep.pole_coarse.chunks(k) {
+        margin = margin.min(pole_margin(row).1);
+    }
     for g in 0..prep.pole_fine.len() / k {
         let row = &prep.pole_fine[g * k..(g + 1) * k];
-        let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
+        let (q, mg) = pole_margin(row);
+        margin = margin.min(mg);
         let rel = q / s_abs;
         q_min_rel = q_min_rel.min(rel);
         if !(rel >= POLE_MIN_REL) {
@@ -299,6 +335,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
         l2: (sum2 / n as f64).sqrt(),
         q_min_rel,
         eval_condition: cond,
+        margin,
     }
 }
 
@@ -681,8 +718,8 @@ fn solve(
 ) -> Outcome {
     match objective {
         Objective::MaxMargin => qp::decide(rows, limits, stats),
-        Objective::MinNorm if round == 0 || !*qp_converges => qp::decide(rows, limits, stats),
-        Objective::MinNorm => match qp::min_norm(rows, limits, stats) {
+        Objective::MinNorm | Objective::L2 if round == 0 || !*qp_converges => qp::decide(rows, limits, stats),
+        Objective::MinNorm | Objective::L2 => match qp::min_norm(rows, limits, stats) {
             Some(z) => Outcome::Point(z, None),
             None => {
                 *qp_converges = false;
@@ -701,6 +738,7 @@ fn accept(result: &mut SplitResult, c: Check, z: &[f64], np: usize) {
     result.linf = c.linf;
     result.l2 = c.l2;
     result.q_min_rel = c.q_min_rel;
+    result.fit_margin = c.margin;
     let (a, b) = z.split_at(np);
     result.coeffs = Some((a.to_vec(), b.to_vec()));
 }
@@ -722,6 +760,21 @@ pub fn fit_split(
     deadline: Deadline,
     warm: Option<&WarmStart>,
 ) -> SplitResult {
+    fit_split_until(prep, np, nq, qs, deadline, warm, &|| false)
+}
+
+/// [`fit_split`], abandoned (status [`SplitStatus::TimeLimit`]) at the
+/// start of a round once `cancelled()` is true: the search's early stop of
+/// a size whose verdict another split has settled.
+pub(crate) fn fit_split_until(
+    prep: &Prepared,
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    deadline: Deadline,
+    warm: Option<&WarmStart>,
+    cancelled: &(dyn Fn() -> bool + Sync),
+) -> SplitResult {
     let start = Instant::now();
     let k = prep.k();
     assert!(np <= k && nq <= k, "split exceeds the prepared basis");
@@ -736,7 +789,7 @@ pub fn fit_split(
     let mut last: Option<Optimum> = None;
     for round in 0..qs.max_rounds {
         result.rounds = round + 1;
-        if deadline.passed() {
+        if deadline.passed() || cancelled() {
             result.status = SplitStatus::TimeLimit;
             break;
         }
@@ -748,12 +801,9 @@ pub fn fit_split(
                 };
                 (z, o)
             }
-            Outcome::Infeasible(_) if !limits.refine => {
-                // A certificate only from a refined solve: the same rows
-                // again, with iterative refinement from here on.
-                limits.refine = true;
-                continue;
-            }
+            // Accepted from an unrefined solve too: the Farkas vector is
+            // checked with rounding bounds, so the solver's accuracy
+            // decides how strong the proof is, not whether it holds.
             Outcome::Infeasible(proof) => {
                 result.status = SplitStatus::Infeasible;
                 result.proof_margin = proof;
@@ -806,6 +856,150 @@ pub fn fit_split(
     result.warm = set.warm_start();
     result.seconds = start.elapsed().as_secs_f64();
     result
+}
+
+/// Sanathanan-Koerner steps of [`polish_l2`] at most. Each re-weights by
+/// the last verified denominator; the L2 error stopped moving after 2-3
+/// steps on the shared data, and a step is not guaranteed to descend.
+const L2_STEPS: usize = 8;
+
+/// Active-set rounds per step of [`polish_l2`] (solve, check every sample,
+/// the grid and the certificate, add what fails).
+const L2_ROUNDS: usize = 20;
+
+/// A step whose verified L2 error improves by less than this (relative)
+/// ends the iteration.
+const L2_MIN_GAIN: f64 = 1e-3;
+
+/// Damping factors tried, largest first, when an L2 candidate fits every
+/// sample but its `Q` dips: `z + alpha (candidate - z)`.
+const L2_DAMPING: [f64; 4] = [0.5, 0.25, 0.125, 0.0625];
+
+/// The first damped point between the verified fit `z` and the candidate
+/// `zc` (both at the normalised scale) that passes every check (samples,
+/// fine grid, certificate, condition) with an L2 error below `l2`.
+fn damped(
+    prep: &Prepared,
+    z: &[f64],
+    zc: &[f64],
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    l2: f64,
+) -> Option<(Vec<f64>, Check, Option<Positivity>)> {
+    for alpha in L2_DAMPING {
+        let za: Vec<f64> = z.iter().zip(zc).map(|(a, b)| a + alpha * (b - a)).collect();
+        let c = check_point(prep, &za, np);
+        if !c.violations.is_empty() || !c.grid_violations.is_empty() || !(c.l2 < l2) {
+            continue;
+        }
+        if !(c.eval_condition <= MAX_EVAL_CONDITION) {
+            continue;
+        }
+        let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: za[np..].to_vec() };
+        let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
+        if matches!(pos, Positivity::Proven { .. }) {
+            return Some((za, c, Some(pos)));
+        }
+    }
+    None
+}
+
+/// The least-squares fit inside the band ([`Objective::L2`], see the
+/// `fit::l2` module docs and docs/method.md section 5): starting from a feasible split's verified fit and
+/// final working set, Sanathanan-Koerner steps, each an active-set loop of
+/// its own. A verified point (every sample inside its segment, the fine
+/// grid, `Q > 0` proven, condition within [`MAX_EVAL_CONDITION`]) with a
+/// smaller L2 error replaces the fit; anything else leaves it as it was.
+/// Solver counts and time are added to `r`'s.
+pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline: Deadline) {
+    let Some((a0, b0)) = r.coeffs.clone() else { return };
+    if r.status != SplitStatus::Feasible {
+        return;
+    }
+    let start = Instant::now();
+    let (np, nq) = (r.np, r.nq);
+    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active);
+    set.add_warm(&r.warm);
+    let mut stats = qp::Stats::default();
+    let limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: true };
+    let mut z: Vec<f64> = a0.iter().chain(&b0).copied().collect();
+    let mut rounds = 0;
+    let mut first_margin: Option<[f64; 2]> = None;
+    'steps: for _ in 0..L2_STEPS {
+        let Some(white) = Whitening::new(prep, &z, np, nq) else { break };
+        // The last fit at the normalised scale, and its smallest margin.
+        let scale = white.scale(&z);
+        if !(scale > 0.0) {
+            break;
+        }
+        z.iter_mut().for_each(|v| *v /= scale);
+        // The smallest margin ratios of the sample rows and of the pole
+        // rows, apart: a denominator held up only by the samples' (tiny)
+        // margin dipped between the grid points in every round.
+        let is_sample = |i: usize| matches!(set.origins[i], Origin::Sample { .. });
+        let mut s0 = [f64::INFINITY; 2];
+        for i in 0..set.rows.len() {
+            let g = usize::from(!is_sample(i));
+            s0[g] = s0[g].min(set.rows.margin_ratio(i, &z));
+        }
+        if s0.iter().any(|v| !(*v > 0.0)) {
+            break;
+        }
+        // The rows keep a share of the first fit's margins in every step
+        // (not of the last one's, which would let them shrink step by
+        // step), or the last fit's own if the re-normalised scale is below.
+        let floor = *first_margin.get_or_insert([L2_MARGIN_FRACTION * s0[0], L2_MARGIN_FRACTION * s0[1]]);
+        let scale_of = [floor[0].min(s0[0]), floor[1].min(s0[1])];
+        let mut found = None;
+        for _ in 0..L2_ROUNDS {
+            rounds += 1;
+            if deadline.passed() {
+                break 'steps;
+            }
+            let kinds: Vec<usize> =
+                set.origins.iter().map(|o| usize::from(!matches!(o, Origin::Sample { .. }))).collect();
+            let Some(rows) = white.rows(&set.rows, |i| scale_of[kinds[i]]) else { break 'steps };
+            let Some(w) = qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats) else { break 'steps };
+            let Some(zc) = white.point(&w) else { break 'steps };
+            let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
+            let end = set.check_and_grow(&zc, qs, &mut scratch);
+            match end {
+                RoundEnd::Verified(c) => {
+                    found = Some((zc, c, scratch.positivity));
+                    break;
+                }
+                RoundEnd::Witnessed => {
+                    // Every sample fits but `Q` dips between the pole rows.
+                    // The fits of the split form a convex set that holds
+                    // `z`, so a damped step towards the candidate keeps the
+                    // samples inside; the first one that is verified and
+                    // better ends the step.
+                    if let Some(d) = damped(prep, &z, &zc, np, nq, qs, r.l2) {
+                        found = Some(d);
+                        break;
+                    }
+                }
+                RoundEnd::Grown => {}
+                RoundEnd::Stop(_) => break 'steps,
+            }
+        }
+        let Some((zc, c, positivity)) = found else { break };
+        if !(c.eval_condition <= MAX_EVAL_CONDITION) || !(c.l2 < r.l2) {
+            break;
+        }
+        let gain = (r.l2 - c.l2) / r.l2;
+        r.positivity = positivity;
+        accept(r, c, &zc, np);
+        z = zc;
+        if gain < L2_MIN_GAIN {
+            break;
+        }
+    }
+    r.qps += stats.solves;
+    r.iterations += stats.iterations;
+    r.rounds += rounds;
+    r.seconds += start.elapsed().as_secs_f64();
 }
 
 #[cfg(test)]

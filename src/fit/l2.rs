@@ -1,0 +1,159 @@
+//! The L2 objective: the least-squares fit inside the band.
+//!
+//! The min-norm QP returns the smallest coefficient vector whose function
+//! stays inside every segment, not the one closest to the data. Once a
+//! split has a verified fit, [`super::split::polish_l2`] looks for a better
+//! one in the same band with Sanathanan-Koerner iterations: with `Q_0` the
+//! denominator of the last verified fit, it solves
+//!
+//! ```text
+//! min  sum_i ((c_i P(x_i) - y_i Q(x_i)) / Q_0(x_i))^2
+//! s.t. mean_i Q(x_i) / Q_0(x_i) = 1                 (the scale)
+//!      r . z >= theta s_0 m                       (every active row)
+//! ```
+//!
+//! Where `Q` is close to `Q_0` the objective is `sum_i (f(x_i) - y_i)^2`,
+//! the true L2 error; repeating with `Q_0` the new denominator approaches
+//! it. The rows are those of the split's active set (sample sides and pole
+//! rows, unit rows with margins `m`); `s_0` is the smallest margin ratio
+//! `r . z_0 / m` of the last verified fit `z_0` at the normalised scale, so
+//! `z_0` itself meets them and the problem is feasible, and `theta`
+//! ([`L2_MARGIN_FRACTION`]) is how much of that margin every row keeps.
+//!
+//! The quadratic term `H = A^T A` (rows `a_i = (c_i B_p(x_i), -y_i B_q(x_i)) /
+//! Q_0(x_i)`, over every selected sample, not only the active set) spans
+//! many orders of magnitude, so the variables are whitened: with
+//! `H + rho I = L L^T` (Cholesky) and `z = L^{-T} w`, the objective is
+//! `|w|^2` and the rows become `(L^{-1} r) . w >= m`, normalised again to
+//! unit length. Clarabel then solves a min-norm problem of the same shape
+//! as the method's QP.
+//!
+//! Every point is checked like any other (every sample, the fine grid, the
+//! positivity certificate); a point that fails adds rows and is solved
+//! again, and only a verified point with a smaller L2 replaces the fit.
+use super::prepared::Prepared;
+use super::qp::Rows;
+use nalgebra::{Cholesky, DMatrix, DVector};
+
+/// Share of the last verified fit's smallest margin that every row keeps
+/// in the L2 problem. 1 would allow only fits as far from the segment ends
+/// as the last one; near 0 lets the fit touch the ends, where the exact
+/// check then fails on rounding. A half leaves the fit free to move
+/// towards the data while rows stay strictly inside.
+pub(crate) const L2_MARGIN_FRACTION: f64 = 0.1;
+
+/// Ridge `rho` added to `H`, relative to its largest diagonal entry, so the
+/// Cholesky factor exists when columns are (numerically) dependent; 1e-12
+/// is well below the weights' spread and above double rounding of `H`.
+const L2_RIDGE: f64 = 1e-12;
+
+/// The whitening of one Sanathanan-Koerner step: `L` with
+/// `L L^T = H + rho I`, and the normalising row `e` (the mean of
+/// `B_q(x_i) / Q_0(x_i)` on the denominator block), already whitened.
+pub(crate) struct Whitening {
+    l: DMatrix<f64>,
+    e_white: Vec<f64>,
+    /// `e` in the original variables (for the scale of a point).
+    e: Vec<f64>,
+}
+
+impl Whitening {
+    /// The step around the fit `z0 = (a, b)` of split `(np, nq)`; `None` if
+    /// some sample has `Q_0 <= 0` (not a verified fit) or `H` has no
+    /// Cholesky factor.
+    pub fn new(prep: &Prepared, z0: &[f64], np: usize, nq: usize) -> Option<Whitening> {
+        let n = prep.len();
+        let k = prep.k();
+        let nv = np + nq;
+        let (a0, b0) = z0.split_at(np);
+        let mut a = DMatrix::<f64>::zeros(n, nv);
+        let mut e = vec![0.0; nv];
+        for i in 0..n {
+            let (_, q) = prep.parts(i, a0, b0);
+            if !(q > 0.0) || !q.is_finite() {
+                return None;
+            }
+            let row = &prep.design[i * k..(i + 1) * k];
+            for j in 0..np {
+                a[(i, j)] = prep.c[i] * row[j] / q;
+            }
+            for j in 0..nq {
+                a[(i, np + j)] = -prep.y[i] * row[j] / q;
+                e[np + j] += row[j] / q / n as f64;
+            }
+        }
+        let mut h = a.tr_mul(&a);
+        let top = (0..nv).map(|j| h[(j, j)]).fold(0.0, f64::max);
+        if !(top > 0.0) || !top.is_finite() {
+            return None;
+        }
+        for j in 0..nv {
+            h[(j, j)] += L2_RIDGE * top;
+        }
+        let l = Cholesky::new(h)?.unpack();
+        let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
+        Some(Whitening { l, e_white, e })
+    }
+
+    /// `e . z`: the scale of a point (1 for a normalised one).
+    pub fn scale(&self, z: &[f64]) -> f64 {
+        self.e.iter().zip(z).map(|(a, b)| a * b).sum()
+    }
+
+    /// The normalising row in the whitened variables.
+    pub fn e_white(&self) -> &[f64] {
+        &self.e_white
+    }
+
+    /// The rows `r_i . z >= margin_scale(i) m_i` in the whitened variables,
+    /// `(L^{-1} r_i) . w >= margin_scale(i) m_i`, as unit rows (rows that vanish
+    /// are left out: they constrain nothing). `None` if a solve fails.
+    pub fn rows(&self, rows: &Rows, margin_scale: impl Fn(usize) -> f64) -> Option<Rows> {
+        let nv = rows.n;
+        let m = rows.len();
+        let rt = DMatrix::from_column_slice(nv, m, &rows.a);
+        let s = self.l.solve_lower_triangular(&rt)?;
+        let mut out = Rows::new(nv);
+        for i in 0..m {
+            let col = s.column(i);
+            let norm = col.norm();
+            if !(norm > 0.0) || !norm.is_finite() {
+                continue;
+            }
+            out.a.extend(col.iter().map(|v| v / norm));
+            out.margin.push(margin_scale(i) * rows.margin[i] / norm);
+        }
+        Some(out)
+    }
+
+    /// The point `z = L^{-T} w` of a whitened solution `w`.
+    pub fn point(&self, w: &[f64]) -> Option<Vec<f64>> {
+        let z = self.l.tr_solve_lower_triangular(&DVector::from_column_slice(w))?;
+        Some(z.as_slice().to_vec())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn whitened_rows_and_points_agree_with_the_original_rows() {
+        let l = DMatrix::from_row_slice(3, 3, &[2.0, 0.0, 0.0, 0.5, 1.0, 0.0, -0.3, 0.2, 3.0]);
+        let w = Whitening { l, e_white: vec![], e: vec![] };
+        let mut rows = Rows::new(3);
+        rows.push_normalised(&[1.0, -2.0, 0.5], 0.7);
+        rows.push_normalised(&[0.0, 1.0, 1.0], 0.2);
+        let white = w.rows(&rows, |_| 0.5).unwrap();
+        let wpt = [0.3, -1.1, 2.0];
+        let z = w.point(&wpt).unwrap();
+        for i in 0..2 {
+            let orig: f64 = rows.a[i * 3..i * 3 + 3].iter().zip(&z).map(|(a, b)| a * b).sum::<f64>();
+            let wh: f64 = white.a[i * 3..i * 3 + 3].iter().zip(&wpt).map(|(a, b)| a * b).sum::<f64>();
+            // r . z >= s m  <=>  r' . w >= s m / |L^-1 r|: the same ratio.
+            let ratio_orig = orig / (0.5 * rows.margin[i]);
+            let ratio_white = wh / white.margin[i];
+            assert!((ratio_orig - ratio_white).abs() < 1e-12 * ratio_orig.abs().max(1.0), "{ratio_orig} {ratio_white}");
+        }
+    }
+}
