@@ -64,6 +64,9 @@ fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
         };
         s.tolerance.dt = dt.parse().unwrap();
         s.selection.retro_half = true;
+        // Verdicts come from the min-norm loop under either objective; the
+        // L2 objective only polishes feasible fits afterwards (not needed here).
+        s.qp.objective = ratbrdf::Objective::MinNorm;
         let rep = fit(&data, &s, &NoProgress).unwrap();
         let got: BTreeMap<usize, &str> =
             rep.channels[0].sizes[0].splits.iter().map(|r| (r.np, verdict(r.status))).collect();

@@ -102,12 +102,11 @@ pub enum Objective {
     /// to every active row holding with margin 1; rounds whose QP does not
     /// end `Solved` are decided by the max-margin problem, and so is round
     /// 0, where infeasible sizes show; after one QP failure the rest of the
-    /// fit uses the max-margin problem only. Default: on the sparse yellow
+    /// fit uses the max-margin problem only. Against max-margin, on the sparse yellow
     /// retro half (N = 48, split 17/31, dt 1.5) it needed 16 rounds against
     /// 27 for max-margin, with L2 0.431 against 0.508; on the yellow dense
     /// file (dt 1.0) its QPs did not converge after round 0, and it then
     /// gives the max-margin result at the max-margin cost.
-    #[default]
     MinNorm,
     /// The least-squares fit inside the band: each split is decided as
     /// with [`Objective::MinNorm`]; then the feasible splits of the size
@@ -115,14 +114,21 @@ pub enum Objective {
     /// improved by Sanathanan-Koerner steps that minimise
     /// `sum_i ((c P - y Q) / Q_0)^2` over the same band, rows and
     /// certificate (see `docs/method.md`). Every returned fit is verified
-    /// exactly like the others; the L2 error never increases.
+    /// exactly like the others; the L2 error never increases. Default:
+    /// measured 2026-12-17, it lowered L2 in every case tried (bundled
+    /// data, split 4/10 at dt 1.5: 0.457 -> 0.398; yellow dense, split 19/29
+    /// at dt 1.0: 0.2415 -> 0.1257, +0.6 s; the yellow dense search at
+    /// dt 0.5, N = 66: 0.1217 -> 0.1091), at the cost of the polishing
+    /// steps on the answer's feasible splits only.
+    #[default]
     L2,
 }
 
 /// Solver and active-set settings of one fixed-size fit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct QpSettings {
-    /// Point returned by each solve. Default: min-norm.
+    /// Point returned by each solve, and whether the answer is polished
+    /// to the least-squares fit inside the band. Default: L2.
     pub objective: Objective,
     /// Samples in the first active set (spread evenly over the data, plus the
     /// largest values). Default: 400 (the paper used about 100; on the
@@ -160,7 +166,7 @@ fn default_true() -> bool {
 impl Default for QpSettings {
     fn default() -> Self {
         QpSettings {
-            objective: Objective::MinNorm,
+            objective: Objective::L2,
             initial_active: 400,
             batch: 400,
             max_rounds: 60,
