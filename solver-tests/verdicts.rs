@@ -2,7 +2,10 @@
 //! (`fixtures/verdicts-526099d.csv`, every split of sizes 24, 48 and 65 at
 //! dt 0.5 and 1.0 on the sparse and dense yellow and the dense gray file).
 //! A solver or search change may make an undecided split decided; it must
-//! never change a certified verdict (feasible or infeasible).
+//! never change a certified verdict (feasible or infeasible). The one
+//! exception, `fixtures/unproven-526099d.csv`, lists the splits whose
+//! recorded "infeasible" came from the old unchecked rule and that no
+//! checked certificate confirms: they may be undecided, never feasible.
 
 use ratbrdf::data::read_alta;
 use ratbrdf::fit::SplitStatus;
@@ -24,6 +27,22 @@ fn fixture() -> Fixture {
         out.entry(key).or_default().insert(f[3].parse().unwrap(), f[5].to_string());
     }
     out
+}
+
+/// `(data, dt, n, np)` of the splits whose recorded "infeasible" was never a
+/// proof (`fixtures/unproven-526099d.csv`): they may now be undecided.
+fn unproven() -> Vec<(String, String, usize, usize)> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("solver-tests/fixtures/unproven-526099d.csv");
+    let text = std::fs::read_to_string(&path).expect("the committed list");
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            assert_eq!(f.len(), 4, "{line}");
+            (f[0].to_string(), f[1].to_string(), f[2].parse().unwrap(), f[3].parse().unwrap())
+        })
+        .collect()
 }
 
 /// The data file of a fixture row: the bundled copy of the sparse yellow
@@ -48,6 +67,7 @@ fn verdict(s: SplitStatus) -> &'static str {
 fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
     let mut checked = 0;
     let mut changed = vec![];
+    let unproven = unproven();
     for ((name, dt, n), want) in fixture() {
         if !pick(&name, &dt, n) {
             continue;
@@ -74,7 +94,10 @@ fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
         for (np, w) in &want {
             checked += 1;
             let g = got[np];
-            if w != "undecided" && g != w {
+            let excused = *w == "infeasible"
+                && g == "undecided"
+                && unproven.iter().any(|u| (&u.0, &u.1, u.2, u.3) == (&name, &dt, n, *np));
+            if w != "undecided" && g != w && !excused {
                 changed.push(format!("{name} dt {dt} N {n} np {np}: recorded {w}, now {g}"));
             }
         }
