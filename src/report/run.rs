@@ -73,11 +73,16 @@ pub fn run(data: &Dataset, base: &FitSettings, configs: &[Config], progress: &dy
 }
 
 /// Splits the recorded size end times per channel; falls back on running
-/// sums of the size times if the events do not match the sizes.
+/// sums of the size times if the events do not match the sizes, or if a
+/// size's own time exceeds its end stamp: the answer's remaining splits are
+/// solved after the bisection (and its time includes them), so its stamp
+/// would show less cumulative time than the size itself took.
 fn cumulative(report: &FitReport, ends: &[f64]) -> Vec<Vec<f64>> {
     let total: usize = report.channels.iter().map(|c| c.sizes.len()).sum();
     let mut out = vec![];
-    if total == ends.len() {
+    let consistent = total == ends.len()
+        && report.channels.iter().flat_map(|c| &c.sizes).zip(ends).all(|(s, &e)| s.seconds <= e);
+    if consistent {
         let mut k = 0;
         for c in &report.channels {
             out.push(ends[k..k + c.sizes.len()].to_vec());
