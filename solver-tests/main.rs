@@ -14,7 +14,8 @@ use ratbrdf::eval::basis::{max_degrees, multi_indices, Tables, MAX_DEGREE};
 use ratbrdf::eval::{DomainMap, Poly};
 use ratbrdf::fit::SplitStatus;
 use ratbrdf::{
-    fit, Basis, ChannelStatus, DegreeCaps, Error, NoProgress, Objective, Parametrization, SearchMode, SizeVerdict, ToleranceKind,
+    fit, Basis, ChannelStatus, DegreeCaps, Error, NoProgress, Objective, Parametrization, SearchMode, SizeVerdict,
+    ToleranceKind,
 };
 use std::f64::consts::PI;
 use std::path::Path;

@@ -80,8 +80,8 @@ pub fn run(data: &Dataset, base: &FitSettings, configs: &[Config], progress: &dy
 fn cumulative(report: &FitReport, ends: &[f64]) -> Vec<Vec<f64>> {
     let total: usize = report.channels.iter().map(|c| c.sizes.len()).sum();
     let mut out = vec![];
-    let consistent = total == ends.len()
-        && report.channels.iter().flat_map(|c| &c.sizes).zip(ends).all(|(s, &e)| s.seconds <= e);
+    let consistent =
+        total == ends.len() && report.channels.iter().flat_map(|c| &c.sizes).zip(ends).all(|(s, &e)| s.seconds <= e);
     if consistent {
         let mut k = 0;
         for c in &report.channels {

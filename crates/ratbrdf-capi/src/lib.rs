@@ -71,7 +71,8 @@ impl RbModel {
         // does not change when the box moves; the model is never mutated or
         // moved out, and `ev` is dropped before `model` (field order), so the
         // borrow never outlives it.
-        let ev: Evaluator<'static> = unsafe { std::mem::transmute::<Evaluator<'_>, Evaluator<'static>>(model.evaluator()) };
+        let ev: Evaluator<'static> =
+            unsafe { std::mem::transmute::<Evaluator<'_>, Evaluator<'static>>(model.evaluator()) };
         Box::new(RbModel { ev, model })
     }
 }
@@ -510,10 +511,9 @@ pub unsafe extern "C" fn rb_pack_material_count(p: *const RbPack, out: *mut usiz
 pub unsafe extern "C" fn rb_pack_material_name(p: *const RbPack, i: usize, out: *mut *const c_char) -> RbStatus {
     guard(|| {
         let p = p.as_ref().ok_or_else(|| null("pack"))?;
-        let name = p
-            .names
-            .get(i)
-            .ok_or_else(|| (RbStatus::NotFound, format!("material {i} out of range: the pack has {}", p.names.len())))?;
+        let name = p.names.get(i).ok_or_else(|| {
+            (RbStatus::NotFound, format!("material {i} out of range: the pack has {}", p.names.len()))
+        })?;
         *out.as_mut().ok_or_else(|| null("out"))? = name.as_ptr();
         Ok(())
     })

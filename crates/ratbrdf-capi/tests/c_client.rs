@@ -124,8 +124,10 @@ fn c_client_is_clean_under_valgrind() {
         .output()
         .unwrap_or_else(|e| panic!("valgrind could not be run ({e}): install it (CI: apt-get install valgrind)"));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let summary: Vec<&str> =
-        stderr.lines().filter(|l| l.contains("ERROR SUMMARY") || l.contains("lost:") || l.contains("in use at exit")).collect();
+    let summary: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains("ERROR SUMMARY") || l.contains("lost:") || l.contains("in use at exit"))
+        .collect();
     eprintln!("{}", summary.join("\n"));
     assert!(out.status.success(), "valgrind found errors or leaks:\n{stderr}");
     assert!(stderr.contains("ERROR SUMMARY: 0 errors"), "{stderr}");
