@@ -197,3 +197,38 @@ fn rbdata_length_bomb_is_an_error() {
     let e = ratbrdf::data::rbdata::decode_rbdata(&bytes, std::path::Path::new("bomb.rbdata")).unwrap_err().to_string();
     assert!(e.contains("bomb.rbdata"), "{e}");
 }
+
+/// ALTA's CARTESIAN columns are the view, then the light (its params.cpp:
+/// `cos_l = x[5]`); ours are `(l, v)`. Reading swaps them and writing swaps
+/// them back, so a file ALTA wrote means the same directions here.
+#[test]
+fn alta_cartesian_columns_are_view_then_light() {
+    let (l, v) = ([0.6f64.sin(), 0.0, 0.6f64.cos()], [-0.3, 0.2, (1.0f64 - 0.13).sqrt()]);
+    let text = format!(
+        "#DIM 6 1\n#PARAM_IN CARTESIAN\n#PARAM_OUT INV_STERADIAN_COSINE_FACTOR\n{} {} {} {} {} {} 0.5\n",
+        v[0], v[1], v[2], l[0], l[1], l[2]
+    );
+    let d = ratbrdf::data::parse_alta(&text, Path::new("c.dat"), None).unwrap();
+    assert_eq!(d.xi(0), [l, v].concat().as_slice());
+    let dirs = Parametrization::Cartesian.to_dirs(d.xi(0));
+    assert!((dirs.v[2] - v[2]).abs() < 1e-15 && (dirs.l[2] - l[2]).abs() < 1e-15);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("w.dat");
+    ratbrdf::data::write_alta(&d, &out).unwrap();
+    let line = std::fs::read_to_string(&out).unwrap().lines().last().unwrap().to_string();
+    let cols: Vec<f64> = line.split_whitespace().map(|t| t.parse().unwrap()).collect();
+    assert_eq!(&cols[..6], [v, l].concat().as_slice());
+}
+
+/// `--input-param` replaces a `#PARAM_IN` this crate cannot parse; without
+/// it, the error names the line and the way out.
+#[test]
+fn input_param_replaces_an_unknown_param_in() {
+    let text = "#DIM 3 1\n#PARAM_IN SOMETHING_ELSE\n0.3 0.1 0.0 1.5\n";
+    let e = ratbrdf::data::parse_alta(text, Path::new("u.dat"), None).unwrap_err().to_string();
+    assert!(e.starts_with("u.dat:2: unknown input parametrization 'SOMETHING_ELSE'"), "{e}");
+    assert!(e.contains("--input-param"), "{e}");
+    let d = ratbrdf::data::parse_alta(text, Path::new("u.dat"), Some(Parametrization::Native)).unwrap();
+    assert_eq!(d.param, Parametrization::Native);
+    assert_eq!(d.xi(0), [0.3, 0.1, 0.0]);
+}

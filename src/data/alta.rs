@@ -74,14 +74,21 @@ pub fn parse_alta(text: &str, path: &Path, input_param: Option<Parametrization>)
                         _ => return Err(perr(ln, format!("#VS must be 0, 1 or 2, found '{a}'"))),
                     };
                 }
+                // An explicit input parametrization replaces the line, even one we cannot parse.
+                "PARAM_IN" if input_param.is_some() => meta.push(h.trim().to_string()),
                 "PARAM_IN" => {
                     let name = it.next().unwrap_or("");
                     let p = Parametrization::from_alta_name(name).ok_or_else(|| {
-                        perr(ln, format!("unknown input parametrization '{name}' (known: {})", known_params()))
+                        perr(
+                            ln,
+                            format!(
+                                "unknown input parametrization '{name}' (known: {}); name the file's coordinates \
+                                 with --input-param",
+                                known_params()
+                            ),
+                        )
                     })?;
-                    if input_param.is_none() {
-                        param = Some(p);
-                    }
+                    param = Some(p);
                 }
                 "PARAM_OUT" => param_out = Some(it.collect::<Vec<_>>().join(" ")),
                 _ => meta.push(h.trim().to_string()),
@@ -112,7 +119,13 @@ pub fn parse_alta(text: &str, path: &Path, input_param: Option<Parametrization>)
             };
             return Err(perr(ln, format!("expected {ncols} numbers ({what}), found {}", vals.len())));
         }
-        x.extend_from_slice(&vals[..nin]);
+        if p == Parametrization::Cartesian {
+            // ALTA's CARTESIAN columns are the view, then the light; ours (l, v).
+            x.extend_from_slice(&vals[3..6]);
+            x.extend_from_slice(&vals[..3]);
+        } else {
+            x.extend_from_slice(&vals[..nin]);
+        }
         let outs = &vals[nin..nin + nout];
         y.extend_from_slice(outs);
         match vs {
@@ -174,7 +187,11 @@ pub fn write_alta(data: &Dataset, path: &Path) -> Result<()> {
         }
         for i in 0..data.len() {
             let mut first = true;
-            for v in data.xi(i).iter().chain(&data.y[i * data.nout..(i + 1) * data.nout]) {
+            let xi = data.xi(i);
+            // ALTA's CARTESIAN columns are the view, then the light (see `parse_alta`).
+            let xs: Vec<f64> =
+                if data.param == Parametrization::Cartesian { [&xi[3..6], &xi[..3]].concat() } else { xi.to_vec() };
+            for v in xs.iter().chain(&data.y[i * data.nout..(i + 1) * data.nout]) {
                 if !first {
                     write!(w, " ")?;
                 }
