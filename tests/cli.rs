@@ -103,7 +103,34 @@ fn fit_then_eval_every_format() {
     assert!(fit_to(&data, &alta, &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]).status.success());
     let text = std::fs::read_to_string(&alta).unwrap();
     assert!(text.starts_with("#ALTA FUNC HEADER\n"));
-    assert!(text.contains("#PARAM_IN  SCHLICK_TL_TK_PROJ_DPHI"));
+    assert!(text.contains("\n#PARAM_IN SCHLICK_TL_TK_PROJ_DPHI\n"));
+    assert!(text.contains("--func rational_function_chebychev"));
+    // `eval --values` writes the model's value at every sample, as brdf2data does.
+    let json = d.path().join("m.json");
+    assert!(fit_to(&data, &json, &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]).status.success());
+    let vals = d.path().join("v.dat");
+    let ev = bin().arg("eval").arg(&json).arg(&data).arg("--values").arg(&vals).output().unwrap();
+    assert!(ev.status.success(), "{}", String::from_utf8_lossy(&ev.stderr));
+    let m = ratbrdf::output::models::load(&json).unwrap();
+    let written = ratbrdf::data::read_data(&vals).unwrap();
+    let input = ratbrdf::data::read_data(&data).unwrap();
+    assert_eq!(written.len(), input.len());
+    assert_eq!(written.x, input.x);
+    let ev = m.evaluator();
+    let conv = input.to_param(m.parametrization);
+    for i in 0..input.len() {
+        let (p, q) = ev.parts_coords(0, conv.xi(i));
+        assert_eq!(written.yi(i, 0), p / q);
+    }
+    // The same model through `export --alta` is the file `fit -o m.func` wrote.
+    let exported = bin().arg("export").arg(&json).arg("--alta").output().unwrap();
+    assert!(exported.status.success());
+    let strip = |t: &str| t.lines().filter(|l| !l.starts_with("#CMD")).collect::<Vec<_>>().join("\n");
+    assert_eq!(strip(&String::from_utf8_lossy(&exported.stdout)), strip(&text));
+    // A model ALTA cannot express is refused before the fit, with the fix.
+    let out = fit_to(&data, &d.path().join("c.brdf"), &["--dt", "0.05"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--basis legendre"));
     // No temporary files left in the output directory.
     let leftovers: Vec<_> = std::fs::read_dir(d.path())
         .unwrap()

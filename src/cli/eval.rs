@@ -25,9 +25,18 @@ pub struct EvalArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
+    /// Also write the model's value at every sample of the data file (all
+    /// samples, in the file's own coordinates, `--retro-half` not applied)
+    /// as an ALTA text data file, as ALTA's `brdf2data --data-file` does.
+    /// Written atomically.
+    #[arg(long, value_name = "FILE")]
+    values: Option<PathBuf>,
 }
 
 pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
+    if let Some(o) = &a.values {
+        ratbrdf::io::check_outputs(&[&a.model, &a.data], &[o])?;
+    }
     let model = models::load(&a.model)?;
     let data = load_data(&a.data, None)?;
     let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
@@ -75,6 +84,10 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
         })
         .collect();
     let v = ratbrdf::fit::verify(&model, &sel.data, &segs, s.qp.verify_grid);
+    if let Some(o) = &a.values {
+        let values = ratbrdf::fit::model_values(&model, &data);
+        ratbrdf::data::alta::write_alta(&values, o)?;
+    }
     let names: Vec<String> = model.channels.iter().map(|c| c.name.clone()).collect();
     if a.json {
         println!("{}", serde_json::to_string_pretty(&v).expect("plain struct"));

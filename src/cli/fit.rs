@@ -167,7 +167,11 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
     let s = settings_of(a);
     s.validate()?;
     if let Some(o) = &a.output {
-        models::ModelFormat::from_path(o)?;
+        if models::ModelFormat::from_path(o)? == models::ModelFormat::Alta {
+            // Refuse before the fit, not after it, a model ALTA cannot express.
+            ratbrdf::output::alta_function::check_alta(s.parametrization, s.basis, s.prefactor)
+                .map_err(|e| ratbrdf::Error::Settings(format!("{}: {}", o.display(), settings_msg(e))))?;
+        }
     }
     let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(
@@ -258,4 +262,12 @@ fn print_report(r: &FitReport) {
         print_verification(v, &names);
     }
     println!("total {:.2} s", r.seconds);
+}
+
+/// The message of a settings error without its "invalid setting" prefix.
+fn settings_msg(e: ratbrdf::Error) -> String {
+    match e {
+        ratbrdf::Error::Settings(m) => m,
+        other => other.to_string(),
+    }
 }

@@ -40,4 +40,4 @@ pub use select::{distinct_per_dim, select, Selected};
 pub use settings::{DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind};
 pub use split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
-pub use verify::verify;
+pub use verify::{model_values, verify};

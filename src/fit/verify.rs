@@ -50,3 +50,24 @@ pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid
     let positivity = model.channels.iter().map(|c| certify(model.basis, &c.q, dim, DEFAULT_CELL_BUDGET)).collect();
     Verification { samples: data.len(), outside, q_min_rel: qmin, positivity, linf, l2 }
 }
+
+/// `data` with its measured values replaced by the model's at every sample
+/// (coordinates as the file gives them; each sample converted to the model's
+/// parametrization to evaluate), and without interval bounds: the data file
+/// ALTA's `brdf2data --data-file` writes for a function.
+pub fn model_values(model: &Model, data: &Dataset) -> Dataset {
+    let ev = model.evaluator();
+    let conv = data.to_param(model.parametrization);
+    let nout = model.channels.len();
+    let mut out = data.clone();
+    out.nout = nout;
+    out.bounds = None;
+    out.y = Vec::with_capacity(conv.len() * nout);
+    for i in 0..conv.len() {
+        for c in 0..nout {
+            let (p, q) = ev.parts_coords(c, conv.xi(i));
+            out.y.push(p / q);
+        }
+    }
+    out
+}

@@ -3,9 +3,9 @@
 //! `.func` (ALTA's rational-function text layout). The JSON and binary
 //! layouts are specified in `docs/format.md`.
 
-use super::alta_function::write_alta_function;
+use super::alta_function::{alta_function_text, AltaOptions};
 use crate::error::{Error, Result};
-use crate::io::{write_atomic, write_bytes_atomic};
+use crate::io::write_bytes_atomic;
 use ratbrdf_eval::format::{encode_binary, encode_json};
 use ratbrdf_eval::Model;
 use std::path::Path;
@@ -43,7 +43,16 @@ pub fn save(model: &Model, path: &Path) -> Result<()> {
     match ModelFormat::from_path(path)? {
         ModelFormat::Json => write_bytes_atomic(path, encode_json(model).map_err(enc)?.as_bytes()),
         ModelFormat::Binary => write_bytes_atomic(path, &encode_binary(model).map_err(enc)?),
-        ModelFormat::Alta => write_atomic(path, |w| write_alta_function(model, w)),
+        ModelFormat::Alta => {
+            let text = alta_function_text(model, &AltaOptions::default()).map_err(|e| Error::Encode {
+                path: path.into(),
+                msg: match e {
+                    Error::Settings(m) => m,
+                    other => other.to_string(),
+                },
+            })?;
+            write_bytes_atomic(path, text.as_bytes())
+        }
     }
 }
 
