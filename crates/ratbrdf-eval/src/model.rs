@@ -252,6 +252,14 @@ impl Model {
     /// Checks internal consistency (dimensions, degrees, finite coefficients).
     /// Decoders call it; a model that passes cannot make evaluation panic.
     pub fn check(&self) -> Result<(), String> {
+        if let Parametrization::Raw(n) = self.parametrization {
+            if Parametrization::raw(n as usize).is_none() {
+                return Err(format!("raw parametrization of {n} inputs (1 to 6 allowed)"));
+            }
+            if self.prefactor != Prefactor::None {
+                return Err(format!("raw coordinates have no directions for the {} prefactor", self.prefactor.name()));
+            }
+        }
         let dim = self.dim();
         if dim > MAX_DIM {
             return Err(format!("dimension {dim} exceeds {MAX_DIM}"));
@@ -522,7 +530,11 @@ impl<T: Lane> Rows<T> for RowsAny<T> {
     }
     #[inline(always)]
     fn inner(&self, k: &[u8; 8]) -> T {
-        let inner_dims = self.dim.saturating_sub(1).max(1);
+        if self.dim <= 1 {
+            // A 1-D term has no factor after the first dimension.
+            return self.rows[0][0].konst(1.0);
+        }
+        let inner_dims = self.dim - 1;
         let mut v = self.rows[1][at::<LONG_ROW>(k[0])];
         for (row, &kj) in self.rows[2..].iter().zip(&k[1..]).take(inner_dims - 1) {
             v = v * row[at::<LONG_ROW>(kj)];
@@ -737,6 +749,8 @@ impl<'a> Evaluator<'a> {
             }
         }
         m.c = match self.model.prefactor {
+            // A raw model has no direction form: NaN, not a value at made-up coordinates.
+            _ if param.is_raw() => T::splat(cx, f64::NAN),
             Prefactor::None => T::splat(cx, 1.0),
             Prefactor::CosV => vn[2].positive_part(),
             Prefactor::CosLCosV => ln[2].positive_part() * vn[2].positive_part(),
@@ -944,6 +958,67 @@ mod tests {
         assert!((m.eval_coords(0, &[0.5, 0.5, 0.0]) - 2.5 / 4.0).abs() < 1e-15);
         // outside the box: clamped to u = 1
         assert!((m.eval_coords(0, &[0.5, 3.0, 0.0]) - 3.0 / 4.0).abs() < 1e-15);
+    }
+
+    /// Legendre polynomials up to degree 3 in closed form.
+    fn legendre_closed(k: u32, u: f64) -> f64 {
+        match k {
+            0 => 1.0,
+            1 => u,
+            2 => (3.0 * u * u - 1.0) / 2.0,
+            _ => (5.0 * u * u * u - 3.0 * u) / 2.0,
+        }
+    }
+
+    /// Raw models of 1 to 6 inputs: the evaluator's general path against
+    /// the plain sum over terms (a 1-D model once evaluated to 0: its term
+    /// product read a row no dimension had filled).
+    #[test]
+    fn raw_models_of_every_dimension_match_the_plain_sum() {
+        for dim in 1..=6usize {
+            let idx = crate::basis::multi_indices(
+                dim,
+                &vec![3; dim],
+                false,
+                7.min(crate::basis::count_available(dim, &vec![3; dim], false)),
+            )
+            .unwrap();
+            let n = idx.len();
+            let m = Model {
+                parametrization: Parametrization::raw(dim).unwrap(),
+                basis: Basis::Legendre,
+                prefactor: Prefactor::None,
+                domain: DomainMap { min: vec![-2.0; dim], max: vec![3.0; dim] },
+                output: OutputUnit::InvSteradian,
+                channels: vec![Channel {
+                    name: "0".into(),
+                    p: Poly { indices: idx.clone(), coeffs: (0..n).map(|i| 1.0 + 0.25 * i as f64).collect() },
+                    q: Poly { indices: idx[..1].to_vec(), coeffs: vec![2.0] },
+                    stats: ChannelStats::default(),
+                }],
+                meta: vec![],
+            };
+            m.check().unwrap();
+            let x: Vec<f64> = (0..dim).map(|j| -1.5 + 0.7 * j as f64).collect();
+            let mut u = vec![0.0; dim];
+            m.domain.to_unit(&x, &mut u);
+            let plain: f64 = m.channels[0]
+                .p
+                .indices
+                .iter()
+                .zip(&m.channels[0].p.coeffs)
+                .map(|(k, c)| c * k.iter().zip(&u).map(|(&kj, &uj)| legendre_closed(kj, uj)).product::<f64>())
+                .sum();
+            let got = m.eval_coords(0, &x);
+            assert!((got - plain / 2.0).abs() < 1e-12, "{dim}-D: {got} vs {}", plain / 2.0);
+            assert!(m.eval(0, [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]).is_nan());
+        }
+        let mut bad = toy();
+        bad.parametrization = Parametrization::Raw(0);
+        assert!(bad.check().is_err());
+        bad.parametrization = Parametrization::Raw(3);
+        bad.prefactor = Prefactor::CosV;
+        assert!(bad.check().unwrap_err().contains("no directions"));
     }
 
     #[test]
