@@ -154,6 +154,7 @@ fn mirror(m: &Model, chans: &[usize], wi: [f32; 3], wo: [f32; 3]) -> [f32; 3] {
         Parametrization::Cartesian => {
             x = [l[0], l[1], l[2], v[0], v[1], v[2]];
         }
+        Parametrization::Raw(_) => panic!("raw models have no shader form"),
     }
     let dim = m.dim();
     let mut u = [0.0f32; 6];
@@ -270,6 +271,7 @@ fn toy(param: Parametrization, basis: Basis, prefactor: Prefactor, output: Outpu
         Parametrization::LightView => (vec![0.1, -1.5, -1.2], vec![1.3, 2.5, 1.2]),
         Parametrization::Rusinkiewicz => (vec![0.0, 0.05, -3.0], vec![1.4, 1.5, 3.1]),
         Parametrization::Cartesian => (vec![-1.0, -1.0, 0.0, -1.0, -1.0, 0.0], vec![1.0; 6]),
+        Parametrization::Raw(_) => (vec![-1.0; dim], vec![1.0; dim]),
     };
     let caps = vec![4; dim];
     let mut rng = Rng(7 + nch as u64);
@@ -448,6 +450,15 @@ fn yellow_dense_model_exports_and_validates() {
 /// Issue 13, item 10: every function name is either refused with a clear
 /// error or gives a shader that naga parses and validates (`--wgsl --name fn`
 /// and `--glsl --name main` used to emit invalid code).
+/// A raw model has no directions to take from `(wi, wo)`: refused, not
+/// exported with made-up coordinates.
+#[test]
+fn raw_models_have_no_shader_form() {
+    let m = toy(Parametrization::Raw(2), Basis::Chebyshev, Prefactor::None, OutputUnit::InvSteradian, 1);
+    let e = export_shader(&m, &ExportOptions::new(ShaderLang::Glsl)).unwrap_err().to_string();
+    assert!(e.contains("raw coordinates"), "{e}");
+}
+
 #[test]
 fn function_names_are_refused_or_valid() {
     let m = reference();

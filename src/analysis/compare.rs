@@ -374,6 +374,7 @@ fn rational(
 /// `Err` for invalid settings or data (as [`crate::fit()`]); fits that do not
 /// converge or find no rational function are statuses in the rows.
 pub fn compare(data: &Dataset, s: &CompareSettings, progress: &dyn Progress) -> Result<CompareReport> {
+    data.require_directions("comparing parametric BRDF models")?;
     let start = Instant::now();
     let smp = samples(data, &s.fit, s.nl.channel)?;
     let ms = models(s);

@@ -353,6 +353,7 @@ pub struct MomentReport {
 /// analysed has a status other than `Ok`.
 pub fn moments(data: &Dataset, s: &MomentSettings) -> Result<MomentReport> {
     s.validate()?;
+    data.require_directions("the moment analysis of lobes per incidence")?;
     if s.channel >= data.nout {
         return Err(Error::Settings(format!("channel {} does not exist: the data has {}", s.channel, data.nout)));
     }

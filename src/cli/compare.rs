@@ -14,6 +14,10 @@ use std::process::ExitCode;
 pub struct Args {
     /// ALTA text data file.
     data: PathBuf,
+    /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
+    /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
+    #[arg(long)]
+    input_param: Option<String>,
     /// Keep only the retroreflection half (tv cos dphi >= 0 in the file's coordinates).
     #[arg(long)]
     retro_half: bool,
@@ -76,7 +80,7 @@ impl Progress for Lines {
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let outputs: Vec<&std::path::Path> = a.markdown.iter().chain(&a.json).map(|p| p.as_path()).collect();
     ratbrdf::io::check_outputs(&[&a.data], &outputs)?;
-    let data = super::shared::load_data(&a.data, None)?;
+    let data = super::shared::load_data(&a.data, a.input_param.as_deref())?;
     let mut fit = FitSettings {
         max_coeffs: a.max_coeffs,
         time_limit: a.time_limit,

@@ -17,7 +17,8 @@ pub struct Args {
     /// default: the input's.
     #[arg(long)]
     pub param: Option<String>,
-    /// Input parametrization of an ALTA text file without #PARAM_IN (replaces it if present).
+    /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
+    /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
     #[arg(long)]
     pub input_param: Option<String>,
 }
@@ -34,7 +35,7 @@ fn param(name: &str, flag: &str) -> Result<Parametrization, ratbrdf::Error> {
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     ratbrdf::io::check_outputs(&[&a.input], &[&a.output])?;
     let to = a.param.as_deref().map(|p| param(p, "--param")).transpose()?;
-    let from = a.input_param.as_deref().map(|p| param(p, "--input-param")).transpose()?;
+    let from = a.input_param.as_deref().map(ratbrdf::data::input_param_by_name).transpose()?;
     let r = ratbrdf::data::convert::convert(&a.input, &a.output, to, from)?;
     println!(
         "{} samples x {} channel(s): {} ({}, {}) -> {} ({}, {})",

@@ -11,8 +11,12 @@ use std::process::ExitCode;
 pub struct EvalArgs {
     /// Model file (.json or .rbrdf).
     model: PathBuf,
-    /// ALTA text data file.
+    /// Data file (ALTA text, CSV, .rbdata, MERL).
     data: PathBuf,
+    /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
+    /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
+    #[arg(long)]
+    input_param: Option<String>,
     /// Keep only the retroreflection half.
     #[arg(long)]
     retro_half: bool,
@@ -38,7 +42,7 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
         ratbrdf::io::check_outputs(&[&a.model, &a.data], &[o])?;
     }
     let model = models::load(&a.model)?;
-    let data = load_data(&a.data, None)?;
+    let data = load_data(&a.data, a.input_param.as_deref())?;
     let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
     s.selection.retro_half = a.retro_half;
     let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());

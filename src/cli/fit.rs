@@ -16,9 +16,9 @@ use std::process::ExitCode;
 pub struct FitArgs {
     /// Data file: ALTA text (.dat/.txt or any other extension), CSV (.csv), .rbdata, or MERL (.binary).
     data: PathBuf,
-    /// Fitting parametrization.
-    #[arg(long, value_enum, default_value = "back")]
-    param: ParamArg,
+    /// Fitting parametrization [default: back; raw for a data file of raw coordinates].
+    #[arg(long, value_enum)]
+    param: Option<ParamArg>,
     /// Tolerance: half width (absolute) or fraction (relative).
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     dt: f64,
@@ -46,9 +46,9 @@ pub struct FitArgs {
     /// Polynomial basis.
     #[arg(long, value_enum, default_value = "chebyshev")]
     basis: BasisArg,
-    /// Cosine prefactor on the numerator.
-    #[arg(long, value_enum, default_value = "cos-l-cos-v")]
-    prefactor: PrefactorArg,
+    /// Cosine prefactor on the numerator [default: cos-l-cos-v; none for raw coordinates].
+    #[arg(long, value_enum)]
+    prefactor: Option<PrefactorArg>,
     /// Omit cross terms.
     #[arg(long)]
     separable: bool,
@@ -96,7 +96,8 @@ pub struct FitArgs {
     /// growing active set; slower, for comparison).
     #[arg(long)]
     no_prune_rows: bool,
-    /// Input parametrization when the file has no #PARAM_IN line (ALTA name).
+    /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
+    /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
     #[arg(long)]
     input_param: Option<String>,
     /// Write the full report as JSON.
@@ -113,11 +114,26 @@ pub struct FitArgs {
     quiet: bool,
 }
 
-fn settings_of(a: &FitArgs) -> FitSettings {
+/// The settings of the arguments, for data in `data_param` coordinates:
+/// raw coordinates are fitted as such, without a prefactor, unless the
+/// arguments say otherwise (which validation then refuses with the reason).
+fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings {
+    let raw = data_param.is_raw();
+    let parametrization = match a.param {
+        None if raw => data_param,
+        None => ratbrdf::Parametrization::Back,
+        Some(ParamArg::Raw) if raw => data_param,
+        Some(p) => p.into(),
+    };
+    let prefactor = match a.prefactor {
+        Some(p) => p.into(),
+        None if parametrization.is_raw() => ratbrdf::Prefactor::None,
+        None => ratbrdf::Prefactor::CosLCosV,
+    };
     let mut s = FitSettings {
-        parametrization: a.param.into(),
+        parametrization,
         basis: a.basis.into(),
-        prefactor: a.prefactor.into(),
+        prefactor,
         separable: a.separable,
         min_coeffs: a.min_coeffs,
         max_coeffs: a.max_coeffs,
@@ -164,7 +180,7 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
     let outputs: Vec<&std::path::Path> = a.output.iter().chain(&a.report_json).map(|p| p.as_path()).collect();
     ratbrdf::io::check_outputs(&[&a.data], &outputs)?;
     let data = load_data(&a.data, a.input_param.as_deref())?;
-    let s = settings_of(a);
+    let s = settings_of(a, data.param);
     s.validate()?;
     if let Some(o) = &a.output {
         if models::ModelFormat::from_path(o)? == models::ModelFormat::Alta {

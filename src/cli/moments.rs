@@ -34,6 +34,10 @@ impl From<MomentParam> for Parametrization {
 pub struct Args {
     /// ALTA text data file.
     data: PathBuf,
+    /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
+    /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
+    #[arg(long)]
+    input_param: Option<String>,
     /// Parametrization whose planar part (2nd, 3rd coordinates) is analysed.
     #[arg(long, value_enum, default_value = "back")]
     param: MomentParam,
@@ -159,7 +163,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     if let Some(svg) = &a.svg {
         ratbrdf::io::check_outputs(&[&a.data], &[svg])?;
     }
-    let data = super::shared::load_data(&a.data, None)?;
+    let data = super::shared::load_data(&a.data, a.input_param.as_deref())?;
     let main_param: Parametrization = a.param.into();
     let report = moments(&data, &settings(a, main_param))?;
     if let Some(svg) = &a.svg {

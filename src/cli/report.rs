@@ -27,6 +27,10 @@ enum SeparableArg {
 pub struct Args {
     /// ALTA text data file.
     data: PathBuf,
+    /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
+    /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
+    #[arg(long)]
+    input_param: Option<String>,
     /// Output directory (created if missing; existing report files are replaced).
     #[arg(short, long)]
     output: PathBuf,
@@ -137,7 +141,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     if !(a.plane_tol.is_finite() && a.plane_tol >= 0.0) {
         return Err(ratbrdf::Error::Settings(format!("--plane-tol must be >= 0, got {}", a.plane_tol)));
     }
-    let data = super::shared::load_data(&a.data, None)?;
+    let data = super::shared::load_data(&a.data, a.input_param.as_deref())?;
     let base = FitOptions {
         dt: a.dt,
         relative: a.relative,
@@ -149,7 +153,14 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     }
     .settings();
     let bases: Vec<Basis> = a.bases.iter().map(|&b| b.into()).collect();
-    let params: Vec<Parametrization> = a.params.iter().map(|&p| p.into()).collect();
+    let mut base = base;
+    let params: Vec<Parametrization> = if data.param.is_raw() {
+        // Raw coordinates are fitted only as themselves, without a prefactor.
+        base.prefactor = ratbrdf::Prefactor::None;
+        vec![data.param]
+    } else {
+        a.params.iter().map(|&p| p.into()).collect()
+    };
     let separable: &[bool] = match a.separable {
         SeparableArg::No => &[false],
         SeparableArg::Yes => &[true],

@@ -3,18 +3,10 @@
 
 use ratbrdf::data::Dataset;
 use ratbrdf::fit::Verification;
-use ratbrdf::Parametrization;
 use std::path::Path;
 
 pub fn load_data(path: &Path, input_param: Option<&str>) -> Result<Dataset, ratbrdf::Error> {
-    let p = match input_param {
-        None => None,
-        Some(name) => Some(
-            Parametrization::from_alta_name(name)
-                .or_else(|| Parametrization::from_cli_name(name))
-                .ok_or_else(|| ratbrdf::Error::Settings(format!("unknown --input-param '{name}'")))?,
-        ),
-    };
+    let p = input_param.map(ratbrdf::data::input_param_by_name).transpose()?;
     // ALTA text, CSV, .rbdata or MERL, by extension (see docs/format.md).
     ratbrdf::data::read_data_with(path, p)
 }

@@ -12,6 +12,8 @@ pub enum ParamArg {
     LightView,
     Native,
     Rusinkiewicz,
+    /// The data file's raw coordinates (`#PARAM_IN UNKNOWN`), their count from the file.
+    Raw,
 }
 
 impl From<ParamArg> for Parametrization {
@@ -21,6 +23,8 @@ impl From<ParamArg> for Parametrization {
             ParamArg::LightView => Parametrization::LightView,
             ParamArg::Native => Parametrization::Native,
             ParamArg::Rusinkiewicz => Parametrization::Rusinkiewicz,
+            // The dimension is the data's: `fit` fills it in (`Raw(0)` is refused otherwise).
+            ParamArg::Raw => Parametrization::Raw(0),
         }
     }
 }

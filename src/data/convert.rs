@@ -39,7 +39,7 @@ pub fn convert(
     param: Option<Parametrization>,
     input_param: Option<Parametrization>,
 ) -> Result<ConvertReport> {
-    let (from, to) = (DataFormat::from_path(input)?, DataFormat::from_path(output)?);
+    let (from, to) = (DataFormat::detect(input)?, DataFormat::from_path(output)?);
     if to == DataFormat::Merl {
         return Err(Error::Settings(format!(
             "{}: MERL files are read only: write .dat, .csv or .rbdata",
@@ -48,6 +48,13 @@ pub fn convert(
     }
     let data = read_data_with(input, input_param)?;
     let param_to = param.unwrap_or(data.param);
+    if param_to != data.param && (param_to.is_raw() || data.param.is_raw()) {
+        data.require_directions(&format!("converting to {}", param_to.cli_name()))?;
+        return Err(Error::Settings(format!(
+            "{}: coordinates with directions cannot become raw coordinates: leave out --param",
+            input.display()
+        )));
+    }
     let mut notes = vec![];
     if data.param == Parametrization::Cartesian && param_to != Parametrization::Cartesian {
         notes.push("the 3-D parametrizations are isotropic: the light's azimuth is not kept".into());

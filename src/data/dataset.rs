@@ -79,6 +79,24 @@ impl Dataset {
 
     /// The same samples expressed in another parametrization (3-D maps only
     /// between each other; Cartesian is 6-D).
+    /// An error naming the file when its samples are raw coordinates, for
+    /// the jobs that need directions (`what` says which).
+    pub fn require_directions(&self, what: &str) -> crate::error::Result<()> {
+        if self.param.is_raw() {
+            return Err(crate::error::Error::Data {
+                path: self.source.clone(),
+                msg: format!(
+                    "the samples are raw coordinates (#PARAM_IN UNKNOWN), with no directions behind them: {what} \
+                     needs a direction parametrization (name it with --input-param if the file has one)"
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The samples in another parametrization (through directions). Raw
+    /// coordinates convert only to themselves; check with
+    /// [`Dataset::require_directions`] first (otherwise NaN coordinates).
     pub fn to_param(&self, to: Parametrization) -> Dataset {
         if to == self.param {
             return self.clone();

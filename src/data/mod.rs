@@ -25,6 +25,8 @@ mod formats;
 pub mod merl;
 pub mod rbdata;
 
-pub use alta::{parse_alta, read_alta, sample_location, write_alta};
+pub use alta::{
+    input_param_by_name, looks_like_alta_binary, parse_alta, parse_alta_binary, read_alta, sample_location, write_alta,
+};
 pub use dataset::Dataset;
 pub use formats::{read_data, read_data_with, write_data, DataFormat};

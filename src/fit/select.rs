@@ -19,6 +19,17 @@ pub struct Selected {
 
 /// Applies the selection of `settings` and converts to the fitting parametrization.
 pub fn select(data: &Dataset, s: &FitSettings) -> Result<Selected> {
+    if (data.param.is_raw() || s.parametrization.is_raw()) && data.param != s.parametrization {
+        return Err(Error::Settings(format!(
+            "{}: the data is in {} coordinates ({} inputs) but the fit asks for {} ({} inputs): raw coordinates \
+             are fitted only as raw coordinates of their own dimension (--param raw)",
+            data.source.display(),
+            data.param.cli_name(),
+            data.nin(),
+            s.parametrization.cli_name(),
+            s.parametrization.dim()
+        )));
+    }
     let native = if s.selection.retro_half { Some(data.to_param(Parametrization::Native)) } else { None };
     let fitp = data.to_param(s.parametrization);
     let dim = s.parametrization.dim();

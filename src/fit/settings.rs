@@ -291,6 +291,20 @@ impl FitSettings {
         if self.parametrization == Parametrization::Cartesian {
             return bad("fitting in the 6-D Cartesian parametrization is not supported (its pole grid alone would hold 7^6 rows): fit in back, light-view, native or rusinkiewicz; Cartesian is for conversion".into());
         }
+        if self.parametrization.is_raw() {
+            if Parametrization::raw(self.parametrization.dim()) != Some(self.parametrization) {
+                return bad(format!("raw parametrization {:?}: 1 to 6 inputs", self.parametrization));
+            }
+            if self.prefactor != Prefactor::None {
+                return bad(format!(
+                    "raw coordinates have no directions for the {} prefactor: --prefactor none",
+                    self.prefactor.name()
+                ));
+            }
+            if self.selection.retro_half {
+                return bad("--retro-half needs directions; raw coordinates have none".into());
+            }
+        }
         let dim = self.parametrization.dim();
         for (name, corner) in [("min", &self.selection.min), ("max", &self.selection.max)] {
             if let Some(c) = corner {

@@ -48,6 +48,7 @@
 //! | back | `SCHLICK_TL_TK_PROJ_DPHI` | `(x0, -x1, -x2)` | `(x0, -x1, x2)` |
 //! | light-view | `RETRO_TL_TVL_PROJ_DPHI` | `(x0, x1, -x2)` | `x` |
 //! | cartesian | `CARTESIAN` | `(v, l)` | `(v, l)` |
+//! | raw | `UNKNOWN_INPUT` | `x` | (no directions) |
 //!
 //! A coordinate negated is exact for all three bases: each `p_k` has the
 //! parity of `k`, so the coefficient of a term gets the sign `(-1)^k` of
@@ -166,6 +167,8 @@ fn axis_map(param: Parametrization, frame: AltaFrame) -> Result<AxisMap> {
         Parametrization::Back => (vec![0, 1, 2], vec![false, true, native]),
         Parametrization::LightView => (vec![0, 1, 2], vec![false, false, native]),
         Parametrization::Cartesian => (vec![3, 4, 5, 0, 1, 2], vec![false; 6]),
+        // ALTA copies the columns of UNKNOWN_INPUT data as they are.
+        Parametrization::Raw(_) => ((0..param.dim()).collect(), vec![false; param.dim()]),
         Parametrization::Rusinkiewicz => {
             return Err(Error::Settings(
                 "ALTA's RUSIN_TH_TD_PD measures phi_d of the view where ratbrdf measures it of the light \
@@ -296,9 +299,10 @@ pub fn alta_function_text(m: &Model, opts: &AltaOptions) -> Result<String> {
         "# ratbrdf: {} basis, prefactor {}, ALTA coordinates as computed from {}",
         m.basis.name(),
         m.prefactor.name(),
-        match opts.frame {
-            AltaFrame::NativeData => "native data files",
-            AltaFrame::Directions => "directions",
+        match (m.parametrization.is_raw(), opts.frame) {
+            (true, _) => "the data's raw columns, as they are",
+            (false, AltaFrame::NativeData) => "native data files",
+            (false, AltaFrame::Directions) => "directions",
         }
     );
     let _ =

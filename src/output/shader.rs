@@ -592,6 +592,11 @@ impl Out {
 /// signature, the convention and the code path).
 pub fn export_shader(model: &Model, opts: &ExportOptions) -> Result<String> {
     model.check().map_err(|e| Error::Settings(format!("inconsistent model: {e}")))?;
+    if model.parametrization.is_raw() {
+        return Err(Error::Settings(
+            "a model of raw coordinates has no directions to take from a shader's (wi, wo)".into(),
+        ));
+    }
     if !is_identifier(&opts.function_name) {
         return Err(Error::Settings(format!(
             "function name '{}' is not an identifier (letters, digits, '_', not starting with a digit)",
@@ -790,6 +795,7 @@ fn write_coordinates(o: &mut Out, y: &Syn, model: &Model) {
                 o.line(&format!("x{j} = {c};"));
             }
         }
+        Parametrization::Raw(_) => unreachable!("export_shader refuses raw models"),
     }
 }
 

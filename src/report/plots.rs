@@ -319,6 +319,10 @@ pub fn plot_incidences(report: &Report, data: &Dataset, plane_tol: f64) -> Resul
     let Some(b) = report.best else { return Ok(vec![]) };
     let run = &report.runs[b];
     let Some(model) = &run.report.model else { return Ok(vec![]) };
+    // Plane-of-incidence plots need directions: none for raw coordinates.
+    if data.param.is_raw() {
+        return Ok(vec![]);
+    }
     let settings = &run.report.settings;
     let sel = select(data, settings)?;
     let native = data.to_param(Parametrization::Native);

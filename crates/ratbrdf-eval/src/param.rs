@@ -112,9 +112,19 @@ pub enum Parametrization {
     Rusinkiewicz,
     /// Cartesian (lx, ly, lz, vx, vy, vz), 6-D.
     Cartesian,
+    /// Raw coordinates (ALTA `UNKNOWN_INPUT`): `n` inputs (1 to 6) taken as
+    /// they are, with no directions behind them. A raw model is a plain
+    /// rational function of its inputs: no prefactor, no direction maps;
+    /// [`Parametrization::from_dirs`] gives NaN coordinates and the
+    /// evaluator's direction calls return NaN (evaluate at coordinates).
+    /// Not in [`Parametrization::ALL`], which lists the direction maps.
+    Raw(u8),
 }
 
 const N: [f64; 3] = [0.0, 0.0, 1.0];
+
+/// Most raw inputs a model can have (the evaluator's `MAX_DIM`).
+pub const RAW_MAX_DIM: usize = 6;
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -231,7 +241,7 @@ fn polar<T: Lane>(x: T, y: T, raw: [T; 3], r2: T, theta: T, scale: T, ok: &mut T
 }
 
 impl Parametrization {
-    /// All parametrizations, in declaration order.
+    /// Every direction parametrization, in declaration order (not [`Parametrization::Raw`]).
     pub const ALL: [Parametrization; 5] = [
         Parametrization::Native,
         Parametrization::LightView,
@@ -240,12 +250,24 @@ impl Parametrization {
         Parametrization::Cartesian,
     ];
 
-    /// Number of coordinates: 3, or 6 for [`Parametrization::Cartesian`].
+    /// Number of coordinates: 3, 6 for [`Parametrization::Cartesian`], `n`
+    /// (clamped to 1 ..= 6) for [`Parametrization::Raw`].
     pub fn dim(self) -> usize {
         match self {
             Parametrization::Cartesian => 6,
+            Parametrization::Raw(n) => (n as usize).clamp(1, RAW_MAX_DIM),
             _ => 3,
         }
+    }
+
+    /// Raw coordinates of `dim` inputs, `None` unless `1 <= dim <= 6`.
+    pub fn raw(dim: usize) -> Option<Self> {
+        (1..=RAW_MAX_DIM).contains(&dim).then_some(Parametrization::Raw(dim as u8))
+    }
+
+    /// True for [`Parametrization::Raw`]: coordinates without directions.
+    pub fn is_raw(self) -> bool {
+        matches!(self, Parametrization::Raw(_))
     }
 
     /// ALTA's name of the parametrization (`"CARTESIAN"` for Cartesian).
@@ -256,6 +278,7 @@ impl Parametrization {
             Parametrization::Back => "SCHLICK_TL_TK_PROJ_DPHI",
             Parametrization::Rusinkiewicz => "RUSIN_TH_TD_PD",
             Parametrization::Cartesian => "CARTESIAN",
+            Parametrization::Raw(_) => "UNKNOWN_INPUT",
         }
     }
 
@@ -272,6 +295,7 @@ impl Parametrization {
             Parametrization::Back => "back",
             Parametrization::Rusinkiewicz => "rusinkiewicz",
             Parametrization::Cartesian => "cartesian",
+            Parametrization::Raw(_) => "raw",
         }
     }
 
@@ -288,6 +312,7 @@ impl Parametrization {
             Parametrization::Back => &["tl", "tb cos pb", "tb sin pb"],
             Parametrization::Rusinkiewicz => &["theta_h", "theta_d", "phi_d"],
             Parametrization::Cartesian => &["lx", "ly", "lz", "vx", "vy", "vz"],
+            Parametrization::Raw(_) => &["x0", "x1", "x2", "x3", "x4", "x5"][..self.dim()],
         }
     }
 
@@ -403,6 +428,7 @@ impl Parametrization {
                 [th, atan_q1_lanes(sd2.sqrt(), dd[2]), pd, zero, zero, zero]
             }
             Parametrization::Cartesian => [l[0], l[1], l[2], v[0], v[1], v[2]],
+            Parametrization::Raw(_) => [zero.konst(f64::NAN); 6],
         };
         (c, l, v, ok)
     }
@@ -453,6 +479,7 @@ impl Parametrization {
                 [th, atan2(sd, dd[2]), pd, 0.0, 0.0, 0.0]
             }
             Parametrization::Cartesian => [l0[0], l0[1], l0[2], v0[0], v0[1], v0[2]],
+            Parametrization::Raw(_) => [f64::NAN; 6],
         };
         (c, Dirs { l: l0, v: v0 })
     }
@@ -498,12 +525,22 @@ impl Parametrization {
                 Dirs { l, v }
             }
             Parametrization::Cartesian => Dirs { l: hemi([g(0), g(1), g(2)]), v: hemi([g(3), g(4), g(5)]) },
+            // No directions behind raw coordinates: the normal, for a finite answer.
+            Parametrization::Raw(_) => Dirs { l: N, v: N },
         }
     }
 
     /// Convenience: convert coordinates `x` of `self` into coordinates `out` of `to`,
     /// through [`Parametrization::to_dirs`] and [`Parametrization::from_dirs`].
+    /// Raw coordinates convert only to themselves (a copy); to or from a
+    /// direction map they give NaN.
     pub fn convert(self, to: Parametrization, x: &[f64], out: &mut [f64]) {
+        if self.is_raw() || to.is_raw() {
+            for (j, o) in out.iter_mut().enumerate().take(to.dim()) {
+                *o = if self == to { x.get(j).copied().unwrap_or(0.0) } else { f64::NAN };
+            }
+            return;
+        }
         to.from_dirs(&self.to_dirs(x), out);
     }
 }
