@@ -258,3 +258,34 @@ fn progress_lines_off_a_terminal() {
         .unwrap();
     assert!(!String::from_utf8_lossy(&quiet.stderr).contains("N = "), "-q is quiet");
 }
+
+/// `eval` checks a model against the segments it was fitted to: the file's
+/// own intervals when the fit used them (meta `file_intervals`), not the
+/// default tolerance (issue 14, point 6 of the format spec).
+#[test]
+fn eval_rebuilds_the_fitted_segments_from_the_model() {
+    let d = tmpdir();
+    let mut s = "#DIM 3 1\n#VS 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n".to_string();
+    for line in small_data().lines().skip(3) {
+        let v: Vec<f64> = line.split_whitespace().map(|t| t.parse().unwrap()).collect();
+        // A wavy value with a wide interval (half width 2): a coarse fit uses the room.
+        let y = v[3] + 1.5 * (7.0 * v[1]).sin();
+        s += &format!("{} {} {} {y} 2\n", v[0], v[1], v[2]);
+    }
+    let data = write(d.path(), "w.dat", &s);
+    let m = d.path().join("m.json");
+    let out = fit_to(&data, &m, &["--max-coeffs", "3", "--prefactor", "none", "--no-positive"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let model = ratbrdf::output::models::load(&m).unwrap();
+    let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.as_str());
+    assert_eq!(meta("file_intervals"), Some("true"));
+    assert_eq!(meta("positive"), Some("false"));
+    assert!(model.channels[0].stats.linf > 0.5, "the fit must use more than the default 0.5");
+    let ev = bin().arg("eval").arg(&m).arg(&data).arg("--json").output().unwrap();
+    assert!(ev.status.success(), "{}", String::from_utf8_lossy(&ev.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&ev.stdout).unwrap();
+    assert_eq!(v["outside"], 0, "{v}");
+    // With --dt 0.5 the same model leaves samples outside: exit 1.
+    let ev = bin().arg("eval").arg(&m).arg(&data).args(["--dt", "0.5"]).output().unwrap();
+    assert_eq!(ev.status.code(), Some(1));
+}

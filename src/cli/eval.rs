@@ -46,13 +46,18 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
     s.selection.retro_half = a.retro_half;
     let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());
-    // Tolerance: explicit, else the model's own ("absolute 0.5").
+    // Tolerance: explicit (the file's intervals are then not used), else the
+    // model's own, as `fit` recorded it (docs/format.md, `meta` keys).
+    s.tolerance.use_file_intervals = false;
     match a.dt {
         Some(dt) => {
             s.tolerance.dt = dt;
             s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
         }
         None => {
+            s.tolerance.dt_max = meta("dt_max").and_then(|v| v.parse().ok());
+            s.tolerance.positive = meta("positive").as_deref() != Some("false");
+            s.tolerance.use_file_intervals = meta("file_intervals").as_deref() == Some("true");
             if let Some(t) = meta("tolerance") {
                 let mut it = t.split_whitespace();
                 if it.next() == Some("relative") {
@@ -76,17 +81,8 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
             model.channels.len()
         )));
     }
-    let segs: Vec<(Vec<f64>, Vec<f64>)> = (0..sel.data.nout)
-        .map(|c| {
-            let (lo, hi): (Vec<f64>, Vec<f64>) = (0..sel.data.len())
-                .map(|i| {
-                    let [l, h] = s.tolerance.segment(sel.data.yi(i, c));
-                    (l, h)
-                })
-                .unzip();
-            (lo, hi)
-        })
-        .collect();
+    let segs: Vec<(Vec<f64>, Vec<f64>)> =
+        (0..sel.data.nout).map(|c| ratbrdf::fit::segments(&sel.data, c, &s, s.tolerance.dt)).collect();
     let v = ratbrdf::fit::verify(&model, &sel.data, &segs, s.qp.verify_grid);
     if let Some(o) = &a.values {
         let values = ratbrdf::fit::model_values(&model, &data);

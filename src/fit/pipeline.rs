@@ -268,9 +268,14 @@ fn model_meta(data: &Dataset, settings: &FitSettings, dt: f64) -> Vec<(String, S
         ("generator".to_string(), format!("ratbrdf {}", env!("CARGO_PKG_VERSION"))),
         ("source".to_string(), data.source.display().to_string()),
         ("tolerance".to_string(), format!("{:?} {}", settings.tolerance.kind, dt).to_lowercase()),
+        ("positive".to_string(), settings.tolerance.positive.to_string()),
+        ("file_intervals".to_string(), (data.bounds.is_some() && settings.tolerance.use_file_intervals).to_string()),
         ("retro_half".to_string(), settings.selection.retro_half.to_string()),
         ("separable".to_string(), settings.separable.to_string()),
     ];
+    if let Some(m) = settings.tolerance.dt_max {
+        meta.insert(3, ("dt_max".to_string(), m.to_string()));
+    }
     if let Some(po) = &data.param_out {
         meta.push(("param_out".to_string(), po.clone()));
     }

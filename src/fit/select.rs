@@ -98,8 +98,10 @@ pub(crate) fn caps_for(sel: &Dataset, s: &FitSettings, notes: &mut Vec<String>) 
     }
 }
 
-/// Segments of channel `c` of the selected data.
-pub(crate) fn segments(sel: &Dataset, c: usize, s: &FitSettings, dt: f64) -> (Vec<f64>, Vec<f64>) {
+/// Segments of channel `c` of the selected data: the file's intervals when
+/// it has them and `s.tolerance.use_file_intervals`, else
+/// [`Tolerance::segment`] of each value with half width `dt`.
+pub fn segments(sel: &Dataset, c: usize, s: &FitSettings, dt: f64) -> (Vec<f64>, Vec<f64>) {
     let n = sel.len();
     let mut lo = Vec::with_capacity(n);
     let mut hi = Vec::with_capacity(n);

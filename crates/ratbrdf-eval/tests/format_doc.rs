@@ -63,3 +63,54 @@ fn worked_example_matches_the_encoders() {
     assert_eq!(documented, bin, "actual encoding:\n{}\ndocumented:\n{}", hex.join(" "), doc_hex.join(" "));
     assert_eq!(ratbrdf_eval::format::decode(&documented).unwrap(), model);
 }
+
+/// Section 4.1: one direction pair in every parametrization, its coordinates
+/// and the value of the section's model written in that parametrization.
+/// The rows of the table must be what the evaluator computes (to the 15
+/// significant digits printed).
+#[test]
+fn every_parametrization_worked_example_matches() {
+    use ratbrdf_eval::{Channel, ChannelStats, DomainMap, Model, OutputUnit, Parametrization, Poly, Prefactor};
+    let text = doc();
+    let sec = &text[text.find("### 4.1").expect("section 4.1")..];
+    let sec = &sec[..sec[1..].find("\n## ").map_or(sec.len(), |i| i + 1)];
+    let wi = [0.65f64.sin(), 0.0, 0.65f64.cos()];
+    let wo = [0.4f64.sin() * 0.5f64.cos(), 0.4f64.sin() * 0.5f64.sin(), 0.4f64.cos()];
+    let mut seen = 0;
+    for p in Parametrization::ALL {
+        let dim = p.dim();
+        let mut idx1 = vec![0u32; dim];
+        idx1[1] = 1;
+        let m = Model {
+            parametrization: p,
+            basis: ratbrdf_eval::Basis::Chebyshev,
+            prefactor: Prefactor::CosLCosV,
+            domain: DomainMap { min: vec![-2.0; dim], max: vec![2.0; dim] },
+            output: OutputUnit::InvSteradian,
+            channels: vec![Channel {
+                name: "0".into(),
+                p: Poly { indices: vec![vec![0; dim], idx1], coeffs: vec![2.0, 1.0] },
+                q: Poly { indices: vec![vec![0; dim]], coeffs: vec![4.0] },
+                stats: ChannelStats::default(),
+            }],
+            meta: vec![],
+        };
+        let mut x = vec![0.0; dim];
+        p.from_dirs(&ratbrdf_eval::Dirs { l: wi, v: wo }, &mut x);
+        let f = m.eval(0, wi, wo);
+        let row = sec
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{}` |", p.cli_name())))
+            .unwrap_or_else(|| panic!("no row for {} in section 4.1; computed x = {x:?}, f = {f:.15e}", p.cli_name()));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let xs: Vec<f64> = cells[2].split(',').map(|t| t.trim().parse().unwrap()).collect();
+        let fd: f64 = cells[3].parse().unwrap();
+        assert_eq!(xs.len(), dim, "{row}");
+        for (a, b) in xs.iter().zip(&x) {
+            assert!((a - b).abs() <= 1e-14 * b.abs().max(1.0), "{}: documented {a}, computed {b:.15e}", p.cli_name());
+        }
+        assert!((fd - f).abs() <= 1e-14 * f.abs(), "{}: documented f {fd}, computed {f:.15e}", p.cli_name());
+        seen += 1;
+    }
+    assert_eq!(seen, 5);
+}
