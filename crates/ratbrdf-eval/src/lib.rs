@@ -26,11 +26,13 @@ mod math;
 pub mod model;
 pub mod pack;
 pub mod param;
+pub mod sampler;
 
 pub use basis::Basis;
 pub use format::FormatError;
 pub use model::{Channel, ChannelStats, DomainMap, Evaluator, Model, OutputUnit, Poly, Prefactor};
 pub use param::{Dirs, Parametrization};
+pub use sampler::{Sample, Sampler, SamplerSettings};
 
 use std::path::{Path, PathBuf};
 
