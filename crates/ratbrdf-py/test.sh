@@ -9,7 +9,7 @@ root="$(cd "$here/../.." && pwd)"
 venv="${RATBRDF_VENV:-$root/target/pyenv}"
 python3 -m venv "$venv"
 "$venv/bin/pip" install --quiet --upgrade pip
-"$venv/bin/pip" install --quiet "maturin>=1.5,<2" numpy pytest
+"$venv/bin/pip" install --quiet "maturin>=1.5,<2" numpy pytest "mitsuba>=3.5"
 cargo build --release --quiet --bin ratbrdf --manifest-path "$root/Cargo.toml"
 (cd "$here" && VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" maturin develop --release --quiet)
 RATBRDF_BIN="$root/target/release/ratbrdf" "$venv/bin/python" -m pytest -q -s "$here/tests"

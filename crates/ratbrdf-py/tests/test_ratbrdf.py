@@ -156,3 +156,16 @@ def test_sampler(fitted):
     assert ratio > 5
     with pytest.raises(ValueError):
         ratbrdf.Sampler(m, theta_i_bins=0)
+
+
+def test_pack_loading(fitted, tmp_path):
+    fitted.model.save(tmp_path / "tape.json")
+    (tmp_path / "scene.toml").write_text('[[material]]\nname = "tape"\nmodel = "tape.json"\n')
+    out = cli("pack", tmp_path / "scene.toml", "-o", tmp_path / "scene.rbpack")
+    assert out.returncode == 0, out.stderr
+    p = ratbrdf.Pack.load(tmp_path / "scene.rbpack")
+    assert p.names == ["tape"] and len(p) == 1
+    wi, wo = directions(100)
+    np.testing.assert_array_equal(p["tape"].eval(wi, wo), fitted.model.eval(wi, wo))
+    with pytest.raises(KeyError, match="no material 'road'"):
+        p["road"]
