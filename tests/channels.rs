@@ -85,3 +85,67 @@ fn separable_models_have_no_cross_terms() {
     }
     assert_eq!(r.verification.unwrap().outside, 0);
 }
+
+fn rgb_small() -> ratbrdf::data::Dataset {
+    ratbrdf::data::read_data(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rgb-small.dat")).unwrap()
+}
+
+/// Issue 12, item 4: degenerate settings are reported, not passed silently
+/// (29 RGB samples whose values never exceed 0.039; channel b has zeros).
+#[test]
+fn degenerate_tolerances_are_warned_about() {
+    let data = rgb_small();
+    // The default dt 0.5 is wider than the values' spread: a constant passes.
+    let r = fit(&data, &FitSettings::default(), &NoProgress).unwrap();
+    for c in &r.channels {
+        assert!(c.warnings.iter().any(|w| w.contains("even a constant passes")), "{}: {:?}", c.name, c.warnings);
+    }
+    // A relative tolerance at zero values gives zero-width segments: named, with the first sample's line.
+    let mut s = FitSettings { max_coeffs: 6, ..FitSettings::default() };
+    s.tolerance.dt = 0.1;
+    s.tolerance.kind = ratbrdf::ToleranceKind::Relative;
+    let r = fit(&data, &s, &NoProgress).unwrap();
+    let b = &r.channels[2].warnings;
+    assert!(
+        b.iter().any(
+            |w| w.starts_with("9 sample(s) have segments of zero width (first at") && w.contains("rgb-small.dat:5")
+        ),
+        "{b:?}"
+    );
+    assert!(r.channels[0].warnings.is_empty(), "{:?}", r.channels[0].warnings);
+    // Fewer samples than coefficients.
+    let mut s = FitSettings { mode: ratbrdf::SearchMode::Split(15, 15), ..FitSettings::default() };
+    s.tolerance.dt = 0.001;
+    let r = fit(&data, &s, &NoProgress).unwrap();
+    assert!(r.channels[0].warnings.iter().any(|w| w.contains("fewer than the smallest coefficient count tried (30)")));
+}
+
+/// Issue 12, item 5: with `partial`, the channels that fit make a verified
+/// model of their own; without it, none (all or nothing, as before).
+#[test]
+fn partial_models_keep_the_fitted_channels() {
+    let data = rgb_small();
+    let mut s = FitSettings { prefactor: Prefactor::None, max_coeffs: 12, ..FitSettings::default() };
+    s.tolerance.dt = 0.001;
+    let r = fit(&data, &s, &NoProgress).unwrap();
+    let fitted: Vec<&str> =
+        r.channels.iter().filter(|c| c.status == ratbrdf::ChannelStatus::Fitted).map(|c| c.name.as_str()).collect();
+    assert_eq!(fitted, ["r", "b"], "the fixture's g does not fit at dt 0.001 within 12 coefficients");
+    assert!(r.model.is_none());
+    s.partial = true;
+    let r = fit(&data, &s, &NoProgress).unwrap();
+    let m = r.model.expect("a partial model");
+    assert_eq!(m.channels.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(), ["r", "b"]);
+    assert_eq!(r.missing_channels, ["g"]);
+    let v = r.verification.unwrap();
+    assert_eq!(v.outside, 0);
+    assert_eq!(v.linf.len(), 2);
+    assert!(v.linf.iter().all(|&e| e <= 0.001));
+    // Each model channel is checked against its own column: b's model against b's values.
+    let ev = m.evaluator();
+    for i in 0..data.len() {
+        let x = data.to_param(m.parametrization);
+        let (p, q) = ev.parts_coords(1, x.xi(i));
+        assert!((p / q - data.yi(i, 2)).abs() <= 0.001 + 1e-12);
+    }
+}

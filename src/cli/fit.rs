@@ -109,6 +109,10 @@ pub struct FitArgs {
     /// Ignore intervals stored in the data file (#VS 1|2) and derive segments from --dt.
     #[arg(long)]
     ignore_file_intervals: bool,
+    /// When some channels fit and others do not, write the fitted channels
+    /// (exit 3) instead of no model (exit 1).
+    #[arg(long)]
+    partial: bool,
     /// No progress bar.
     #[arg(short, long)]
     quiet: bool,
@@ -156,6 +160,7 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
     s.tolerance.dt_max = a.dt_max;
     s.tolerance.positive = !a.no_positive;
     s.tolerance.use_file_intervals = !a.ignore_file_intervals;
+    s.partial = a.partial;
     s.selection.retro_half = a.retro_half;
     s.selection.min = a.min.clone();
     s.selection.max = a.max.clone();
@@ -212,12 +217,16 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
             a.output.iter().filter(|_| report.model.is_some()).map(|o| o.as_path()).collect();
         ratbrdf::io::write_last_or_remove(p, text.as_bytes(), &written)?;
     }
+    let partial = !report.missing_channels.is_empty();
+    if partial && report.model.is_some() {
+        eprintln!("partial model: channel(s) {} not fitted", report.missing_channels.join(", "));
+    }
     match (&report.model, &a.output) {
         (Some(_), Some(o)) => {
-            println!("model written to {}", o.display());
-            Ok(ExitCode::SUCCESS)
+            println!("{}model written to {}", if partial { "partial " } else { "" }, o.display());
+            Ok(ExitCode::from(if partial { 3 } else { 0 }))
         }
-        (Some(_), None) => Ok(ExitCode::SUCCESS),
+        (Some(_), None) => Ok(ExitCode::from(if partial { 3 } else { 0 })),
         (None, _) => {
             eprintln!("no verified fit: no model written");
             Ok(ExitCode::from(1))
@@ -234,6 +243,9 @@ fn print_report(r: &FitReport) {
         );
         for note in &c.notes {
             println!("  note: {note}");
+        }
+        for w in &c.warnings {
+            eprintln!("warning: channel {}: {w}", c.name);
         }
         for sz in &c.sizes {
             let count = |f: &dyn Fn(&ratbrdf::fit::SplitResult) -> bool| sz.splits.iter().filter(|s| f(s)).count();
@@ -274,7 +286,11 @@ fn print_report(r: &FitReport) {
         }
     }
     if let Some(v) = &r.verification {
-        let names: Vec<String> = r.channels.iter().map(|c| c.name.clone()).collect();
+        // The verified model's channels (a partial model has only the fitted ones).
+        let names: Vec<String> = match &r.model {
+            Some(m) => m.channels.iter().map(|c| c.name.clone()).collect(),
+            None => r.channels.iter().filter(|c| c.best.is_some()).map(|c| c.name.clone()).collect(),
+        };
         print_verification(v, &names);
     }
     println!("total {:.2} s", r.seconds);

@@ -72,6 +72,12 @@ pub struct ChannelReport {
     pub degree_caps: Vec<usize>,
     /// Notes for the user (e.g. why a cap was applied).
     pub notes: Vec<String>,
+    /// Degenerate settings this channel's data makes suspect (a tolerance
+    /// wider than the values' spread, zero-width relative segments, fewer
+    /// samples than coefficients); empty when none. The command line prints
+    /// them as `warning:` lines on standard error.
+    #[serde(default)]
+    pub warnings: Vec<String>,
     /// The chosen split, if any.
     pub best: Option<SplitResult>,
     /// Numerator coefficients of the chosen split (in the basis' term order).
@@ -102,9 +108,14 @@ pub struct FitReport {
     pub channels: Vec<ChannelReport>,
     /// Post-fit verification of the assembled model (absent without a model).
     pub verification: Option<Verification>,
-    /// The model (absent unless every channel was fitted and verified).
+    /// The model (absent unless every channel was fitted and verified, or,
+    /// with [`FitSettings::partial`](super::settings::FitSettings::partial),
+    /// at least one was: then it holds the fitted channels only).
     #[serde(skip)]
     pub model: Option<Model>,
+    /// Channels left out of a partial model (names), empty otherwise.
+    #[serde(default)]
+    pub missing_channels: Vec<String>,
     /// Wall time in seconds.
     pub seconds: f64,
 }

@@ -46,7 +46,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         ctx.channel = c;
         let ch = fit_channel(&ctx, data, &sel, c)?;
         channels.push(ch.report);
-        fitted.extend(ch.fitted);
+        fitted.extend(ch.fitted.map(|f| (c, f)));
         domain = Some(ch.domain);
     }
     let mut report = FitReport {
@@ -55,14 +55,96 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         channels,
         verification: None,
         model: None,
+        missing_channels: vec![],
         seconds: 0.0,
     };
+    let fitted_columns: Vec<usize> = fitted.iter().map(|(c, _)| *c).collect();
     if fitted.len() == sel.data.nout {
         let domain = domain.expect("at least one channel");
-        assemble_and_verify(&mut report, data, &sel, fitted, domain);
+        assemble_and_verify(&mut report, data, &sel, fitted.into_iter().map(|(_, f)| f).collect(), domain);
+    } else if settings.partial && !fitted.is_empty() {
+        // The fitted channels only, checked against their own columns.
+        report.missing_channels =
+            (0..sel.data.nout).filter(|c| !fitted_columns.contains(c)).map(|c| channel_name(data, c)).collect();
+        let sub = Selected { data: columns(&sel.data, &fitted_columns), original: sel.original.clone() };
+        let domain = domain.expect("at least one channel");
+        let fitted_channels: Vec<Fitted> = fitted.into_iter().map(|(_, f)| f).collect();
+        assemble_and_verify(&mut report, data, &sub, fitted_channels, domain);
+        for ch in &mut report.channels {
+            if report.model.is_some() && ch.status == ChannelStatus::Fitted {
+                ch.notes.push("in the partial model (--partial)".into());
+            }
+        }
     }
     report.seconds = start.elapsed().as_secs_f64();
     Ok(report)
+}
+
+/// `data` with only the output columns `cols` (values and intervals), in that order.
+fn columns(data: &Dataset, cols: &[usize]) -> Dataset {
+    let n = data.len();
+    let y = (0..n).flat_map(|i| cols.iter().map(move |&c| data.yi(i, c))).collect();
+    let bounds =
+        data.bounds.as_ref().map(|b| (0..n).flat_map(|i| cols.iter().map(move |&c| b[i * data.nout + c])).collect());
+    Dataset { nout: cols.len(), y, bounds, ..data.clone() }
+}
+
+/// What makes a channel's fit degenerate, as warnings: every segment
+/// sharing a value (so a constant fits: the tolerance exceeds the values'
+/// spread), zero-width segments (relative tolerance at zero values: the fit
+/// must pass exactly through them), and fewer samples than the smallest
+/// coefficient count tried.
+fn degenerate_warnings(
+    data: &Dataset,
+    sel: &Selected,
+    y: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    s: &FitSettings,
+) -> Vec<String> {
+    let mut w = vec![];
+    let n = lo.len();
+    if n == 0 {
+        return w;
+    }
+    let (max_lo, min_hi) = (lo.iter().copied().fold(f64::MIN, f64::max), hi.iter().copied().fold(f64::MAX, f64::min));
+    let from_file = data.bounds.is_some() && s.tolerance.use_file_intervals;
+    let min_dt_search = matches!(s.mode, SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _));
+    if max_lo <= min_hi && !min_dt_search {
+        let (ymin, ymax) = y.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        w.push(format!(
+            "the values span {ymin:.4e} to {ymax:.4e} and every segment contains {max_lo:.4e}: the {} are wider \
+             than the spread of the values, so even a constant passes and the fit says little about the data's \
+             shape (pick a smaller --dt)",
+            if from_file { "file's intervals" } else { "tolerance's segments" }
+        ));
+    }
+    let zero: Vec<usize> = (0..n).filter(|&i| !(hi[i] > lo[i])).collect();
+    if !zero.is_empty() && !from_file {
+        let first = crate::data::sample_location(data, sel.original[zero[0]]);
+        w.push(format!(
+            "{} sample(s) have segments of zero width (first at {first}){}: a fit must pass exactly through them, \
+             which rational functions rarely can; use an absolute tolerance or --dt-max",
+            zero.len(),
+            if s.tolerance.kind == super::settings::ToleranceKind::Relative {
+                ", as a relative tolerance gives at value 0"
+            } else {
+                ""
+            }
+        ));
+    }
+    let smallest = match s.mode {
+        SearchMode::MinCoeffs => s.min_coeffs.max(2),
+        SearchMode::Fixed(k) | SearchMode::MinDt(k) => k,
+        SearchMode::Split(a, b) | SearchMode::MinDtSplit(a, b) => a + b,
+    };
+    if n < smallest {
+        w.push(format!(
+            "the selection keeps {n} sample(s), fewer than the smallest coefficient count tried ({smallest}): \
+             the data do not determine the fit"
+        ));
+    }
+    w
 }
 
 /// Settings that only some data support.
@@ -135,6 +217,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         ));
     }
     let mut prep = prepare_channel(sel, c, s, &mut notes);
+    let warnings = degenerate_warnings(data, sel, &prep.y, &prep.lo, &prep.hi, s);
     let searched = match s.mode {
         SearchMode::Split(np, nq) => {
             let k = prep.indices.len();
@@ -192,6 +275,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         samples: prep.len(),
         degree_caps: prep.caps.clone(),
         notes,
+        warnings,
         best,
         p_coeffs,
         q_coeffs,

@@ -218,6 +218,11 @@ pub struct FitSettings {
     pub selection: Selection,
     /// Search mode. Default: minimal coefficient count.
     pub mode: SearchMode,
+    /// When some channels fit and others do not, return a model of the
+    /// fitted channels (verified like a full one) instead of none; the
+    /// report lists the missing ones. Default: false (all or nothing).
+    #[serde(default)]
+    pub partial: bool,
     /// Smallest `N = np + nq` tried. Default: 2.
     pub min_coeffs: usize,
     /// Largest `N` tried. Default: 100.
@@ -244,6 +249,7 @@ impl Default for FitSettings {
             tolerance: Tolerance::default(),
             selection: Selection::default(),
             mode: SearchMode::MinCoeffs,
+            partial: false,
             min_coeffs: 2,
             max_coeffs: 100,
             dt_precision: 0.01,
