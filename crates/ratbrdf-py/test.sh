@@ -8,7 +8,7 @@ here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 venv="${RATBRDF_VENV:-$root/target/pyenv}"
 python3 -m venv "$venv"
-"$venv/bin/pip" install --quiet --upgrade pip
+
 "$venv/bin/pip" install --quiet "maturin>=1.5,<2" numpy pytest "mitsuba>=3.5"
 cargo build --release --quiet --bin ratbrdf --manifest-path "$root/Cargo.toml"
 (cd "$here" && VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" maturin develop --release --quiet)
