@@ -52,6 +52,20 @@ fn rows<'a, const K: usize>(
     })
 }
 
+/// Two `(n, 3)` / `(n, K)` arrays of the same row count as rows (see [`rows`]).
+#[allow(clippy::type_complexity)]
+fn paired<'a, const K: usize>(
+    a: &'a PyReadonlyArray2<'_, f64>,
+    b: &'a PyReadonlyArray2<'_, f64>,
+    names: (&str, &str),
+) -> PyResult<(std::borrow::Cow<'a, [[f64; 3]]>, std::borrow::Cow<'a, [[f64; K]]>)> {
+    let (x, y) = (rows::<3>(a, names.0)?, rows::<K>(b, names.1)?);
+    if x.len() != y.len() {
+        return Err(value_err(format!("{} has {} rows but {} has {}", names.0, x.len(), names.1, y.len())));
+    }
+    Ok((x, y))
+}
+
 // ---------------------------------------------------------------- data
 
 /// Samples of a data file: `x` (n, dim) in the parametrization `param`,
@@ -142,10 +156,7 @@ impl Model {
         cos: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let ch = self.channel(channel)?;
-        let (a, b) = (rows::<3>(&wi, "wi")?, rows::<3>(&wo, "wo")?);
-        if a.len() != b.len() {
-            return Err(value_err(format!("wi has {} rows but wo has {}", a.len(), b.len())));
-        }
+        let (a, b) = paired::<3>(&wi, &wo, ("wi", "wo"))?;
         let mut out = vec![0.0; a.len()];
         let (a, b, m) = (&*a, &*b, &self.inner);
         let out = py.allow_threads(|| {
@@ -247,10 +258,7 @@ impl Model {
         wi: PyReadonlyArray2<'py, f64>,
         wo: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let (a, b) = (rows::<3>(&wi, "wi")?, rows::<3>(&wo, "wo")?);
-        if a.len() != b.len() {
-            return Err(value_err(format!("wi has {} rows but wo has {}", a.len(), b.len())));
-        }
+        let (a, b) = paired::<3>(&wi, &wo, ("wi", "wo"))?;
         let nc = self.inner.channels.len();
         let mut out = vec![0.0; a.len() * nc];
         let (a, b, m) = (&*a, &*b, &self.inner);
@@ -369,10 +377,7 @@ impl Sampler {
         wi: PyReadonlyArray2<'py, f64>,
         u: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-        let (a, b) = (rows::<3>(&wi, "wi")?, rows::<2>(&u, "u")?);
-        if a.len() != b.len() {
-            return Err(value_err(format!("wi has {} rows but u has {}", a.len(), b.len())));
-        }
+        let (a, b) = paired::<2>(&wi, &u, ("wi", "u"))?;
         let (a, b, s) = (&*a, &*b, &self.inner);
         let (wo, pdf, weight) = py.allow_threads(|| {
             let n = a.len();
@@ -405,10 +410,7 @@ impl Sampler {
         wi: PyReadonlyArray2<'py, f64>,
         wo: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (a, b) = (rows::<3>(&wi, "wi")?, rows::<3>(&wo, "wo")?);
-        if a.len() != b.len() {
-            return Err(value_err(format!("wi has {} rows but wo has {}", a.len(), b.len())));
-        }
+        let (a, b) = paired::<3>(&wi, &wo, ("wi", "wo"))?;
         let (a, b, s) = (&*a, &*b, &self.inner);
         let out: Vec<f64> = py.allow_threads(|| a.iter().zip(b).map(|(x, y)| s.pdf(*x, *y)).collect());
         Ok(PyArray1::from_vec(py, out))
