@@ -89,8 +89,13 @@ pub fn write_atomic(path: &Path, body: impl FnOnce(&mut dyn Write) -> std::io::R
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let tmp =
-        tempfile::Builder::new().prefix(".ratbrdf-").suffix(".tmp").tempfile_in(dir).map_err(|e| Error::io(path, e))?;
+    sweep_stale_temp_files(dir);
+    let tmp = tempfile::Builder::new()
+        .prefix(&temp_prefix(std::process::id()))
+        .suffix(TEMP_SUFFIX)
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(path, e))?;
+    let _pending = Pending::register(tmp.path());
     {
         let mut w = BufWriter::new(tmp.as_file());
         body(&mut w).map_err(|e| Error::io(path, e))?;
@@ -105,6 +110,106 @@ pub fn write_atomic(path: &Path, body: impl FnOnce(&mut dyn Write) -> std::io::R
     }
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+/// Suffix of [`write_atomic`]'s temporary files.
+const TEMP_SUFFIX: &str = ".tmp";
+
+/// Prefix of the temporary files process `pid` writes:
+/// `.ratbrdf-<host>-<pid>-` then random characters. The host and pid let a
+/// later run tell a file left by a killed writer (`kill -9`, power loss)
+/// from one a live writer is still filling, also in a directory that several
+/// machines share (cluster jobs).
+fn temp_prefix(pid: u32) -> String {
+    format!(".ratbrdf-{}-{pid}-", host_name())
+}
+
+/// This machine's name as it may appear in a file name (`_` for anything but
+/// ASCII letters, digits and `.`; `host` when unknown).
+fn host_name() -> String {
+    let raw = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_default();
+    let name: String =
+        raw.trim().chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '_' }).take(64).collect();
+    if name.is_empty() {
+        "host".into()
+    } else {
+        name
+    }
+}
+
+/// Whether process `pid` is alive on this machine: `Some` only where the
+/// answer is known (Linux's `/proc`), so elsewhere nothing is swept.
+fn process_alive(pid: u32) -> Option<bool> {
+    let proc_root = Path::new("/proc/self");
+    if !proc_root.exists() {
+        return None;
+    }
+    Some(Path::new("/proc").join(pid.to_string()).exists())
+}
+
+/// Removes, from `dir`, temporary files that [`write_atomic`] left when its
+/// process was killed before it could clean up: those named for this host
+/// and a process that no longer runs. Files of live processes, of other
+/// hosts, or of unknown form are left alone; errors are ignored (the sweep
+/// is tidying, not part of the write).
+pub fn sweep_stale_temp_files(dir: &Path) {
+    let Some(true) = process_alive(std::process::id()) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let ours = format!(".ratbrdf-{}-", host_name());
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Some(rest) = name.strip_prefix(&ours).filter(|_| name.ends_with(TEMP_SUFFIX)) else { continue };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
+        if process_alive(pid) == Some(false) && e.file_type().is_ok_and(|t| t.is_file()) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// Temporary files being written now, so that an interrupt (Ctrl-C, SIGTERM)
+/// can remove them before the process exits ([`remove_pending_temp_files`]).
+static PENDING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Registration of one temporary file in [`PENDING`] for its lifetime.
+struct Pending(PathBuf);
+
+impl Pending {
+    fn register(p: &Path) -> Pending {
+        if let Ok(mut v) = PENDING.lock() {
+            v.push(p.to_path_buf());
+        }
+        Pending(p.to_path_buf())
+    }
+}
+
+impl Drop for Pending {
+    fn drop(&mut self) {
+        if let Ok(mut v) = PENDING.lock() {
+            v.retain(|q| q != &self.0);
+        }
+    }
+}
+
+/// Removes the temporary files of writes in progress. For a signal handler
+/// that is about to end the process (the CLI's Ctrl-C and SIGTERM handler):
+/// the targets stay as they were, and no `.ratbrdf-*.tmp` is left behind.
+pub fn remove_pending_temp_files() {
+    remove_pending(|_| true)
+}
+
+/// Removes the pending temporary files that `which` selects.
+fn remove_pending(which: impl Fn(&Path) -> bool) {
+    let paths = match PENDING.lock() {
+        Ok(v) => v.clone(),
+        Err(p) => p.into_inner().clone(),
+    };
+    for p in paths.iter().filter(|p| which(p)) {
+        let _ = std::fs::remove_file(p);
+    }
 }
 
 /// Writes bytes atomically.
@@ -192,5 +297,52 @@ mod tests {
         assert!(e.contains("not a regular file"), "{e}");
         let left: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left.len(), 2, "no temporary left behind: {left:?}");
+    }
+
+    /// Issue 13, item 8: a writer killed with `kill -9` leaves its temporary
+    /// file; the next write into that directory removes it, but never the
+    /// file of a live writer, of another host, or a file of another form.
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn stale_temporaries_of_dead_writers_are_swept() {
+        let d = tempfile::tempdir().unwrap();
+        // A pid that is certainly dead: a child that has been waited for.
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let stale = d.path().join(format!("{}abc123{TEMP_SUFFIX}", temp_prefix(dead)));
+        let live = d.path().join(format!("{}def456{TEMP_SUFFIX}", temp_prefix(std::process::id())));
+        let other_host = d.path().join(format!(".ratbrdf-elsewhere-{dead}-x{TEMP_SUFFIX}"));
+        let user = d.path().join(format!(".ratbrdf-{}-notes.txt", host_name()));
+        for p in [&stale, &live, &other_host, &user] {
+            std::fs::write(p, "partial").unwrap();
+        }
+        write_bytes_atomic(&d.path().join("m.json"), b"{}").unwrap();
+        assert!(!stale.exists(), "a dead writer's temporary is removed");
+        assert!(live.exists() && other_host.exists() && user.exists());
+        assert_eq!(std::fs::read_to_string(d.path().join("m.json")).unwrap(), "{}");
+    }
+
+    /// An interrupt's cleanup removes the temporary files of writes in
+    /// progress, and only those.
+    #[test]
+    fn pending_temporaries_are_removed_on_request() {
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("big.json");
+        let seen = std::sync::Mutex::new(None);
+        write_atomic(&out, |w| {
+            let tmp: Vec<PathBuf> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().path()).collect();
+            assert_eq!(tmp.len(), 1, "{tmp:?}");
+            assert!(PENDING.lock().unwrap().contains(&tmp[0]));
+            // What the signal handler does mid-write (limited to this
+            // test's folder: other tests write in parallel).
+            remove_pending(|p| p.starts_with(d.path()));
+            *seen.lock().unwrap() = Some(tmp[0].clone());
+            w.write_all(b"x")
+        })
+        .unwrap_err();
+        let tmp = seen.into_inner().unwrap().unwrap();
+        assert!(!tmp.exists() && !out.exists(), "neither the temporary nor a target is left");
+        assert!(!PENDING.lock().unwrap().contains(&tmp), "deregistered");
     }
 }

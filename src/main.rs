@@ -39,6 +39,16 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
+    // Ctrl-C, SIGTERM (a scheduler's cancel) and SIGHUP end the run as the
+    // shell would (exit 130), after removing the temporary files of any
+    // write in progress: a target is either complete or untouched, and no
+    // `.ratbrdf-*.tmp` is left beside it. (`kill -9` cannot be caught: the
+    // next write into that folder sweeps what it left, `ratbrdf::io`.)
+    let _ = ctrlc::set_handler(|| {
+        ratbrdf::io::remove_pending_temp_files();
+        eprintln!("interrupted: no output written");
+        std::process::exit(130);
+    });
     let cli = Cli::parse();
     let result = match cli.cmd {
         Some(Cmd::Fit(a)) => run_fit(&a),

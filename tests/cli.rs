@@ -289,3 +289,28 @@ fn eval_rebuilds_the_fitted_segments_from_the_model() {
     let ev = bin().arg("eval").arg(&m).arg(&data).args(["--dt", "0.5"]).output().unwrap();
     assert_eq!(ev.status.code(), Some(1));
 }
+
+/// Issue 13, item 14: `eval` warns when the data lie outside the model's
+/// domain box (the model extrapolates there) or carry another unit than the
+/// model's output; data inside the box and in its unit give no warning.
+#[test]
+fn eval_warns_about_data_outside_the_box_or_in_another_unit() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let m = d.path().join("m.json");
+    let out = fit_to(&data, &m, &["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let ok = bin().arg("eval").arg(&m).arg(&data).output().unwrap();
+    let err = String::from_utf8_lossy(&ok.stderr);
+    assert!(!err.contains("warning"), "no warning on the fitted data: {err}");
+    // The same samples plus 6 at a steeper incidence, in the cosine-weighted unit.
+    let mut other = small_data().replacen("#VS 0\n", "#VS 0\n#PARAM_OUT INV_STERADIAN_COSINE_FACTOR\n", 1);
+    for k in 0..6 {
+        other += &format!("1.3 0.2 {} 1.0\n", 0.1 * k as f64);
+    }
+    let other = write(d.path(), "o.dat", &other);
+    let ev = bin().arg("eval").arg(&m).arg(&other).args(["--dt", "10"]).output().unwrap();
+    let err = String::from_utf8_lossy(&ev.stderr);
+    assert!(err.contains("6 of 222 samples lie outside the model's domain box"), "{err}");
+    assert!(err.contains("#PARAM_OUT INV_STERADIAN_COSINE_FACTOR") && err.contains("mixes"), "{err}");
+}

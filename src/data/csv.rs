@@ -6,7 +6,9 @@
 //! `tl, tvl_cos_a, tvl_sin_a` (light-view), `tl, tb_cos_pb, tb_sin_pb` (back),
 //! `theta_h, theta_d, phi_d` (Rusinkiewicz), `lx, ly, lz, vx, vy, vz`
 //! (Cartesian). Outputs are `y0 .. y{n-1}`; explicit intervals, when present,
-//! are `lo0, hi0, lo1, hi1, ..`. Names are matched case-insensitively, may
+//! are `lo0, hi0, lo1, hi1, ..`. Three outputs are the colour channels
+//! `r, g, b` (the names fits give them), with intervals `lo_r, hi_r, ..`;
+//! reading accepts either naming. Names are matched case-insensitively, may
 //! come in any order and may be wrapped in double quotes; an unknown or
 //! repeated column is an error. Writing uses the order inputs, outputs,
 //! intervals. Blank lines are skipped, CRLF line ends accepted; errors name
@@ -23,17 +25,35 @@ pub fn csv_input_names(p: Parametrization) -> Vec<String> {
     p.coord_names().iter().map(|n| n.replace(' ', "_")).collect()
 }
 
+/// The colour channels' names, in order (a three-output file is RGB).
+const RGB: [&str; 3] = ["r", "g", "b"];
+
+/// CSV name of output `c` of `nout`: `r, g, b` for three outputs, else `y<c>`.
+fn output_name(nout: usize, c: usize) -> String {
+    if nout == RGB.len() {
+        RGB[c].to_string()
+    } else {
+        format!("y{c}")
+    }
+}
+
 /// CSV header of a dataset's columns, in write order.
 pub fn csv_columns(param: Parametrization, nout: usize, bounds: bool) -> Vec<String> {
     let mut c = csv_input_names(param);
-    c.extend((0..nout).map(|i| format!("y{i}")));
+    c.extend((0..nout).map(|i| output_name(nout, i)));
     if bounds {
         for i in 0..nout {
-            c.push(format!("lo{i}"));
-            c.push(format!("hi{i}"));
+            let sep = if nout == RGB.len() { "_" } else { "" };
+            c.push(format!("lo{sep}{}", output_name(nout, i).trim_start_matches('y')));
+            c.push(format!("hi{sep}{}", output_name(nout, i).trim_start_matches('y')));
         }
     }
     c
+}
+
+/// Output index of a colour channel's column name (`r`, `lo_r`, ..).
+fn rgb(name: &str, prefix: &str) -> Option<usize> {
+    RGB.iter().position(|c| name.strip_prefix(prefix) == Some(c))
 }
 
 /// Where a CSV column goes.
@@ -93,18 +113,24 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Dataset> {
     for n in &names {
         let col = if let Some(j) = xin.iter().position(|c| c == n) {
             Col::X(j)
-        } else if let Some(c) = numbered(n, "y") {
+        } else if let Some(c) = numbered(n, "y").or_else(|| rgb(n, "")) {
             Col::Y(c)
-        } else if let Some(c) = numbered(n, "lo") {
+        } else if let Some(c) = numbered(n, "lo").or_else(|| rgb(n, "lo_")) {
             Col::Lo(c)
-        } else if let Some(c) = numbered(n, "hi") {
+        } else if let Some(c) = numbered(n, "hi").or_else(|| rgb(n, "hi_")) {
             Col::Hi(c)
         } else {
             return Err(perr(
                 hline,
-                format!("unknown column '{n}' (expected {}, y0 .. y<n-1>, optionally lo<c>/hi<c>)", xin.join(", ")),
+                format!(
+                    "unknown column '{n}' (expected {}, y0 .. y<n-1> or r, g, b, optionally lo<c>/hi<c> or lo_r/hi_r ..)",
+                    xin.join(", ")
+                ),
             ));
         };
+        if let Some(j) = cols.iter().position(|&c| c == col) {
+            return Err(perr(hline, format!("columns '{}' and '{n}' name the same output", names[j])));
+        }
         cols.push(col);
     }
     let nout = cols.iter().filter(|c| matches!(c, Col::Y(_))).count();
@@ -239,5 +265,23 @@ mod tests {
         assert_eq!(e("tl,tv_cos_dphi,tv_sin_dphi,y0\n"), "t.csv: no samples in the file");
         assert_eq!(e("tl,tv_cos_dphi,tv_sin_dphi,y0,lo0,hi0\n0,0,0,1,2,1\n"), "t.csv:2: lo0 = 2 above hi0 = 1");
         assert!(e("tl,tv_cos_dphi,tv_sin_dphi,y0\n0,0,inf,1\n").contains("not finite"));
+        assert!(e("tl,tv_cos_dphi,tv_sin_dphi,y0,r,g\n").contains("columns 'y0' and 'r' name the same output"));
+    }
+
+    #[test]
+    fn csv_three_outputs_are_rgb_both_ways() {
+        let d =
+            parse("tl,tv_cos_dphi,tv_sin_dphi,b,r,g,lo_r,hi_r,lo_g,hi_g,lo_b,hi_b\n0,0,0,3,1,2,0,1,1,2,2,3\n").unwrap();
+        assert_eq!(d.y, vec![1.0, 2.0, 3.0]);
+        assert_eq!(d.bounds.as_deref().unwrap(), &[[0.0, 1.0], [1.0, 2.0], [2.0, 3.0]]);
+        let mut out = vec![];
+        write_csv(&d, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(text.starts_with("tl,tv_cos_dphi,tv_sin_dphi,r,g,b,lo_r,hi_r,lo_g,hi_g,lo_b,hi_b\n"), "{text}");
+        let back = parse(&text).unwrap();
+        assert_eq!((back.y, back.bounds), (d.y, d.bounds));
+        // Other output counts keep the numbered names.
+        assert!(csv_columns(Parametrization::Native, 2, true)
+            .ends_with(&["y0", "y1", "lo0", "hi0", "lo1", "hi1"].map(String::from)));
     }
 }
