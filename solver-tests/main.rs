@@ -12,6 +12,7 @@ use common::*;
 use ratbrdf::data::parse_alta;
 use ratbrdf::eval::basis::{max_degrees, multi_indices, Tables, MAX_DEGREE};
 use ratbrdf::eval::{DomainMap, Poly};
+use ratbrdf::fit::poles::Positivity;
 use ratbrdf::fit::SplitStatus;
 use ratbrdf::{
     fit, Basis, ChannelStatus, DegreeCaps, Error, NoProgress, Objective, Parametrization, SearchMode, SizeVerdict,
@@ -462,25 +463,15 @@ fn three_incidences() -> ratbrdf::data::Dataset {
 /// they share only the coordinates 0, +-0.5 and +-1).
 fn assert_pole_free_41(rep: &ratbrdf::FitReport) {
     let m = rep.model.as_ref().unwrap();
-    let ev = m.evaluator();
-    let k = 41;
     let (mut qmin, mut at, mut negative) = (f64::INFINITY, [0.0; 3], 0);
-    let mut xg = [0.0; 3];
-    for a in 0..k {
-        for b in 0..k {
-            for c in 0..k {
-                let u = [a, b, c].map(|i| -1.0 + 2.0 * i as f64 / (k - 1) as f64);
-                m.domain.from_unit(&u, &mut xg);
-                let (_, q) = ev.parts_unit(0, &xg);
-                if q <= 0.0 || q.is_nan() {
-                    negative += 1;
-                }
-                if q < qmin {
-                    (qmin, at) = (q, u);
-                }
-            }
+    on_grid_41(m, |u, _, q| {
+        if q <= 0.0 || q.is_nan() {
+            negative += 1;
         }
-    }
+        if q < qmin {
+            (qmin, at) = (q, u);
+        }
+    });
     let ch = &m.channels[0];
     let rel = qmin / ch.q.abs_sum();
     assert!(
@@ -715,4 +706,78 @@ fn bad_settings_are_errors() {
         Err(Error::Settings(m)) => assert!(m.contains("max-coeffs"), "{m}"),
         other => panic!("expected a settings error, got {:?}", other.map(|r| summary(&r))),
     }
+}
+
+// ---------------------------------------------------------------------------
+// Non-negativity between the samples (issue 12, item 1)
+// ---------------------------------------------------------------------------
+
+/// Smallest `f` of channel 0 on a uniform 41^3 grid over the domain box
+/// (independent of the engine's Chebyshev-Lobatto grids), and where.
+fn min_f_41(m: &ratbrdf::eval::Model) -> (f64, [f64; 3]) {
+    let (mut fmin, mut at) = (f64::INFINITY, [0.0; 3]);
+    on_grid_41(m, |u, p, q| {
+        if p / q < fmin {
+            (fmin, at) = (p / q, u);
+        }
+    });
+    (fmin, at)
+}
+
+/// Calls `visit(u, c P, Q)` of channel 0 at every point `u` of a uniform
+/// 41^3 grid over the model's (3-D) domain box.
+fn on_grid_41(m: &ratbrdf::eval::Model, mut visit: impl FnMut([f64; 3], f64, f64)) {
+    let ev = m.evaluator();
+    let k = 41;
+    let mut xg = [0.0; 3];
+    for a in 0..k {
+        for b in 0..k {
+            for c in 0..k {
+                let u = [a, b, c].map(|i| -1.0 + 2.0 * i as f64 / (k - 1) as f64);
+                m.domain.from_unit(&u, &mut xg);
+                let (p, q) = ev.parts_unit(0, &xg);
+                visit(u, p, q);
+            }
+        }
+    }
+}
+
+/// The committed reference model's settings (bundled file, retro half,
+/// back, dt 1.5, split 17/31): without the non-negativity proof
+/// (`nonneg_proof = false`, the method before 2026-12-17) the verified fit
+/// has `P < 0` inside the box (the old reference model evaluated to
+/// `-5e-18` at a sample just above grazing), and its certificate names the
+/// point; with the proof (the default) the fit is verified with `P >= 0`
+/// proven, and `f >= 0` at every point of an independent 41^3 grid.
+#[test]
+fn fits_are_non_negative_between_the_samples() {
+    let (data, mut s) = default_job();
+    s.mode = SearchMode::Split(17, 31);
+    s.qp.nonneg_proof = false;
+    let old = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&old);
+    let v = old.verification.as_ref().unwrap();
+    let m = old.model.as_ref().unwrap();
+    assert!(!m.meta.iter().any(|(k, _)| k == "nonneg"), "no promise without the proof");
+    match &v.nonnegativity[0] {
+        Positivity::Witness { at, q_rel } => {
+            assert!(*q_rel < 0.0, "a point with P < 0: {q_rel:e}");
+            // f itself is negative there (the prefactor is positive inside the box).
+            let mut x = [0.0; 3];
+            m.domain.from_unit(&at[0], &mut x);
+            let (p, q) = m.evaluator().parts_unit(0, &x);
+            assert!(p / q < 0.0 && q > 0.0, "f = {:e} at u = {:?}", p / q, at[0]);
+        }
+        other => panic!("without the proof this fit was expected to dip below 0: {other:?}"),
+    }
+
+    s.qp.nonneg_proof = true;
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let v = rep.verification.as_ref().unwrap();
+    assert!(v.nonnegativity.iter().all(|p| p.is_proven()), "{}", summary(&rep));
+    let m = rep.model.as_ref().unwrap();
+    assert!(m.meta.iter().any(|(k, v)| k == "nonneg" && v == "proven"));
+    let (fmin, at) = min_f_41(m);
+    assert!(fmin >= 0.0, "f = {fmin:e} at u = {at:?}");
 }

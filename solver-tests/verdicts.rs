@@ -64,7 +64,14 @@ fn verdict(s: SplitStatus) -> &'static str {
 
 /// Re-runs the fixture's sizes for which `pick` holds and returns every
 /// certified verdict that changed.
-fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
+///
+/// The fixture was recorded without the non-negativity proof (`P >= 0` on
+/// the box, 2026-12-17), so `nonneg_proof = false` replays the recorded
+/// problem and every certified verdict must match. With `true` the problem
+/// has more rows: a recorded feasible split may turn infeasible or
+/// undecided, but a split certified infeasible must never turn feasible (a
+/// fit meeting more constraints would meet the recorded ones).
+fn replay(pick: impl Fn(&str, &str, usize) -> bool, nonneg_proof: bool) -> (usize, Vec<String>) {
     let mut checked = 0;
     let mut changed = vec![];
     let unproven = unproven();
@@ -87,6 +94,7 @@ fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
         // Verdicts come from the min-norm loop under either objective; the
         // L2 objective only polishes feasible fits afterwards (not needed here).
         s.qp.objective = ratbrdf::Objective::MinNorm;
+        s.qp.nonneg_proof = nonneg_proof;
         let rep = fit(&data, &s, &NoProgress).unwrap();
         let got: BTreeMap<usize, &str> =
             rep.channels[0].sizes[0].splits.iter().map(|r| (r.np, verdict(r.status))).collect();
@@ -97,7 +105,8 @@ fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
             let excused = *w == "infeasible"
                 && g == "undecided"
                 && unproven.iter().any(|u| (&u.0, &u.1, u.2, u.3) == (&name, &dt, n, *np));
-            if w != "undecided" && g != w && !excused {
+            let broken = if nonneg_proof { *w == "infeasible" && g == "feasible" } else { w != "undecided" && g != w };
+            if broken && !excused {
                 changed.push(format!("{name} dt {dt} N {n} np {np}: recorded {w}, now {g}"));
             }
         }
@@ -113,12 +122,15 @@ fn replay(pick: impl Fn(&str, &str, usize) -> bool) -> (usize, Vec<String>) {
 /// The sparse yellow file (bundled) and the cheap dense cases, every time.
 #[test]
 fn certified_verdicts_are_kept() {
-    let (checked, changed) = replay(|name, dt, n| {
-        name == "retro-3M-jaune"
-            || dt == "0.5"
-            || (dt == "1.0" && n == 24)
-            || (name == "retro-gray-tape-dense" && n <= 48)
-    });
+    let (checked, changed) = replay(
+        |name, dt, n| {
+            name == "retro-3M-jaune"
+                || dt == "0.5"
+                || (dt == "1.0" && n == 24)
+                || (name == "retro-gray-tape-dense" && n <= 48)
+        },
+        false,
+    );
     assert!(checked >= 6 * 45, "checked only {checked} splits");
     assert!(changed.is_empty(), "certified verdicts changed:\n{}", changed.join("\n"));
 }
@@ -129,8 +141,20 @@ fn certified_verdicts_are_kept() {
 #[test]
 #[ignore]
 fn certified_verdicts_are_kept_dense() {
-    let (_, changed) = replay(|name, dt, n| {
-        name != "retro-3M-jaune" && dt == "1.0" && n >= 48 && !(name == "retro-gray-tape-dense" && n == 48)
-    });
+    let (_, changed) = replay(
+        |name, dt, n| {
+            name != "retro-3M-jaune" && dt == "1.0" && n >= 48 && !(name == "retro-gray-tape-dense" && n == 48)
+        },
+        false,
+    );
     assert!(changed.is_empty(), "certified verdicts changed:\n{}", changed.join("\n"));
+}
+
+/// With the non-negativity proof on (the default), no split of the bundled
+/// file that the fixture certifies infeasible becomes feasible.
+#[test]
+fn nonneg_proof_keeps_infeasible_splits_infeasible() {
+    let (checked, changed) = replay(|name, _, _| name == "retro-3M-jaune", true);
+    assert!(checked >= 3 * 45, "checked only {checked} splits");
+    assert!(changed.is_empty(), "splits certified infeasible became feasible:\n{}", changed.join("\n"));
 }

@@ -125,12 +125,13 @@ fn degenerate_tolerances_are_warned_about() {
 #[test]
 fn partial_models_keep_the_fitted_channels() {
     let data = rgb_small();
-    let mut s = FitSettings { prefactor: Prefactor::None, max_coeffs: 12, ..FitSettings::default() };
+    // (r needs 13 coefficients with f >= 0 proven on the box, 12 without.)
+    let mut s = FitSettings { prefactor: Prefactor::None, max_coeffs: 14, ..FitSettings::default() };
     s.tolerance.dt = 0.001;
     let r = fit(&data, &s, &NoProgress).unwrap();
     let fitted: Vec<&str> =
         r.channels.iter().filter(|c| c.status == ratbrdf::ChannelStatus::Fitted).map(|c| c.name.as_str()).collect();
-    assert_eq!(fitted, ["r", "b"], "the fixture's g does not fit at dt 0.001 within 12 coefficients");
+    assert_eq!(fitted, ["r", "b"], "the fixture's g does not fit at dt 0.001 within 14 coefficients");
     assert!(r.model.is_none());
     s.partial = true;
     let r = fit(&data, &s, &NoProgress).unwrap();

@@ -84,6 +84,9 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     let segs: Vec<(Vec<f64>, Vec<f64>)> =
         (0..sel.data.nout).map(|c| ratbrdf::fit::segments(&sel.data, c, &s, s.tolerance.dt)).collect();
     let v = ratbrdf::fit::verify(&model, &sel.data, &segs, s.qp.verify_grid);
+    for w in ratbrdf::fit::data_warnings(&model, &sel.data) {
+        eprintln!("warning: {}: {w}", a.data.display());
+    }
     if let Some(o) = &a.values {
         let values = ratbrdf::fit::model_values(&model, &data);
         ratbrdf::data::alta::write_alta(&values, o)?;
@@ -96,13 +99,18 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     }
     // Exit 1 when the check fails (README, exit codes): scripts must not
     // take a model that leaves samples outside or has an unproven Q > 0.
-    let proven = v.positivity.iter().all(|p| p.is_proven());
-    if v.outside > 0 || !proven {
+    // A model fitted with the non-negativity proof (meta `nonneg` =
+    // "proven") promises f >= 0 on its box: P >= 0 must be proven too.
+    let nonneg = meta("nonneg").as_deref() == Some("proven");
+    if !v.passes(nonneg) {
+        let proven = v.positivity.iter().all(|p| p.is_proven());
+        let sign = !nonneg || v.nonnegativity.iter().all(|p| p.is_proven());
         eprintln!(
-            "check failed: {} of {} samples outside their segments{}",
+            "check failed: {} of {} samples outside their segments{}{}",
             v.outside,
             v.samples,
-            if proven { "" } else { "; Q > 0 not proven on the box" }
+            if proven { "" } else { "; Q > 0 not proven on the box" },
+            if sign { "" } else { "; P >= 0 (f >= 0) not proven on the box" }
         );
         return Ok(ExitCode::from(1));
     }

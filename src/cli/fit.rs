@@ -31,9 +31,14 @@ pub struct FitArgs {
     /// Clamp segment lower ends at 0 (the default; kept for explicitness).
     #[arg(long, conflicts_with = "no_positive")]
     positive: bool,
-    /// Do not clamp segment lower ends at 0.
+    /// Do not clamp segment lower ends at 0, and do not require f >= 0 between the samples
+    /// (for data that are not BRDF values).
     #[arg(long)]
     no_positive: bool,
+    /// Clamp lower ends at 0 but do not require the numerator P >= 0 proven on the whole box
+    /// (so f may dip below 0 between samples): the method before the proof, to measure its cost.
+    #[arg(long)]
+    no_nonneg_proof: bool,
     /// Keep only the retroreflection half (tv cos dphi >= 0 in the file's coordinates).
     #[arg(long)]
     retro_half: bool,
@@ -159,6 +164,7 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
     s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
     s.tolerance.dt_max = a.dt_max;
     s.tolerance.positive = !a.no_positive;
+    s.qp.nonneg_proof = !a.no_nonneg_proof;
     s.tolerance.use_file_intervals = !a.ignore_file_intervals;
     s.partial = a.partial;
     s.selection.retro_half = a.retro_half;
@@ -238,14 +244,25 @@ fn print_report(r: &FitReport) {
     println!("data: {}", r.source);
     for c in &r.channels {
         println!(
-            "channel {}: {:?} ({} samples, degree caps {:?}, dt {:.4}, {} QPs, {:.2} s)",
-            c.name, c.status, c.samples, c.degree_caps, c.dt, c.qps, c.seconds
+            "channel {}: {:?} ({} samples, degree caps {:?}, {}dt {:.4}, {} QPs, {:.2} s)",
+            c.name,
+            c.status,
+            c.samples,
+            c.degree_caps,
+            // Without a fit, a smallest-tolerance search reports its starting dt.
+            if c.best.is_none() && probes_several_dt(c) { "starting " } else { "" },
+            c.dt,
+            c.qps,
+            c.seconds
         );
         for note in &c.notes {
             println!("  note: {note}");
         }
         for w in &c.warnings {
             eprintln!("warning: channel {}: {w}", c.name);
+        }
+        if !c.sizes.is_empty() {
+            println!("  sizes tried: coefficient count N, tolerance, verdict of the size, its splits by outcome, time");
         }
         for sz in &c.sizes {
             let count = |f: &dyn Fn(&ratbrdf::fit::SplitResult) -> bool| sz.splits.iter().filter(|s| f(s)).count();
@@ -280,8 +297,12 @@ fn print_report(r: &FitReport) {
         }
         if c.status != ChannelStatus::Fitted {
             let last = c.sizes.iter().rev().find(|s| s.verdict != SizeVerdict::Feasible);
-            if let Some(l) = last {
-                println!("  no fit up to N = {}", l.n);
+            let (lo, hi) = c.sizes.iter().fold((f64::MAX, f64::MIN), |(a, b), r| (a.min(r.dt), b.max(r.dt)));
+            match last {
+                // A smallest-tolerance search probes one size at many tolerances.
+                Some(l) if hi > lo => println!("  no fit at N = {} for any dt tried ({lo:.4} to {hi:.4})", l.n),
+                Some(l) => println!("  no fit up to N = {} at dt {:.4}", l.n, l.dt),
+                None => {}
             }
         }
     }
@@ -294,6 +315,12 @@ fn print_report(r: &FitReport) {
         print_verification(v, &names);
     }
     println!("total {:.2} s", r.seconds);
+}
+
+/// Whether a channel's sizes come from a smallest-tolerance search (one size
+/// probed at several tolerances).
+fn probes_several_dt(c: &ratbrdf::fit::ChannelReport) -> bool {
+    c.sizes.windows(2).any(|w| w[0].dt != w[1].dt)
 }
 
 /// The message of a settings error without its "invalid setting" prefix.

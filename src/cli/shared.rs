@@ -14,11 +14,12 @@ pub fn load_data(path: &Path, input_param: Option<&str>) -> Result<Dataset, ratb
 /// Prints a verification; `names` label the channels (e.g. r, g, b).
 pub fn print_verification(v: &Verification, names: &[String]) {
     println!(
-        "verification: {} samples, {} outside their segments, min Q/sum|b| on the domain grid {:.3e}, Q > 0 on the box: {}",
+        "verification: {} samples, {} outside their segments, min Q/sum|b| on the domain grid {:.3e}, Q > 0 on the box: {}, P >= 0 (f >= 0) on the box: {}",
         v.samples,
         v.outside,
         v.q_min_rel,
         if v.positivity.iter().all(|p| p.is_proven()) { "proven" } else { "NOT proven" },
+        if v.nonnegativity.iter().all(|p| p.is_proven()) { "proven" } else { "NOT proven" },
     );
     for (c, (linf, l2)) in v.linf.iter().zip(&v.l2).enumerate() {
         let name = names.get(c).map_or_else(|| c.to_string(), |n| n.clone());

@@ -11,7 +11,7 @@
 //! | solver | `qp.rs` (private) | the only file that talks to Clarabel: max-margin LP and min-norm QP on unit rows |
 //! | positivity | [`poles`] | [`poles::certify`]: branch-and-bound proof that `Q > 0` on the whole box |
 //! | search | `search.rs` | splits of a size in parallel; minimal count (gallop and bisection), fixed size, smallest tolerance |
-//! | verification | `verify.rs` | [`verify`]: the assembled model through the renderer's evaluator, against every sample |
+//! | verification | `verify.rs` | [`verify`]: the assembled model through the renderer's evaluator, against every sample; [`data_warnings`]: data outside the model's box or in another unit |
 //! | entry | `pipeline.rs` | [`fit`]: the steps above per channel, then model assembly and verification |
 //! | outcomes | `outcome.rs`, `progress.rs` | report types and statuses ([`FitReport`], [`SizeVerdict`], ...), progress events |
 //!
@@ -40,4 +40,4 @@ pub use select::{distinct_per_dim, segments, select, Selected};
 pub use settings::{DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind};
 pub use split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
-pub use verify::{model_values, verify};
+pub use verify::{data_warnings, model_values, verify};

@@ -132,8 +132,26 @@ pub struct Verification {
     pub q_min_rel: f64,
     /// Per channel, the certificate that `Q > 0` on the whole domain box.
     pub positivity: Vec<Positivity>,
+    /// Per channel, the certificate that the numerator `P >= 0` on the
+    /// whole domain box, so that `f = c P / Q >= 0` there (required of fits
+    /// with positive segments, the default; see [`Verification::passes`]).
+    #[serde(default)]
+    pub nonnegativity: Vec<Positivity>,
     /// Per channel Linf.
     pub linf: Vec<f64>,
     /// Per channel L2 (RMS).
     pub l2: Vec<f64>,
+}
+
+impl Verification {
+    /// Whether the model passed: every sample inside its segment, `Q`
+    /// above [`super::tolerances::POLE_MIN_REL`] of its coefficient sum on
+    /// the grid and proven positive on the box, and, when `nonneg` (the
+    /// fit's segments were positive), `P >= 0` proven on the box.
+    pub fn passes(&self, nonneg: bool) -> bool {
+        self.outside == 0
+            && self.q_min_rel >= super::tolerances::POLE_MIN_REL
+            && self.positivity.iter().all(|p| p.is_proven())
+            && (!nonneg || self.nonnegativity.iter().all(|p| p.is_proven()))
+    }
 }

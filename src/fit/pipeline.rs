@@ -10,7 +10,7 @@ use super::search::{Ctx, Searched};
 use super::select::{caps_for, channel_name, segments, select, Selected};
 use super::settings::{FitSettings, SearchMode};
 use super::split::{Deadline, SplitResult, SplitStatus};
-use super::tolerances::{MAX_EVAL_CONDITION, POLE_MIN_REL};
+use super::tolerances::MAX_EVAL_CONDITION;
 use super::verify::verify;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -147,6 +147,42 @@ fn degenerate_warnings(
     w
 }
 
+/// What a smallest-tolerance search tried: the range of its probes and the
+/// bracket it ended with, so "no fit" names the tolerances it covers.
+fn min_dt_note(mode: &SearchMode, sizes: &[super::outcome::SizeReport], found: bool) -> Option<String> {
+    use super::outcome::SizeVerdict;
+    if !matches!(mode, SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _)) || sizes.is_empty() {
+        return None;
+    }
+    let n = sizes[0].n;
+    let (lo, hi) = sizes.iter().fold((f64::MAX, f64::MIN), |(a, b), r| (a.min(r.dt), b.max(r.dt)));
+    let largest_without =
+        sizes.iter().filter(|r| r.verdict != SizeVerdict::Feasible).map(|r| r.dt).fold(f64::NAN, f64::max);
+    let undecided = sizes.iter().filter(|r| r.verdict == SizeVerdict::Undecided).count();
+    let undecided =
+        if undecided > 0 { format!(", {undecided} of them undecided (not proven infeasible)") } else { String::new() };
+    Some(if found {
+        let smallest =
+            sizes.iter().filter(|r| r.verdict == SizeVerdict::Feasible).map(|r| r.dt).fold(f64::MAX, f64::min);
+        let below = if largest_without.is_nan() {
+            "every probe had a fit (the bracket stopped at the probe limit or time limit)".to_string()
+        } else {
+            format!("largest tolerance without a fit {largest_without:.4}{undecided}")
+        };
+        format!(
+            "smallest-tolerance search at N = {n}: {} probes from dt {lo:.4} to {hi:.4}; smallest with a fit \
+             {smallest:.4}, {below}",
+            sizes.len()
+        )
+    } else {
+        format!(
+            "smallest-tolerance search at N = {n}: no fit at any of {} probes from dt {lo:.4} to {hi:.4}{undecided}; \
+             try a larger --dt to start from, or more coefficients",
+            sizes.len()
+        )
+    })
+}
+
 /// Settings that only some data support.
 fn check_mode_against_data(data: &Dataset, settings: &FitSettings) -> Result<()> {
     if let SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _) = settings.mode {
@@ -198,7 +234,10 @@ fn prepare_channel(sel: &Selected, c: usize, s: &FitSettings, notes: &mut Vec<St
     let indices = multi_indices(dim, &caps, s.separable, kmax).expect("kmax <= available");
     let (lo, hi) = segments(&sel.data, c, s, s.tolerance.dt);
     let y: Vec<f64> = (0..sel.data.len()).map(|i| sel.data.yi(i, c)).collect();
-    Prepared::new(s.parametrization, s.basis, s.prefactor, sel.data.x.clone(), y, lo, hi, caps, indices, &s.qp)
+    let mut prep =
+        Prepared::new(s.parametrization, s.basis, s.prefactor, sel.data.x.clone(), y, lo, hi, caps, indices, &s.qp);
+    prep.nonneg = s.proves_nonneg();
+    prep
 }
 
 /// Prepares, searches and reports one channel.
@@ -237,6 +276,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         }
     };
     let Searched { sizes, best, dt } = searched;
+    notes.extend(min_dt_note(&s.mode, &sizes, best.is_some()));
     let best = best.and_then(|i| sizes[i].best().cloned());
     notes.extend(ill_conditioned_note(&sizes, s.basis));
     notes.extend(best.as_ref().and_then(|b| minimality_note(&sizes, b)));
@@ -363,6 +403,10 @@ fn model_meta(data: &Dataset, settings: &FitSettings, dt: f64) -> Vec<(String, S
     if let Some(po) = &data.param_out {
         meta.push(("param_out".to_string(), po.clone()));
     }
+    if settings.proves_nonneg() {
+        // The model promises f >= 0 on its box; `eval` then checks it.
+        meta.push(("nonneg".to_string(), "proven".to_string()));
+    }
     meta
 }
 
@@ -382,7 +426,7 @@ fn assemble_and_verify(report: &mut FitReport, data: &Dataset, sel: &Selected, f
         meta: model_meta(data, settings, report.channels[0].dt),
     };
     let v = verify(&model, &sel.data, &segs, settings.qp.verify_grid);
-    if v.outside == 0 && v.q_min_rel >= POLE_MIN_REL && v.positivity.iter().all(|p| p.is_proven()) {
+    if v.passes(settings.proves_nonneg()) {
         report.model = Some(model);
     } else {
         for ch in &mut report.channels {

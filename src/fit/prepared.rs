@@ -42,6 +42,12 @@ pub struct Prepared {
     pub pole_fine: Vec<f64>,
     /// Verification grid points in `u` coordinates, row-major.
     pub pole_fine_u: Vec<f64>,
+    /// Whether a fit must also have `P >= 0` on the whole box (so `f >= 0`):
+    /// the numerator is then checked on the verification grid, certified
+    /// like `Q` (`fit::poles`), and held up by rows where it dips. The
+    /// pipeline sets it from [`super::FitSettings::proves_nonneg`] (positive
+    /// segments, the default); `false` from [`Prepared::new`].
+    pub nonneg: bool,
 }
 
 impl Prepared {
@@ -115,6 +121,7 @@ impl Prepared {
             pole_coarse,
             pole_fine,
             pole_fine_u,
+            nonneg: false,
         }
     }
 

@@ -26,7 +26,10 @@ pub struct Tolerance {
     pub dt: f64,
     /// Optional cap on the half width. Default: none.
     pub dt_max: Option<f64>,
-    /// Clamp the lower end at 0 so fits cannot go negative at samples.
+    /// Clamp the lower end at 0 so fits cannot go negative at samples, and
+    /// require the numerator `P >= 0` proven on the whole domain box (the
+    /// same branch-and-bound certificate as `Q > 0`), so that the fit is
+    /// non-negative everywhere, not only at the samples.
     /// Default: true (a BRDF is non-negative).
     pub positive: bool,
     /// Use intervals stored in the data file (`#VS 1|2`) as they are, when
@@ -157,6 +160,13 @@ pub struct QpSettings {
     /// every row once added (the method's plain growing active set).
     #[serde(default = "default_true")]
     pub prune_rows: bool,
+    /// With positive segments ([`Tolerance::positive`]), require the
+    /// numerator `P >= 0` proven on the whole box, so that `f >= 0`
+    /// everywhere (`docs/method.md` section 6, non-negativity). Default:
+    /// true. False keeps only the clamp `lo >= 0` at the samples (the
+    /// method as before 2026-12-17; for measuring what the proof costs).
+    #[serde(default = "default_true")]
+    pub nonneg_proof: bool,
 }
 
 fn default_true() -> bool {
@@ -176,6 +186,7 @@ impl Default for QpSettings {
             max_iter: 200,
             qp_time_limit: 30.0,
             prune_rows: true,
+            nonneg_proof: true,
         }
     }
 }
@@ -261,6 +272,12 @@ impl Default for FitSettings {
 }
 
 impl FitSettings {
+    /// Whether fits must have `P >= 0` proven on the box (`f >= 0`
+    /// everywhere): positive segments and [`QpSettings::nonneg_proof`].
+    pub fn proves_nonneg(&self) -> bool {
+        self.tolerance.positive && self.qp.nonneg_proof
+    }
+
     /// Checks ranges and consistency; called once by [`crate::fit()`].
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Settings(m));
@@ -329,6 +346,12 @@ impl FitSettings {
         if let DegreeCaps::Manual(c) = &self.degree_caps {
             if c.len() != dim {
                 return bad(format!("degree caps need {dim} values, got {}", c.len()));
+            }
+            if let Some(&d) = c.iter().find(|&&d| d > ratbrdf_eval::basis::MAX_DEGREE) {
+                return bad(format!(
+                    "--degree-caps {d} is above the largest degree the model format and evaluator support ({})",
+                    ratbrdf_eval::basis::MAX_DEGREE
+                ));
             }
         }
         if self.threads > MAX_THREADS {
@@ -399,5 +422,11 @@ mod tests {
         assert!(e.contains("--pole-grid 100000") && e.contains("--pole-grid 27 or less"), "{e}");
         s.qp.pole_grid = usize::MAX;
         assert!(s.validate().is_err(), "overflowing grid sizes are errors too");
+        // Degree caps above the format's limit are refused, not silently lowered.
+        let mut s = FitSettings { degree_caps: DegreeCaps::Manual(vec![31, 31, 31]), ..FitSettings::default() };
+        assert!(s.validate().is_ok());
+        s.degree_caps = DegreeCaps::Manual(vec![32, 5, 5]);
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("--degree-caps 32") && e.contains("(31)"), "{e}");
     }
 }

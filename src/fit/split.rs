@@ -31,7 +31,7 @@ use super::poles::{certify, Positivity};
 use super::prepared::Prepared;
 use super::qp::{self, Limits, Outcome, Rows, Stall};
 use super::settings::{Objective, QpSettings};
-use super::tolerances::{MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
+use super::tolerances::{MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 use ratbrdf_eval::basis::{max_degrees, Tables};
 use ratbrdf_eval::Poly;
 use serde::{Deserialize, Serialize};
@@ -109,6 +109,10 @@ pub enum SplitStatus {
     /// Every sample fits, but `Q > 0` on the whole box could not be proven
     /// within the certificate's budget.
     PoleUnproven,
+    /// Every sample fits and `Q > 0` is proven, but `P >= 0` on the whole
+    /// box (so `f >= 0`, required with positive segments) could not be
+    /// proven within the certificate's budget.
+    SignUnproven,
     /// Every sample fits and `Q > 0` is proven, but evaluating the fit
     /// amplifies rounding beyond [`MAX_EVAL_CONDITION`]: not trustworthy.
     IllConditioned,
@@ -164,6 +168,11 @@ pub struct SplitResult {
     pub seconds: f64,
     /// Last outcome of the positivity certificate of `Q`, if it ran.
     pub positivity: Option<Positivity>,
+    /// Last outcome of the certificate that the numerator `P >= 0` on the
+    /// box (so that `f = c P / Q >= 0`), if it ran: with positive segments
+    /// ([`Prepared::nonneg`]) only.
+    #[serde(default)]
+    pub nonnegativity: Option<Positivity>,
     /// For a split certified [`SplitStatus::Infeasible`] by its own solve:
     /// what is proven, as a relative margin `p` such that no coefficient
     /// vector `z` meets the split's rows with margins above `p * |z|_inf`
@@ -197,12 +206,19 @@ pub struct WarmStart {
     samples: Vec<(usize, bool)>,
     fine: Vec<usize>,
     witnesses: Vec<Vec<f64>>,
+    /// Fine-grid points and witnesses of numerator rows (`P >= 0`).
+    num_fine: Vec<usize>,
+    num_witnesses: Vec<Vec<f64>>,
 }
 
 impl WarmStart {
     /// True when there is nothing to seed with.
     pub fn is_empty(&self) -> bool {
-        self.samples.is_empty() && self.fine.is_empty() && self.witnesses.is_empty()
+        self.samples.is_empty()
+            && self.fine.is_empty()
+            && self.witnesses.is_empty()
+            && self.num_fine.is_empty()
+            && self.num_witnesses.is_empty()
     }
 }
 
@@ -226,6 +242,7 @@ impl SplitResult {
             seconds: 0.0,
             coeffs: None,
             positivity: None,
+            nonnegativity: None,
             warm: WarmStart::default(),
         }
     }
@@ -237,6 +254,9 @@ struct Check {
     violations: Vec<(f64, usize, bool)>,
     /// (Q / sum|b|, grid point)
     grid_violations: Vec<(f64, usize)>,
+    /// (P / sum|a|, grid point) where the numerator is below
+    /// [`POLE_MIN_REL`] of its coefficient sum (with [`Prepared::nonneg`]).
+    num_violations: Vec<(f64, usize)>,
     /// The [`POLE_BATCH`] grid points of smallest `Q / sum|b|` (passing or
     /// not); empty when some sample is violated (then they are not used).
     grid_lowest: Vec<(f64, usize)>,
@@ -321,6 +341,23 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
             all.push((rel, g));
         }
     }
+    // The numerator on the same grid, where `f >= 0` is required.
+    let mut num_violations = vec![];
+    if prep.nonneg {
+        let a_abs: f64 = a.iter().map(|v| v.abs()).sum();
+        for g in 0..prep.pole_fine.len() / k {
+            let row = &prep.pole_fine[g * k..(g + 1) * k];
+            let p: f64 = a.iter().zip(row).map(|(x, y)| x * y).sum();
+            let norm = row[..np].iter().map(|v| v * v).sum::<f64>().sqrt();
+            if norm > 0.0 {
+                margin = margin.min(p / norm / (NONNEG_MARGIN * zmax));
+            }
+            let rel = p / a_abs;
+            if !(rel >= POLE_MIN_REL) {
+                num_violations.push((rel, g));
+            }
+        }
+    }
     let order = |x: &(f64, usize), y: &(f64, usize)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
     if all.len() > POLE_BATCH {
         all.select_nth_unstable_by(POLE_BATCH, order);
@@ -330,6 +367,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
     Check {
         violations,
         grid_violations,
+        num_violations,
         grid_lowest: all,
         linf,
         l2: (sum2 / n as f64).sqrt(),
@@ -394,6 +432,10 @@ enum Origin {
     Fine(usize),
     /// A witness of the positivity certificate (index into `witnesses`).
     Witness(usize),
+    /// A fine-grid point of the numerator rows `P >= 0`.
+    NumFine(usize),
+    /// A witness of the numerator's certificate (index into `num_witnesses`).
+    NumWitness(usize),
 }
 
 /// Per candidate row: whether it is in the active set, and whether it was
@@ -419,6 +461,10 @@ struct ActiveSet<'a> {
     fine: Vec<RowState>,
     /// Certificate witnesses (points in `u`) and their state.
     witnesses: Vec<(Vec<f64>, RowState)>,
+    /// Numerator rows on the fine grid, and the numerator certificate's
+    /// witnesses (with [`Prepared::nonneg`]).
+    num_fine: Vec<RowState>,
+    num_witnesses: Vec<(Vec<f64>, RowState)>,
     /// Highest degree per dimension of the prepared terms (for witness rows).
     degs: Vec<usize>,
     /// Scratch row of length `np + nq`.
@@ -442,6 +488,8 @@ impl<'a> ActiveSet<'a> {
             coarse: vec![RowState::default(); prep.pole_coarse.len() / k],
             fine: vec![RowState::default(); prep.pole_fine.len() / k],
             witnesses: vec![],
+            num_fine: vec![RowState::default(); prep.pole_fine.len() / k],
+            num_witnesses: vec![],
             degs: max_degrees(&prep.indices, prep.dim),
             r: vec![0.0; np + nq],
         };
@@ -462,6 +510,8 @@ impl<'a> ActiveSet<'a> {
             Origin::Coarse(g) => &mut self.coarse[g],
             Origin::Fine(g) => &mut self.fine[g],
             Origin::Witness(w) => &mut self.witnesses[w].1,
+            Origin::NumFine(g) => &mut self.num_fine[g],
+            Origin::NumWitness(w) => &mut self.num_witnesses[w].1,
         }
     }
 
@@ -496,6 +546,12 @@ impl<'a> ActiveSet<'a> {
                 let vals: Vec<f64> = prep.indices[..nq].iter().map(|k| t.term(k)).collect();
                 self.push_pole_values(&vals)
             }
+            Origin::NumFine(g) => self.push_num_values(&prep.pole_fine[g * k..(g + 1) * k]),
+            Origin::NumWitness(w) => {
+                let t = Tables::new(prep.basis, &self.num_witnesses[w].0, &self.degs);
+                let vals: Vec<f64> = prep.indices[..np].iter().map(|k| t.term(k)).collect();
+                self.push_num_values(&vals)
+            }
         };
         // A row of norm 0 constrains nothing; it counts as active so that it
         // is not offered again.
@@ -514,19 +570,35 @@ impl<'a> ActiveSet<'a> {
         self.rows.push_normalised(&self.r, POLE_MARGIN)
     }
 
+    /// `P(g) >= m |B_p(g)|` for basis values `vals` at a point `g`.
+    fn push_num_values(&mut self, vals: &[f64]) -> bool {
+        let np = self.np;
+        self.r[..np].copy_from_slice(&vals[..np]);
+        self.r[np..].iter_mut().for_each(|v| *v = 0.0);
+        self.rows.push_normalised(&self.r, NONNEG_MARGIN)
+    }
+
     /// Adds certificate witnesses (points in `u`) as pole rows; returns how
     /// many were added (new points, or known ones no longer active).
     fn add_witnesses(&mut self, points: Vec<Vec<f64>>) -> usize {
+        self.add_points(points, false)
+    }
+
+    /// Adds witnesses of a certificate as rows: of `Q > 0` (pole rows) or,
+    /// with `numerator`, of `P >= 0`. Returns how many were added.
+    fn add_points(&mut self, points: Vec<Vec<f64>>, numerator: bool) -> usize {
         let mut added = 0;
         for at in points {
-            let w = match self.witnesses.iter().position(|(p, _)| *p == at) {
+            let list = if numerator { &mut self.num_witnesses } else { &mut self.witnesses };
+            let w = match list.iter().position(|(p, _)| *p == at) {
                 Some(w) => w,
                 None => {
-                    self.witnesses.push((at, RowState::default()));
-                    self.witnesses.len() - 1
+                    list.push((at, RowState::default()));
+                    list.len() - 1
                 }
             };
-            if self.add(Origin::Witness(w)) {
+            let o = if numerator { Origin::NumWitness(w) } else { Origin::Witness(w) };
+            if self.add(o) {
                 added += 1;
             }
         }
@@ -536,7 +608,13 @@ impl<'a> ActiveSet<'a> {
     /// The most violated new rows join: up to `batch` sample sides and
     /// [`POLE_BATCH`] fine-grid points, in a total order (violation, then
     /// index, then side), so the path does not depend on anything else.
-    fn grow(&mut self, mut viol: Vec<(f64, usize, bool)>, mut gviol: Vec<(f64, usize)>, batch: usize) -> usize {
+    fn grow(
+        &mut self,
+        mut viol: Vec<(f64, usize, bool)>,
+        mut gviol: Vec<(f64, usize)>,
+        mut nviol: Vec<(f64, usize)>,
+        batch: usize,
+    ) -> usize {
         viol.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
         let mut added = 0;
         for &(_, i, upper) in viol.iter() {
@@ -557,7 +635,17 @@ impl<'a> ActiveSet<'a> {
                 gadded += 1;
             }
         }
-        added + gadded
+        nviol.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        let mut nadded = 0;
+        for &(_, g) in nviol.iter() {
+            if nadded >= POLE_BATCH {
+                break;
+            }
+            if self.add(Origin::NumFine(g)) {
+                nadded += 1;
+            }
+        }
+        added + gadded + nadded
     }
 
     /// Removes the sample rows that have room to spare at the solver's point `z`
@@ -611,6 +699,14 @@ impl<'a> ActiveSet<'a> {
             }
         }
         self.add_witnesses(w.witnesses.clone());
+        if self.prep.nonneg {
+            for &g in &w.num_fine {
+                if g < self.num_fine.len() {
+                    self.add(Origin::NumFine(g));
+                }
+            }
+            self.add_points(w.num_witnesses.clone(), true);
+        }
     }
 
     /// The active rows by origin (coarse-grid rows are in every seed anyway).
@@ -621,6 +717,8 @@ impl<'a> ActiveSet<'a> {
                 Origin::Sample { i, upper } => w.samples.push((i, upper)),
                 Origin::Fine(g) => w.fine.push(g),
                 Origin::Witness(j) => w.witnesses.push(self.witnesses[j].0.clone()),
+                Origin::NumFine(g) => w.num_fine.push(g),
+                Origin::NumWitness(j) => w.num_witnesses.push(self.num_witnesses[j].0.clone()),
                 Origin::Coarse(_) => {}
             }
         }
@@ -634,6 +732,8 @@ impl<'a> ActiveSet<'a> {
             Origin::Coarse(g) => self.coarse[g],
             Origin::Fine(g) => self.fine[g],
             Origin::Witness(w) => self.witnesses[w].1,
+            Origin::NumFine(g) => self.num_fine[g],
+            Origin::NumWitness(w) => self.num_witnesses[w].1,
         }
     }
 
@@ -643,8 +743,8 @@ impl<'a> ActiveSet<'a> {
     fn check_and_grow(&mut self, z: &[f64], qs: &QpSettings, result: &mut SplitResult) -> RoundEnd {
         let (prep, np, nq) = (self.prep, self.np, self.nq);
         let check = check_point(prep, z, np);
-        if !check.violations.is_empty() || !check.grid_violations.is_empty() {
-            return match self.grow(check.violations, check.grid_violations, qs.batch) {
+        if !check.violations.is_empty() || !check.grid_violations.is_empty() || !check.num_violations.is_empty() {
+            return match self.grow(check.violations, check.grid_violations, check.num_violations, qs.batch) {
                 // Every violated row is already active: the solver's point
                 // does not satisfy its own constraints.
                 0 => RoundEnd::Stop(SplitStatus::Inaccurate),
@@ -661,6 +761,24 @@ impl<'a> ActiveSet<'a> {
         };
         result.positivity = Some(pos);
         match witnesses {
+            None if prep.nonneg => {
+                // `Q > 0` is proven: now `P >= 0`, so that `f >= 0` on the box.
+                let p = Poly { indices: prep.indices[..np].to_vec(), coeffs: z[..np].to_vec() };
+                let sign = certify(prep.basis, &p, prep.dim, qs.pole_cells);
+                let points = match &sign {
+                    Positivity::Proven { .. } => None,
+                    Positivity::Witness { at, .. } => Some(at.clone()),
+                    Positivity::Unresolved { at, .. } => Some(vec![at.clone()]),
+                };
+                result.nonnegativity = Some(sign);
+                match points {
+                    None => RoundEnd::Verified(check),
+                    Some(points) => match self.add_points(points, true) {
+                        0 => RoundEnd::Stop(SplitStatus::SignUnproven),
+                        _ => RoundEnd::Witnessed,
+                    },
+                }
+            }
             None => RoundEnd::Verified(check),
             Some(points) => match self.add_witnesses(points) {
                 0 => RoundEnd::Stop(SplitStatus::PoleUnproven),
@@ -875,22 +993,18 @@ const L2_MIN_GAIN: f64 = 1e-3;
 /// sample but its `Q` dips: `z + alpha (candidate - z)`.
 const L2_DAMPING: [f64; 4] = [0.5, 0.25, 0.125, 0.0625];
 
+/// A verified candidate of the L2 polish: the point, its check, and the
+/// certificates of `Q > 0` and (with [`Prepared::nonneg`]) of `P >= 0`.
+type Candidate = (Vec<f64>, Check, Option<Positivity>, Option<Positivity>);
+
 /// The first damped point between the verified fit `z` and the candidate
 /// `zc` (both at the normalised scale) that passes every check (samples,
 /// fine grid, certificate, condition) with an L2 error below `l2`.
-fn damped(
-    prep: &Prepared,
-    z: &[f64],
-    zc: &[f64],
-    np: usize,
-    nq: usize,
-    qs: &QpSettings,
-    l2: f64,
-) -> Option<(Vec<f64>, Check, Option<Positivity>)> {
+fn damped(prep: &Prepared, z: &[f64], zc: &[f64], np: usize, nq: usize, qs: &QpSettings, l2: f64) -> Option<Candidate> {
     for alpha in L2_DAMPING {
         let za: Vec<f64> = z.iter().zip(zc).map(|(a, b)| a + alpha * (b - a)).collect();
         let c = check_point(prep, &za, np);
-        if !c.violations.is_empty() || !c.grid_violations.is_empty() || !(c.l2 < l2) {
+        if !c.violations.is_empty() || !c.grid_violations.is_empty() || !c.num_violations.is_empty() || !(c.l2 < l2) {
             continue;
         }
         if !(c.eval_condition <= MAX_EVAL_CONDITION) {
@@ -898,8 +1012,15 @@ fn damped(
         }
         let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: za[np..].to_vec() };
         let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
-        if matches!(pos, Positivity::Proven { .. }) {
-            return Some((za, c, Some(pos)));
+        if !matches!(pos, Positivity::Proven { .. }) {
+            continue;
+        }
+        let sign = prep.nonneg.then(|| {
+            let p = Poly { indices: prep.indices[..np].to_vec(), coeffs: za[..np].to_vec() };
+            certify(prep.basis, &p, prep.dim, qs.pole_cells)
+        });
+        if sign.as_ref().is_none_or(|s| s.is_proven()) {
+            return Some((za, c, Some(pos), sign));
         }
     }
     None
@@ -966,7 +1087,7 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
             let end = set.check_and_grow(&zc, qs, &mut scratch);
             match end {
                 RoundEnd::Verified(c) => {
-                    found = Some((zc, c, scratch.positivity));
+                    found = Some((zc, c, scratch.positivity, scratch.nonnegativity));
                     break;
                 }
                 RoundEnd::Witnessed => {
@@ -984,12 +1105,13 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
                 RoundEnd::Stop(_) => break 'steps,
             }
         }
-        let Some((zc, c, positivity)) = found else { break };
+        let Some((zc, c, positivity, nonnegativity)) = found else { break };
         if !(c.eval_condition <= MAX_EVAL_CONDITION) || !(c.l2 < r.l2) {
             break;
         }
         let gain = (r.l2 - c.l2) / r.l2;
         r.positivity = positivity;
+        r.nonnegativity = nonnegativity;
         accept(r, c, &zc, np);
         z = zc;
         if gain < L2_MIN_GAIN {

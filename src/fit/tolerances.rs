@@ -10,6 +10,13 @@ pub const SAMPLE_MARGIN: f64 = 1.0;
 /// Normalised margin of the pole-grid rows, same scale as [`SAMPLE_MARGIN`].
 pub const POLE_MARGIN: f64 = 1.0;
 
+/// Normalised margin of the numerator rows `P(g) >= m |B_p(g)|` that keep
+/// `f >= 0` between the samples (with positive segments). A sample of value
+/// 0 has the segment `[0, dt]`, relative width 1, so its lower row already
+/// demands `P >= SAMPLE_MARGIN |B_p|` there: the grid rows ask no more of
+/// `P` than a zero-valued sample would.
+pub const NONNEG_MARGIN: f64 = 1.0;
+
 /// After a solve, `Q` on the verification grid must exceed this fraction of
 /// `sum |b_k|` (an upper bound of `|Q|` on the box): "bounded away from 0",
 /// so that a rounding-level `Q` is never accepted as positive. 1e-9 leaves

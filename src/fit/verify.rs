@@ -13,7 +13,8 @@ use ratbrdf_eval::Model;
 /// parametrization) and their segments `segs[c] = (lo, hi)`, through the
 /// renderer's evaluator, `Q` on a `grid^dim` grid over the domain box (fewer
 /// points per dimension when that exceeds [`MAX_GRID_POINTS`]), and
-/// the positivity certificate of each denominator.
+/// the positivity certificate of each denominator, and the certificate
+/// that each numerator is non-negative ([`Verification::nonnegativity`]).
 pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid: usize) -> Verification {
     let ev = model.evaluator();
     let dim = model.dim();
@@ -48,7 +49,8 @@ pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid
         }
     }
     let positivity = model.channels.iter().map(|c| certify(model.basis, &c.q, dim, DEFAULT_CELL_BUDGET)).collect();
-    Verification { samples: data.len(), outside, q_min_rel: qmin, positivity, linf, l2 }
+    let nonnegativity = model.channels.iter().map(|c| certify(model.basis, &c.p, dim, DEFAULT_CELL_BUDGET)).collect();
+    Verification { samples: data.len(), outside, q_min_rel: qmin, positivity, nonnegativity, linf, l2 }
 }
 
 /// `data` with its measured values replaced by the model's at every sample
@@ -70,4 +72,75 @@ pub fn model_values(model: &Model, data: &Dataset) -> Dataset {
         }
     }
     out
+}
+
+/// Relative slack of the domain-box test in [`data_warnings`]: the box is
+/// the fitted samples' bounding box, and the same samples read back from a
+/// text file differ from it in the last printed digits (files round angles
+/// to 8 or more digits, so 1e-7 of the axis range is far above that noise
+/// and far below any real departure).
+const DOMAIN_SLACK: f64 = 1e-7;
+
+/// What makes a check of `model` against `data` (already in the model's
+/// parametrization) misleading, as sentences: samples outside the model's
+/// domain box (where it extrapolates and `Q > 0` is not proven), and a data
+/// unit (`#PARAM_OUT`) that is not the model's output unit.
+pub fn data_warnings(model: &Model, data: &Dataset) -> Vec<String> {
+    let mut w = vec![];
+    let d = &model.domain;
+    let dim = model.dim().min(data.nin());
+    let mut outside = 0;
+    let mut per_axis = vec![0usize; dim];
+    for i in 0..data.len() {
+        let x = data.xi(i);
+        let mut out = false;
+        for j in 0..dim {
+            let slack = DOMAIN_SLACK * (d.max[j] - d.min[j]).abs().max(1e-300);
+            if x[j] < d.min[j] - slack || x[j] > d.max[j] + slack {
+                per_axis[j] += 1;
+                out = true;
+            }
+        }
+        outside += usize::from(out);
+    }
+    if outside > 0 {
+        let names = model.parametrization.coord_names();
+        let axes: Vec<String> = (0..dim)
+            .filter(|&j| per_axis[j] > 0)
+            .map(|j| {
+                format!(
+                    "{} {} outside [{:.4}, {:.4}]",
+                    per_axis[j],
+                    names.get(j).copied().unwrap_or("?"),
+                    d.min[j],
+                    d.max[j]
+                )
+            })
+            .collect();
+        w.push(format!(
+            "{outside} of {} samples lie outside the model's domain box ({}): the model extrapolates there, \
+             and Q > 0 is proven only on the box",
+            data.len(),
+            axes.join(", ")
+        ));
+    }
+    if let Some(unit) = data.param_out.as_deref().and_then(ratbrdf_eval::OutputUnit::from_alta_name) {
+        if unit != model.output {
+            w.push(format!(
+                "the data's values are {} (#PARAM_OUT {}) but the model's are {}: the comparison mixes the two \
+                 (they differ by the cosine of the view angle)",
+                unit_name(unit),
+                data.param_out.as_deref().unwrap_or(""),
+                unit_name(model.output)
+            ));
+        }
+    }
+    w
+}
+
+fn unit_name(u: ratbrdf_eval::OutputUnit) -> &'static str {
+    match u {
+        ratbrdf_eval::OutputUnit::InvSteradian => "f_r in 1/sr",
+        ratbrdf_eval::OutputUnit::InvSteradianCosineFactor => "f_r cos(theta_v) in 1/sr",
+    }
 }

@@ -36,7 +36,8 @@
 //! order); a removal is kept when every checked sample stays within the
 //! budget (re-verified through the evaluator) and, for a denominator term,
 //! when [`certify`] proves the new `Q` positive on the whole
-//! domain box. Because a sparse data set leaves room between its samples
+//! domain box (and, for a numerator term of a numerator proven
+//! non-negative, the new `P` non-negative). Because a sparse data set leaves room between its samples
 //! (dropping one large term of the reference model moved it by 700 between
 //! the samples while every sample stayed within 2), a removal must also
 //! keep the function within the budget of the source function at every
@@ -133,6 +134,11 @@ pub struct ChannelPackReport {
     pub linf_after: Option<f64>,
     /// Positivity certificate of the packed denominator (with a budget only).
     pub positivity: Option<Positivity>,
+    /// Certificate that the packed numerator is non-negative (`f >= 0`,
+    /// with a budget only). A source numerator proven non-negative stays
+    /// proven: removals from `P` that lose the proof are not kept.
+    #[serde(default)]
+    pub nonnegativity: Option<Positivity>,
     /// Largest change `|f_packed - f_source|` of the fitted function over
     /// the grid of [`change_grid`] Chebyshev-Lobatto points per dimension of
     /// the domain box (with a budget only; at most the budget).
@@ -368,6 +374,9 @@ pub fn prune_channel(model: &Model, ch: usize, data: &Dataset, budget: f64) -> R
         indices: poly.indices.iter().zip(keep).filter(|(_, &k)| k).map(|(i, _)| i.clone()).collect(),
         coeffs: poly.coeffs.iter().zip(keep).filter(|(_, &k)| k).map(|(c, _)| *c).collect(),
     };
+    // A numerator proven non-negative (f >= 0 on the box) stays so: a
+    // removal from P must keep the proof.
+    let sign_proven = certify(model.basis, &chan.p, model.dim(), DEFAULT_CELL_BUDGET).is_proven();
     for cd in &cand {
         let (is_q, t) = *cd;
         if is_q && keep_q.iter().filter(|&&k| k).count() == 1 {
@@ -399,6 +408,9 @@ pub fn prune_channel(model: &Model, ch: usize, data: &Dataset, budget: f64) -> R
         if is_q && !certify(model.basis, &trial.q, model.dim(), DEFAULT_CELL_BUDGET).is_proven() {
             continue;
         }
+        if !is_q && sign_proven && !certify(model.basis, &trial.p, model.dim(), DEFAULT_CELL_BUDGET).is_proven() {
+            continue;
+        }
         // Re-verify through the evaluator; between the samples, stay within
         // the budget of the source function on the grid.
         if !(check.errors(&trial).0 <= budget) || !(grid_change(model, &trial, chan) <= budget) {
@@ -418,6 +430,7 @@ pub fn prune_channel(model: &Model, ch: usize, data: &Dataset, budget: f64) -> R
     let mut out = Channel { p: build(&keep_p, &chan.p), q: build(&keep_q, &chan.q), ..chan.clone() };
     let (linf, l2, _) = check.errors(&out);
     let positivity = Some(certify(model.basis, &out.q, model.dim(), DEFAULT_CELL_BUDGET));
+    let nonnegativity = Some(certify(model.basis, &out.p, model.dim(), DEFAULT_CELL_BUDGET));
     let change = if dropped.is_empty() { 0.0 } else { grid_change(model, &out, chan) };
     if !dropped.is_empty() {
         out.stats = ChannelStats { linf, l2, samples: n };
@@ -432,6 +445,7 @@ pub fn prune_channel(model: &Model, ch: usize, data: &Dataset, budget: f64) -> R
         linf_before: Some(linf0),
         linf_after: Some(linf),
         positivity,
+        nonnegativity,
         grid_change: Some(change),
     };
     Ok((out, report))
@@ -493,6 +507,7 @@ pub fn build_material(spec: &MaterialSpec, base: &Path) -> Result<(Model, Materi
                     linf_before: None,
                     linf_after: None,
                     positivity: None,
+                    nonnegativity: None,
                     grid_change: None,
                 });
                 out.channels.push(ch);

@@ -1,5 +1,7 @@
 //! The committed reference model files (data/reference-model.*) must keep
-//! decoding, to the same model, with sane values.
+//! decoding, to the same model, with sane values; so must the earlier
+//! reference files (tests/fixtures/legacy/, written by the 2026-12-12
+//! build, before the non-negativity proof), which readers may still have.
 
 use std::path::Path;
 
@@ -22,4 +24,17 @@ fn reference_files_decode_identically() {
     assert!(f.is_finite() && f > 1.0, "retro value {f}");
     // The binary form is compact.
     assert!(std::fs::metadata(path("reference-model.rbrdf")).unwrap().len() < 1024);
+}
+
+#[test]
+fn legacy_reference_files_keep_decoding() {
+    let legacy = |name: &str| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/legacy").join(name);
+    let j = ratbrdf_eval::load(legacy("reference-model-2026-12-12.json")).expect("legacy JSON reference decodes");
+    let b = ratbrdf_eval::load(legacy("reference-model-2026-12-12.rbrdf")).expect("legacy binary reference decodes");
+    assert_eq!(j, b);
+    assert_eq!(j.channels[0].coeff_count(), 48);
+    assert!(!j.meta.iter().any(|(k, _)| k == "nonneg"), "written before the proof");
+    assert_eq!(std::fs::metadata(legacy("reference-model-2026-12-12.rbrdf")).unwrap().len(), 830);
+    let now = ratbrdf_eval::load(path("reference-model.json")).unwrap();
+    assert!(now.meta.iter().any(|(k, v)| k == "nonneg" && v == "proven"));
 }
