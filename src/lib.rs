@@ -46,7 +46,7 @@ pub mod report;
 
 pub use error::{Error, Result};
 pub use fit::{
-    fit, ChannelReport, ChannelStatus, DegreeCaps, FitReport, FitSettings, NoProgress, Objective, Progress,
+    fit, ChannelReport, ChannelStatus, DegreeCaps, FitReport, FitSettings, NoProgress, NoiseWidth, Objective, Progress,
     ProgressEvent, QpSettings, SearchMode, Selection, SizeVerdict, Tolerance, ToleranceKind,
 };
 pub use ratbrdf_eval as eval;

@@ -314,3 +314,57 @@ fn eval_warns_about_data_outside_the_box_or_in_another_unit() {
     assert!(err.contains("6 of 222 samples lie outside the model's domain box"), "{err}");
     assert!(err.contains("#PARAM_OUT INV_STERADIAN_COSINE_FACTOR") && err.contains("mixes"), "{err}");
 }
+
+/// Issue 12, item 3: one isolated jump makes every size infeasible at a
+/// tight tolerance; `--noise-aware` widens that sample's segment to its
+/// neighbours' median, the fit exists, the model records it (meta
+/// `noise`), and `eval` checks against the same widened segments.
+#[test]
+fn noise_aware_segments_absorb_an_isolated_jump() {
+    let d = tmpdir();
+    let mut text = String::new();
+    for (i, line) in small_data().lines().enumerate() {
+        // One sample, in the middle of the second incidence, 3 above its neighbours.
+        if i == 3 + 72 + 30 {
+            let v: Vec<f64> = line.split_whitespace().map(|t| t.parse().unwrap()).collect();
+            text += &format!("{} {} {} {}\n", v[0], v[1], v[2], v[3] + 3.0);
+        } else {
+            text += line;
+            text += "\n";
+        }
+    }
+    let data = write(d.path(), "j.dat", &text);
+    let args = ["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none"];
+    let m = d.path().join("m.json");
+    let plain = fit_to(&data, &m, &args);
+    assert_eq!(plain.status.code(), Some(1), "{}", String::from_utf8_lossy(&plain.stdout));
+    let out = fit_to(&data, &m, &[&args[..], &["--noise-aware"]].concat());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let note = stdout.lines().find(|l| l.contains("noise-aware segments (8 neighbours, factor 1): ")).expect(&stdout);
+    let widened: usize = note.split(": ").nth(2).and_then(|r| r.split(' ').next()).unwrap().parse().unwrap();
+    assert!((1..=8).contains(&widened) && note.contains(" of 216 widened beyond dt"), "{note}");
+    let model = ratbrdf::output::models::load(&m).unwrap();
+    assert!(model.meta.iter().any(|(k, v)| k == "noise" && v == "8 1"), "{:?}", model.meta);
+    let ev = bin().arg("eval").arg(&m).arg(&data).output().unwrap();
+    assert_eq!(ev.status.code(), Some(0), "{}", String::from_utf8_lossy(&ev.stderr));
+}
+
+/// Issue 13, item 15: a smallest-tolerance search says which tolerances it
+/// probed, and the size lines have a header naming their columns.
+#[test]
+fn min_dt_names_the_range_it_tried() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let out = bin()
+        .arg("fit")
+        .arg(&data)
+        .args(["--coeffs", "4", "--min-dt", "--dt", "0.01", "--prefactor", "none", "-q"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let note = stdout.lines().find(|l| l.contains("smallest-tolerance search at N = 4: ")).expect(&stdout);
+    assert!(note.contains(" probes from dt 0.0100 to ") && note.contains("smallest with a fit"), "{note}");
+    assert!(stdout.contains("sizes tried: coefficient count N, tolerance, verdict"), "{stdout}");
+}

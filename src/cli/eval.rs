@@ -58,6 +58,13 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
             s.tolerance.dt_max = meta("dt_max").and_then(|v| v.parse().ok());
             s.tolerance.positive = meta("positive").as_deref() != Some("false");
             s.tolerance.use_file_intervals = meta("file_intervals").as_deref() == Some("true");
+            // Noise-aware segments: "neighbours factor" (docs/format.md, `meta`).
+            s.tolerance.noise = meta("noise").and_then(|v| {
+                let mut it = v.split_whitespace();
+                let neighbours = it.next()?.parse().ok()?;
+                let factor = it.next()?.parse().ok()?;
+                Some(ratbrdf::NoiseWidth { neighbours, factor })
+            });
             if let Some(t) = meta("tolerance") {
                 let mut it = t.split_whitespace();
                 if it.next() == Some("relative") {

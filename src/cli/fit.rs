@@ -39,6 +39,17 @@ pub struct FitArgs {
     /// (so f may dip below 0 between samples): the method before the proof, to measure its cost.
     #[arg(long)]
     no_nonneg_proof: bool,
+    /// Noise-aware segments: widen each segment to the sample's deviation from the median of
+    /// its nearest neighbours (times --noise-factor), so that isolated jumps in noisy data do
+    /// not make every size infeasible. Recorded in the model; see docs/method.md, section 2.
+    #[arg(long)]
+    noise_aware: bool,
+    /// With --noise-aware: neighbours per sample (1 to 64).
+    #[arg(long, default_value_t = 8, requires = "noise_aware")]
+    noise_neighbours: usize,
+    /// With --noise-aware: multiple of the deviation used as the half width.
+    #[arg(long, default_value_t = 1.0, requires = "noise_aware")]
+    noise_factor: f64,
     /// Keep only the retroreflection half (tv cos dphi >= 0 in the file's coordinates).
     #[arg(long)]
     retro_half: bool,
@@ -165,6 +176,9 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
     s.tolerance.dt_max = a.dt_max;
     s.tolerance.positive = !a.no_positive;
     s.qp.nonneg_proof = !a.no_nonneg_proof;
+    if a.noise_aware {
+        s.tolerance.noise = Some(ratbrdf::NoiseWidth { neighbours: a.noise_neighbours, factor: a.noise_factor });
+    }
     s.tolerance.use_file_intervals = !a.ignore_file_intervals;
     s.partial = a.partial;
     s.selection.retro_half = a.retro_half;

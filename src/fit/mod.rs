@@ -36,8 +36,11 @@ pub use outcome::{ChannelReport, ChannelStatus, FitReport, SizeReport, SizeVerdi
 pub use pipeline::fit;
 pub use prepared::{grid_points, Prepared};
 pub use progress::{NoProgress, Progress, ProgressEvent};
-pub use select::{distinct_per_dim, segments, select, Selected};
-pub use settings::{DegreeCaps, FitSettings, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind};
+pub use select::{distinct_per_dim, noise_widths, segments, select, Selected};
+pub use settings::{
+    DegreeCaps, FitSettings, NoiseWidth, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind,
+    MAX_NOISE_NEIGHBOURS,
+};
 pub use split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 pub use verify::{data_warnings, model_values, verify};

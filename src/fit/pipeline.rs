@@ -147,6 +147,34 @@ fn degenerate_warnings(
     w
 }
 
+/// How many segments the noise-aware widths widened ([`super::NoiseWidth`]).
+fn noise_note(prep: &Prepared, s: &FitSettings) -> Option<String> {
+    let nw = s.tolerance.noise.as_ref()?;
+    let t = &s.tolerance;
+    let mut widened = 0;
+    let mut widest: f64 = 0.0;
+    for (i, &y) in prep.y.iter().enumerate() {
+        let mut w = match t.kind {
+            super::ToleranceKind::Absolute => t.dt,
+            super::ToleranceKind::Relative => t.dt * y.abs(),
+        };
+        if let Some(m) = t.dt_max {
+            w = w.min(m);
+        }
+        let half = prep.hi[i] - y;
+        if half > w * (1.0 + 1e-12) {
+            widened += 1;
+            widest = widest.max(half);
+        }
+    }
+    Some(format!(
+        "noise-aware segments ({} neighbours, factor {}): {widened} of {} widened beyond dt, largest half width {widest:.4}",
+        nw.neighbours,
+        nw.factor,
+        prep.len()
+    ))
+}
+
 /// What a smallest-tolerance search tried: the range of its probes and the
 /// bracket it ended with, so "no fit" names the tolerances it covers.
 fn min_dt_note(mode: &SearchMode, sizes: &[super::outcome::SizeReport], found: bool) -> Option<String> {
@@ -256,6 +284,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         ));
     }
     let mut prep = prepare_channel(sel, c, s, &mut notes);
+    notes.extend(noise_note(&prep, s));
     let warnings = degenerate_warnings(data, sel, &prep.y, &prep.lo, &prep.hi, s);
     let searched = match s.mode {
         SearchMode::Split(np, nq) => {
@@ -402,6 +431,10 @@ fn model_meta(data: &Dataset, settings: &FitSettings, dt: f64) -> Vec<(String, S
     }
     if let Some(po) = &data.param_out {
         meta.push(("param_out".to_string(), po.clone()));
+    }
+    if let Some(nw) = &settings.tolerance.noise {
+        // `eval` rebuilds the same widened segments from it.
+        meta.push(("noise".to_string(), format!("{} {}", nw.neighbours, nw.factor)));
     }
     if settings.proves_nonneg() {
         // The model promises f >= 0 on its box; `eval` then checks it.

@@ -6,6 +6,12 @@ use crate::error::{Error, Result};
 use ratbrdf_eval::{Basis, Parametrization, Prefactor};
 use serde::{Deserialize, Serialize};
 
+/// Most neighbours a noise-aware segment may consult ([`NoiseWidth`]):
+/// the neighbour search costs `O(k log n)` per sample, and beyond a few
+/// dozen samples a "neighbourhood" is no longer local on the shared files
+/// (a few hundred views per incidence).
+pub const MAX_NOISE_NEIGHBOURS: usize = 64;
+
 /// How the half width of a sample's vertical segment is derived from `dt`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -36,21 +42,67 @@ pub struct Tolerance {
     /// present (neither `dt`, `dt_max` nor the positive clamp applies to
     /// them). Default: true.
     pub use_file_intervals: bool,
+    /// Widen each sample's segment to the data's local variation there
+    /// ([`NoiseWidth`]; `docs/method.md` section 2). Default: none (every
+    /// segment has the half width `dt`).
+    #[serde(default)]
+    pub noise: Option<NoiseWidth>,
+}
+
+/// Noise-aware segments: the half width of sample `i` is
+/// `max(w_dt, factor * |y_i - L_i|)`, capped by `dt_max`, where `w_dt` is
+/// the tolerance's own width and `L_i` the value at the sample of a local
+/// linear least-squares fit through its `neighbours` nearest samples in the
+/// fitting parametrization (each axis scaled to the domain box; refitted
+/// once without the neighbour of largest residual). A sample that agrees
+/// with its neighbours, on a slope and at the edge of the data too, keeps
+/// `w_dt`; an isolated jump, which no smooth function follows, gets a
+/// segment that reaches back to what its neighbours predict. It changes which problem is solved: the guarantee is then
+/// "inside the widened segments", which the report and the model record.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NoiseWidth {
+    /// Nearest samples whose values estimate a sample's noise. Default: 8
+    /// (a plane in 3 coordinates has 4 parameters; 8 leaves room for the
+    /// refit without the worst neighbour and stays local).
+    pub neighbours: usize,
+    /// Multiple of the deviation from the neighbours' local fit used as the
+    /// half width. Default: 1 (the segment just reaches the local fit).
+    pub factor: f64,
+}
+
+impl Default for NoiseWidth {
+    fn default() -> Self {
+        NoiseWidth { neighbours: 8, factor: 1.0 }
+    }
 }
 
 impl Default for Tolerance {
     fn default() -> Self {
-        Tolerance { kind: ToleranceKind::Absolute, dt: 0.5, dt_max: None, positive: true, use_file_intervals: true }
+        Tolerance {
+            kind: ToleranceKind::Absolute,
+            dt: 0.5,
+            dt_max: None,
+            positive: true,
+            use_file_intervals: true,
+            noise: None,
+        }
     }
 }
 
 impl Tolerance {
     /// The segment `[lo, hi]` of a value `y`.
     pub fn segment(&self, y: f64) -> [f64; 2] {
+        self.segment_at_least(y, 0.0)
+    }
+
+    /// The segment of a value `y` with half width at least `w_min` (before
+    /// the `dt_max` cap and the positive clamp): noise-aware segments.
+    pub fn segment_at_least(&self, y: f64, w_min: f64) -> [f64; 2] {
         let mut w = match self.kind {
             ToleranceKind::Absolute => self.dt,
             ToleranceKind::Relative => self.dt * y.abs(),
-        };
+        }
+        .max(w_min);
         if let Some(m) = self.dt_max {
             w = w.min(m);
         }
@@ -282,6 +334,14 @@ impl FitSettings {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Settings(m));
         let t = &self.tolerance;
+        if let Some(nw) = &t.noise {
+            if !(1..=MAX_NOISE_NEIGHBOURS).contains(&nw.neighbours) {
+                return bad(format!("--noise-neighbours must be 1 to {MAX_NOISE_NEIGHBOURS}, got {}", nw.neighbours));
+            }
+            if !(nw.factor.is_finite() && nw.factor > 0.0) {
+                return bad(format!("--noise-factor must be a finite number > 0, got {}", nw.factor));
+            }
+        }
         if !(t.dt.is_finite() && t.dt > 0.0) {
             return bad(format!("tolerance dt must be > 0, got {}", t.dt));
         }
