@@ -512,7 +512,8 @@ fn enum_arg<T: Copy>(name: &str, value: &str, all: &[(&str, T)]) -> PyResult<T> 
     data, *, param = None, dt = 0.5, relative = false, dt_max = None, positive = true, retro_half = false,
     min = None, max = None, basis = "chebyshev", prefactor = None, separable = false, degree_caps = None,
     min_coeffs = 2, max_coeffs = 100, coeffs = None, np = None, min_dt = false, threads = 0, time_limit = 0.0,
-    objective = "l2", ignore_file_intervals = false, input_param = None, progress = None
+    objective = "l2", ignore_file_intervals = false, input_param = None, nonneg_proof = true,
+    noise_aware = false, noise_neighbours = 8, noise_factor = 1.0, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn fit(
@@ -540,6 +541,10 @@ fn fit(
     objective: &str,
     ignore_file_intervals: bool,
     input_param: Option<&str>,
+    nonneg_proof: bool,
+    noise_aware: bool,
+    noise_neighbours: usize,
+    noise_factor: f64,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<FitReport> {
     let ds = match data.downcast::<Dataset>() {
@@ -603,6 +608,11 @@ fn fit(
     s.tolerance.dt_max = dt_max;
     s.tolerance.positive = positive;
     s.tolerance.use_file_intervals = !ignore_file_intervals;
+    // `--no-nonneg-proof`, `--noise-aware --noise-neighbours K --noise-factor A`.
+    s.qp.nonneg_proof = nonneg_proof;
+    if noise_aware {
+        s.tolerance.noise = Some(ratbrdf::NoiseWidth { neighbours: noise_neighbours, factor: noise_factor });
+    }
     s.selection.retro_half = retro_half;
     s.selection.min = min;
     s.selection.max = max;

@@ -68,6 +68,21 @@ def test_fit_gives_the_cli_model_byte_for_byte(fitted, tmp_path):
     assert rep["verification"]["outside"] == 0
 
 
+def test_fit_noise_and_nonneg_options_match_the_cli(tmp_path):
+    rep = ratbrdf.fit(DATA, retro_half=True, dt=1.5, noise_aware=True, noise_neighbours=6, nonneg_proof=False)
+    assert rep.statuses == ["Fitted"]
+    py_json = tmp_path / "py.json"
+    rep.model.save(py_json)
+    cli_json = tmp_path / "cli.json"
+    out = cli("fit", DATA, "--retro-half", "--dt", "1.5", "--noise-aware", "--noise-neighbours", "6",
+              "--no-nonneg-proof", "-q", "-o", cli_json)
+    assert out.returncode == 0, out.stderr
+    text = py_json.read_bytes()
+    assert text == cli_json.read_bytes()
+    assert b'"6 1"' in text  # meta noise: 6 neighbours, factor 1
+    assert b'"nonneg"' not in text
+
+
 def test_eval_matches_the_cli_values_and_batches(fitted, tmp_path):
     m = fitted.model
     path = tmp_path / "m.rbrdf"

@@ -107,5 +107,9 @@ def fit(
     objective: str = "l2",
     ignore_file_intervals: bool = False,
     input_param: Optional[str] = None,
+    nonneg_proof: bool = True,
+    noise_aware: bool = False,
+    noise_neighbours: int = 8,
+    noise_factor: float = 1.0,
     progress: Optional[Callable[[dict[str, Any]], None]] = None,
 ) -> FitReport: ...
