@@ -7,13 +7,30 @@ use crate::error::{Error, Result};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+/// Most symlinks followed when resolving an output path (as the kernel's
+/// own limit for path lookups, `MAXSYMLINKS` = 40 on Linux): a loop of
+/// links is an error, not a hang.
+const MAX_SYMLINK_HOPS: usize = 40;
+
 /// Where writing `path` really goes: a symlink is written through to its
-/// target (the link stays a link); anything else is the path itself.
-fn resolve(path: &Path) -> PathBuf {
-    match std::fs::symlink_metadata(path) {
-        Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
-        _ => path.to_path_buf(),
+/// target (the link stays a link), also a dangling one (its target is
+/// created); anything else is the path itself.
+fn resolve(path: &Path) -> std::io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_SYMLINK_HOPS {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let target = std::fs::read_link(&p)?;
+                p = if target.is_absolute() {
+                    target
+                } else {
+                    p.parent().map_or_else(|| target.clone(), |d| d.join(&target))
+                };
+            }
+            _ => return Ok(p),
+        }
     }
+    Err(std::io::Error::other(format!("more than {MAX_SYMLINK_HOPS} symbolic links (a loop?)")))
 }
 
 /// A key that is equal for two paths naming the same file: the canonical
@@ -78,7 +95,7 @@ pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
 /// the temporary file is removed.
 pub fn write_atomic(path: &Path, body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
     let shown = path;
-    let target = resolve(path);
+    let target = resolve(path).map_err(|e| Error::io(path, e))?;
     let path = target.as_path();
     if let Ok(m) = std::fs::metadata(path) {
         if !m.is_file() {
@@ -297,6 +314,18 @@ mod tests {
         assert!(e.contains("not a regular file"), "{e}");
         let left: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left.len(), 2, "no temporary left behind: {left:?}");
+        // A dangling link is written through too: its target is created.
+        let missing = d.path().join("sub-missing.txt");
+        let dangling = d.path().join("dangling.txt");
+        std::os::unix::fs::symlink("sub-missing.txt", &dangling).unwrap();
+        write_bytes_atomic(&dangling, b"made").unwrap();
+        assert!(std::fs::symlink_metadata(&dangling).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read_to_string(&missing).unwrap(), "made");
+        // A loop of links is an error.
+        let (a, b) = (d.path().join("a.txt"), d.path().join("b.txt"));
+        std::os::unix::fs::symlink(&b, &a).unwrap();
+        std::os::unix::fs::symlink(&a, &b).unwrap();
+        assert!(write_bytes_atomic(&a, b"x").unwrap_err().to_string().contains("symbolic links"));
     }
 
     /// Issue 13, item 8: a writer killed with `kill -9` leaves its temporary

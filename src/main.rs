@@ -6,6 +6,36 @@ use cli::fit::{run_fit, FitArgs};
 use std::path::Path;
 use std::process::ExitCode;
 
+/// `println!` that ignores a closed standard output (`ratbrdf fit ... |
+/// head -1`): std's `println!` panics on a broken pipe, which ended the
+/// command before it wrote its output files. The command goes on.
+macro_rules! out {
+    () => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout());
+    }};
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `print!` that ignores a closed standard output (see `out!`).
+macro_rules! out_part {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `eprintln!` that ignores a closed standard error (see `out!`).
+macro_rules! note {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
 mod cli;
 
 /// Bundled default data set (sparse 3M yellow tape, see data/README.md).
@@ -46,7 +76,7 @@ fn main() -> ExitCode {
     // next write into that folder sweeps what it left, `ratbrdf::io`.)
     let _ = ctrlc::set_handler(|| {
         ratbrdf::io::remove_pending_temp_files();
-        eprintln!("interrupted: no output written");
+        note!("interrupted: no output written");
         std::process::exit(130);
     });
     let cli = Cli::parse();
@@ -64,7 +94,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e}");
+            note!("error: {e}");
             ExitCode::from(2)
         }
     }
@@ -72,10 +102,10 @@ fn main() -> ExitCode {
 
 fn run_default() -> Result<ExitCode, ratbrdf::Error> {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_DATA);
-    eprintln!("ratbrdf: no command given; fitting the bundled sample {DEFAULT_DATA}");
-    eprintln!("         (retro half, back parametrization, absolute tolerance 1.5: next to the 15 degree");
-    eprintln!("         retro peak this raw file has samples 0.01 rad apart whose values differ by 2.7, so");
-    eprintln!("         no smooth function comes within 0.5 of all of them). `ratbrdf --help` lists the commands.");
+    note!("ratbrdf: no command given; fitting the bundled sample {DEFAULT_DATA}");
+    note!("         (retro half, back parametrization, absolute tolerance 1.5: next to the 15 degree");
+    note!("         retro peak this raw file has samples 0.01 rad apart whose values differ by 2.7, so");
+    note!("         no smooth function comes within 0.5 of all of them). `ratbrdf --help` lists the commands.");
     match Cli::parse_from(["ratbrdf", "fit", data.to_str().unwrap_or(DEFAULT_DATA), "--retro-half", "--dt", "1.5"]).cmd
     {
         Some(Cmd::Fit(a)) => run_fit(&a),

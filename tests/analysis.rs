@@ -153,3 +153,22 @@ fn compare_command() {
     assert_eq!(v["rows"].as_array().unwrap().len(), 5);
     assert!(String::from_utf8_lossy(&out.stdout).contains("| Lafortune + kd |"));
 }
+
+/// Issue 13, items 13-14: off a terminal, `compare` prints a line per
+/// finished parametric fit and per rational size, naming its parametrization.
+#[test]
+fn compare_progress_lines_name_what_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let (m, p) = abc_back();
+    let file = dir.path().join("synthetic.dat");
+    write_alta(&synthetic(&m, &p, 0.1), &file);
+    let out = bin()
+        .arg("compare")
+        .arg(&file)
+        .args(["--retro-half", "--max-coeffs", "4", "--starts", "1", "--patience", "5"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("parametric model 7/7 fitted"), "{err}");
+    assert!(err.contains("rational (back) N =   4") && err.contains("rational (light-view) N =   4"), "{err}");
+}

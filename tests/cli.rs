@@ -368,3 +368,46 @@ fn min_dt_names_the_range_it_tried() {
     assert!(note.contains(" probes from dt 0.0100 to ") && note.contains("smallest with a fit"), "{note}");
     assert!(stdout.contains("sizes tried: coefficient count N, tolerance, verdict"), "{stdout}");
 }
+
+/// Issue 13, item 11: a coordinate no direction pair has (1e300, or degrees
+/// where radians are expected) is an error naming the line and the column,
+/// not a value clamped onto the hemisphere's edge.
+#[test]
+fn out_of_range_angles_are_errors() {
+    let d = tmpdir();
+    let mut text = small_data();
+    text += "1e300 0.1 0.2 1.0\n";
+    let data = write(d.path(), "big.dat", &text);
+    let m = d.path().join("m.json");
+    let out = fit_to(&data, &m, &["--max-coeffs", "4"]);
+    fails_cleanly(&out, "big.dat:220: column 1 (tl) = 1e300 is out of range", &m);
+    let degrees = write(d.path(), "deg.dat", &format!("{HEAD}30 10 5 1.0\n"));
+    let out = fit_to(&degrees, &m, &["--max-coeffs", "4"]);
+    fails_cleanly(&out, "(degrees given?)", &m);
+}
+
+/// A reader that closes standard output early (`| head -1`) does not stop
+/// the command: it still writes its model, and exits 0 (std's `println!`
+/// panicked on the broken pipe, exit 101, before the model was written).
+#[test]
+fn a_closed_stdout_does_not_stop_a_fit() {
+    use std::process::Stdio;
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let m = d.path().join("m.json");
+    let mut child = bin()
+        .arg("fit")
+        .arg(&data)
+        .args(["--dt", "0.05", "--max-coeffs", "20", "--prefactor", "none", "-q", "-o"])
+        .arg(&m)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(m.exists(), "the model is written");
+}

@@ -196,6 +196,13 @@ fn rbdata_length_bomb_is_an_error() {
     let bytes: Vec<u8> = (0..hex.len()).step_by(2).map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap()).collect();
     let e = ratbrdf::data::rbdata::decode_rbdata(&bytes, std::path::Path::new("bomb.rbdata")).unwrap_err().to_string();
     assert!(e.contains("bomb.rbdata"), "{e}");
+    // 3 GiB claimed by a 15-byte file, below the 4 GiB limit: refused before allocation.
+    let bytes = (0..30)
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&"524244415441000a0100fc000000c0"[i..i + 2], 16).unwrap())
+        .collect::<Vec<_>>();
+    let e = ratbrdf::data::rbdata::decode_rbdata(&bytes, std::path::Path::new("g.rbdata")).unwrap_err().to_string();
+    assert!(e.contains("g.rbdata") && e.contains("claims more memory"), "{e}");
 }
 
 /// ALTA's CARTESIAN columns are the view, then the light (its params.cpp:

@@ -494,6 +494,7 @@ fn function_names_are_refused_or_valid() {
         "a-b",
         "",
         "__x",
+        "_",
         "gl_Pos",
     ];
     let mut refused = 0;

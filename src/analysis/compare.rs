@@ -368,8 +368,9 @@ fn rational(
     })
 }
 
-/// Runs the comparison (module docs). `progress` receives the rational
-/// fits' events.
+/// Runs the comparison (module docs). `progress` receives one event per
+/// finished parametric fit, then the rational fits' events, each
+/// parametrization announced by [`crate::fit::ProgressEvent::RationalStarted`].
 ///
 /// `Err` for invalid settings or data (as [`crate::fit()`]); fits that do not
 /// converge or find no rational function are statuses in the rows.
@@ -378,7 +379,16 @@ pub fn compare(data: &Dataset, s: &CompareSettings, progress: &dyn Progress) -> 
     let start = Instant::now();
     let smp = samples(data, &s.fit, s.nl.channel)?;
     let ms = models(s);
-    let fits: Vec<NlFitReport> = ms.par_iter().map(|m| fit_samples(&smp, m, &s.nl)).collect::<Result<Vec<_>>>()?;
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let fits: Vec<NlFitReport> = ms
+        .par_iter()
+        .map(|m| {
+            let r = fit_samples(&smp, m, &s.nl);
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress.event(crate::fit::ProgressEvent::ParametricDone { done: d, total: ms.len() });
+            r
+        })
+        .collect::<Result<Vec<_>>>()?;
     let mut rows: Vec<CompareRow> = vec![];
     for (m, f) in ms.iter().zip(fits) {
         let label = m.label();
@@ -396,7 +406,9 @@ pub fn compare(data: &Dataset, s: &CompareSettings, progress: &dyn Progress) -> 
         }
     }
     if s.rational {
+        progress.event(crate::fit::ProgressEvent::RationalStarted { param: Parametrization::Back });
         let b = rational(data, s, Parametrization::Back, progress)?;
+        progress.event(crate::fit::ProgressEvent::RationalStarted { param: Parametrization::LightView });
         let l = rational(data, s, Parametrization::LightView, progress)?;
         rows.push(CompareRow {
             family: "Rational".into(),

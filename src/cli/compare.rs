@@ -12,7 +12,7 @@ use std::process::ExitCode;
 /// Arguments of `ratbrdf compare`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// ALTA text data file.
+    /// Data file (ALTA text or binary, CSV, .rbdata, MERL; read by content).
     data: PathBuf,
     /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
     /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
@@ -65,13 +65,34 @@ pub struct Args {
     quiet: bool,
 }
 
-/// Prints one line per rational size tried, on stderr.
-struct Lines(bool);
+/// Prints one line per finished parametric fit and per rational size
+/// tried (naming its parametrization), on stderr, with the elapsed time.
+struct Lines {
+    quiet: bool,
+    start: std::time::Instant,
+    param: std::sync::Mutex<&'static str>,
+}
 
 impl Progress for Lines {
     fn event(&self, e: ProgressEvent) {
-        if let (false, ProgressEvent::SizeDone { n, verdict }) = (self.0, e) {
-            eprintln!("  rational N = {n:3}: {verdict:?}");
+        if self.quiet {
+            return;
+        }
+        let t = self.start.elapsed().as_secs_f64();
+        match e {
+            ProgressEvent::ParametricDone { done, total } => {
+                note!("[{t:7.1} s] parametric model {done}/{total} fitted");
+            }
+            ProgressEvent::RationalStarted { param } => {
+                if let Ok(mut p) = self.param.lock() {
+                    *p = param.cli_name();
+                }
+            }
+            ProgressEvent::SizeDone { n, verdict } => {
+                let p = self.param.lock().map(|p| *p).unwrap_or("?");
+                note!("[{t:7.1} s] rational ({p}) N = {n:3}: {verdict:?}");
+            }
+            _ => {}
         }
     }
 }
@@ -103,30 +124,29 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         rational: !a.no_rational,
     };
     if !a.quiet {
-        eprintln!(
+        note!(
             "fitting 7 parametric models{}",
             if s.rational { ", then the rational fits (back, light-view)" } else { "" }
         );
     }
-    let report = compare(&data, &s, &Lines(a.quiet))?;
+    let lines = Lines { quiet: a.quiet, start: std::time::Instant::now(), param: std::sync::Mutex::new("back") };
+    let report = compare(&data, &s, &lines)?;
     if a.paper && report.paper.is_none() {
-        eprintln!(
-            "note: --paper: no published values for this file (names with jaune/yellow, gray or orange have them)"
-        );
+        note!("note: --paper: no published values for this file (names with jaune/yellow, gray or orange have them)");
     }
     let table = report.markdown(a.paper);
-    print!("{table}");
+    out_part!("{table}");
     if let Some(p) = &a.markdown {
         ratbrdf::io::write_bytes_atomic(p, table.as_bytes())?;
-        println!("table written to {}", p.display());
+        out!("table written to {}", p.display());
     }
     if let Some(p) = &a.json {
         let text = serde_json::to_string_pretty(&report)
             .map_err(|e| ratbrdf::Error::Encode { path: p.clone(), msg: e.to_string() })?;
         ratbrdf::io::write_bytes_atomic(p, text.as_bytes())?;
-        println!("report written to {}", p.display());
+        out!("report written to {}", p.display());
     }
-    println!("total {:.1} s", report.seconds);
+    out!("total {:.1} s", report.seconds);
     // Exit 1 when rational fits were asked for and none was verified: the
     // comparison then lacks the model it is about (README, exit codes).
     let rational: Vec<&ratbrdf::analysis::compare::RationalResult> = report
@@ -139,7 +159,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         })
         .collect();
     if s.rational && !rational.iter().any(|r| r.verified) {
-        eprintln!("no verified rational fit (back or light-view): exit 1");
+        note!("no verified rational fit (back or light-view): exit 1");
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)

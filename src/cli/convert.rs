@@ -37,7 +37,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let to = a.param.as_deref().map(|p| param(p, "--param")).transpose()?;
     let from = a.input_param.as_deref().map(ratbrdf::data::input_param_by_name).transpose()?;
     let r = ratbrdf::data::convert::convert(&a.input, &a.output, to, from)?;
-    println!(
+    out!(
         "{} samples x {} channel(s): {} ({}, {}) -> {} ({}, {})",
         r.samples,
         r.nout,
@@ -49,7 +49,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         r.param_to.cli_name()
     );
     for n in &r.notes {
-        eprintln!("note: {n}");
+        note!("note: {n}");
     }
     Ok(ExitCode::SUCCESS)
 }

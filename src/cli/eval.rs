@@ -80,6 +80,14 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
         return Err(ratbrdf::Error::Settings(format!("--dt must be a finite number > 0, got {}", s.tolerance.dt)));
     }
     let sel = ratbrdf::fit::select(&data, &s)?;
+    if sel.data.len() < data.len() && !a.json {
+        out!(
+            "selection kept {} of {} samples ({} removed by --retro-half)",
+            sel.data.len(),
+            data.len(),
+            data.len() - sel.data.len()
+        );
+    }
     if sel.data.nout != model.channels.len() {
         return Err(ratbrdf::Error::Settings(format!(
             "{} has {} channels but the model has {}",
@@ -92,7 +100,7 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
         (0..sel.data.nout).map(|c| ratbrdf::fit::segments(&sel.data, c, &s, s.tolerance.dt)).collect();
     let v = ratbrdf::fit::verify(&model, &sel.data, &segs, s.qp.verify_grid);
     for w in ratbrdf::fit::data_warnings(&model, &sel.data) {
-        eprintln!("warning: {}: {w}", a.data.display());
+        note!("warning: {}: {w}", a.data.display());
     }
     if let Some(o) = &a.values {
         let values = ratbrdf::fit::model_values(&model, &data);
@@ -100,7 +108,7 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     }
     let names: Vec<String> = model.channels.iter().map(|c| c.name.clone()).collect();
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&v).expect("plain struct"));
+        out!("{}", serde_json::to_string_pretty(&v).expect("plain struct"));
     } else {
         print_verification(&v, &names);
     }
@@ -112,7 +120,7 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     if !v.passes(nonneg) {
         let proven = v.positivity.iter().all(|p| p.is_proven());
         let sign = !nonneg || v.nonnegativity.iter().all(|p| p.is_proven());
-        eprintln!(
+        note!(
             "check failed: {} of {} samples outside their segments{}{}",
             v.outside,
             v.samples,

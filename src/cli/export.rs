@@ -78,7 +78,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     match &a.output {
         Some(p) => {
             ratbrdf::io::write_bytes_atomic(p, code.as_bytes())?;
-            eprintln!("{what} written to {}", p.display());
+            note!("{what} written to {}", p.display());
         }
         None => {
             let mut out = std::io::stdout().lock();

@@ -239,25 +239,25 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
     }
     let partial = !report.missing_channels.is_empty();
     if partial && report.model.is_some() {
-        eprintln!("partial model: channel(s) {} not fitted", report.missing_channels.join(", "));
+        note!("partial model: channel(s) {} not fitted", report.missing_channels.join(", "));
     }
     match (&report.model, &a.output) {
         (Some(_), Some(o)) => {
-            println!("{}model written to {}", if partial { "partial " } else { "" }, o.display());
+            out!("{}model written to {}", if partial { "partial " } else { "" }, o.display());
             Ok(ExitCode::from(if partial { 3 } else { 0 }))
         }
         (Some(_), None) => Ok(ExitCode::from(if partial { 3 } else { 0 })),
         (None, _) => {
-            eprintln!("no verified fit: no model written");
+            note!("no verified fit: no model written");
             Ok(ExitCode::from(1))
         }
     }
 }
 
 fn print_report(r: &FitReport) {
-    println!("data: {}", r.source);
+    out!("data: {}", r.source);
     for c in &r.channels {
-        println!(
+        out!(
             "channel {}: {:?} ({} samples, degree caps {:?}, {}dt {:.4}, {} QPs, {:.2} s)",
             c.name,
             c.status,
@@ -270,20 +270,20 @@ fn print_report(r: &FitReport) {
             c.seconds
         );
         for note in &c.notes {
-            println!("  note: {note}");
+            out!("  note: {note}");
         }
         for w in &c.warnings {
-            eprintln!("warning: channel {}: {w}", c.name);
+            note!("warning: channel {}: {w}", c.name);
         }
         if !c.sizes.is_empty() {
-            println!("  sizes tried: coefficient count N, tolerance, verdict of the size, its splits by outcome, time");
+            out!("  sizes tried: coefficient count N, tolerance, verdict of the size, its splits by outcome, time");
         }
         for sz in &c.sizes {
             let count = |f: &dyn Fn(&ratbrdf::fit::SplitResult) -> bool| sz.splits.iter().filter(|s| f(s)).count();
             // The weakest proof of the size's infeasible verdicts (solved, not implied).
             let proof = sz.splits.iter().map(|s| s.proof_margin).filter(|p| !p.is_nan()).fold(f64::NAN, f64::max);
             let proof = if proof.is_nan() { String::new() } else { format!("  proof margin <= {proof:.1e}") };
-            println!(
+            out!(
                 "  N = {:3}  dt = {:.4}  {:10}  feasible {:2}  infeasible {:2}  undecided {:2}  {:.2} s{proof}",
                 sz.n,
                 sz.dt,
@@ -295,7 +295,7 @@ fn print_report(r: &FitReport) {
             );
         }
         if let Some(b) = &c.best {
-            println!(
+            out!(
                 "  best: N = {} (np {}, nq {}), Linf {:.4}, L2 {:.4}, min Q/sum|b| on grid {:.3e}, margin {:.1e}",
                 b.np + b.nq,
                 b.np,
@@ -307,15 +307,15 @@ fn print_report(r: &FitReport) {
             );
         }
         if !c.undecided_sizes.is_empty() {
-            println!("  undecided sizes (not counted as infeasible): {:?}", c.undecided_sizes);
+            out!("  undecided sizes (not counted as infeasible): {:?}", c.undecided_sizes);
         }
         if c.status != ChannelStatus::Fitted {
             let last = c.sizes.iter().rev().find(|s| s.verdict != SizeVerdict::Feasible);
             let (lo, hi) = c.sizes.iter().fold((f64::MAX, f64::MIN), |(a, b), r| (a.min(r.dt), b.max(r.dt)));
             match last {
                 // A smallest-tolerance search probes one size at many tolerances.
-                Some(l) if hi > lo => println!("  no fit at N = {} for any dt tried ({lo:.4} to {hi:.4})", l.n),
-                Some(l) => println!("  no fit up to N = {} at dt {:.4}", l.n, l.dt),
+                Some(l) if hi > lo => out!("  no fit at N = {} for any dt tried ({lo:.4} to {hi:.4})", l.n),
+                Some(l) => out!("  no fit up to N = {} at dt {:.4}", l.n, l.dt),
                 None => {}
             }
         }
@@ -328,7 +328,7 @@ fn print_report(r: &FitReport) {
         };
         print_verification(v, &names);
     }
-    println!("total {:.2} s", r.seconds);
+    out!("total {:.2} s", r.seconds);
 }
 
 /// Whether a channel's sizes come from a smallest-tolerance search (one size

@@ -32,7 +32,7 @@ impl From<MomentParam> for Parametrization {
 /// Arguments of `ratbrdf moments`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// ALTA text data file.
+    /// Data file (ALTA text or binary, CSV, .rbdata, MERL; read by content).
     data: PathBuf,
     /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
     /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
@@ -95,8 +95,8 @@ fn print_table(r: &MomentReport) {
         Threshold::Relative(f) => format!("{}% of each incidence's maximum", f * 100.0),
         Threshold::Absolute(v) => format!("{v}"),
     };
-    println!("moments of {} in {} (x = {}, y = {})", r.source, s.parametrization.cli_name(), r.coords[0], r.coords[1]);
-    println!(
+    out!("moments of {} in {} (x = {}, y = {})", r.source, s.parametrization.cli_name(), r.coords[0], r.coords[1]);
+    out!(
         "{}, threshold {thr}, {}x{} midpoint grid, inverse-distance interpolation (k = {}, radius {} spacings){}",
         if s.retro_half { "retro half" } else { "both halves" },
         s.grid,
@@ -105,7 +105,7 @@ fn print_table(r: &MomentReport) {
         s.radius_factor,
         if s.connected { ", region of the maximum only" } else { "" }
     );
-    println!(
+    out!(
         "{:>6} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9} {:>10} {:>10} {:>11} {:>7} {:>7} {:>7} {:>7} {:>4} status",
         "tl°",
         "samples",
@@ -130,7 +130,7 @@ fn print_table(r: &MomentReport) {
             MomentStatus::EmptyLobe => "empty lobe on the grid",
         };
         match &i.moments {
-            Some(m) => println!(
+            Some(m) => out!(
                 "{:>6.2} {:>7} {:>6} {:>8.3} {:>8.3} {:>9.5} {:>9.5} {:>10.3e} {:>10.3e} {:>11.3e} {:>7.3} {:>7.3} {:>7.4} {:>7.4} {:>4} {st}",
                 i.theta_l_deg,
                 i.samples,
@@ -148,14 +148,14 @@ fn print_table(r: &MomentReport) {
                 m.r_eig,
                 i.regions
             ),
-            None => println!(
+            None => out!(
                 "{:>6.2} {:>7} {:>6} {:>8.3} {:>8.3} {:>9} {:>9} {:>10} {:>10} {:>11} {:>7} {:>7} {:>7} {:>7} {:>4} {st}",
                 i.theta_l_deg, i.samples, i.lobe_samples, i.peak, i.threshold, "-", "-", "-", "-", "-", "-", "-", "-",
                 "-", i.regions
             ),
         }
     }
-    println!("r_axis = (max - min)/max of the axis variances (the paper's); r_eig: the same with the covariance eigenvalues.");
+    out!("r_axis = (max - min)/max of the axis variances (the paper's); r_eig: the same with the covariance eigenvalues.");
 }
 
 /// Runs `ratbrdf moments`.
@@ -178,13 +178,13 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         let name = a.data.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
         write_figure6_svg(svg, &reports, &format!("anisotropy of the lobe: {name}"))?;
         if !a.json {
-            println!("plot written to {}", svg.display());
+            out!("plot written to {}", svg.display());
         }
     }
     if a.json {
         let text = serde_json::to_string_pretty(&report)
             .map_err(|e| ratbrdf::Error::Encode { path: PathBuf::from("<stdout>"), msg: e.to_string() })?;
-        println!("{text}");
+        out!("{text}");
     } else {
         print_table(&report);
     }

@@ -48,11 +48,11 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         ratbrdf::io::write_last_or_remove(p, text.as_bytes(), &[&a.output])?;
     }
     for m in &report.materials {
-        println!("material {} ({})", m.name, m.model.display());
+        out!("material {} ({})", m.name, m.model.display());
         for c in &m.channels {
-            print!("  channel {} (model channel {}): {} coefficients", c.name, c.source_index, c.coeffs_after);
+            out_part!("  channel {} (model channel {}): {} coefficients", c.name, c.source_index, c.coeffs_after);
             if let (Some(b), Some(before), Some(after)) = (m.max_error, c.linf_before, c.linf_after) {
-                print!(
+                out_part!(
                     ", {} dropped of {}; max |error| {before:.4e} -> {after:.4e} on {} samples (budget {b:e}); \
                      largest change on a {}^{} grid of the domain {:.4e}; Q > 0: {}",
                     c.dropped.len(),
@@ -64,12 +64,12 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
                     if c.positivity.as_ref().is_some_and(|p| p.is_proven()) { "proven" } else { "NOT proven" }
                 );
             }
-            println!();
+            out!();
             for d in &c.dropped {
-                println!("    dropped {} {:?} {:e}", d.poly, d.index, d.coeff);
+                out!("    dropped {} {:?} {:e}", d.poly, d.index, d.coeff);
             }
         }
     }
-    println!("{} material(s) written to {}", pack.len(), a.output.display());
+    out!("{} material(s) written to {}", pack.len(), a.output.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -40,7 +40,7 @@ impl Progress for Bar {
             ProgressEvent::SizeDone { n, verdict } => {
                 if self.lines {
                     let (channel, dt) = self.current.lock().map(|c| *c).unwrap_or((0, f64::NAN));
-                    eprintln!(
+                    note!(
                         "[{:7.1} s] channel {channel}  N = {n:3}  dt = {dt:.4}  {verdict:?}",
                         self.start.elapsed().as_secs_f64()
                     );
@@ -48,6 +48,8 @@ impl Progress for Bar {
                     self.bar.println(format!("  N = {n:3}: {verdict:?}"));
                 }
             }
+            // Comparison events: `compare` prints its own lines.
+            ProgressEvent::ParametricDone { .. } | ProgressEvent::RationalStarted { .. } => {}
         }
     }
 }

@@ -25,7 +25,7 @@ enum SeparableArg {
 /// Arguments of `ratbrdf report`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// ALTA text data file.
+    /// Data file (ALTA text or binary, CSV, .rbdata, MERL; read by content).
     data: PathBuf,
     /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
     /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
@@ -81,7 +81,7 @@ struct Bar {
 impl Bar {
     /// A line on stderr, above the bar (also when the bar is hidden).
     fn say(&self, line: impl AsRef<str>) {
-        self.bar.suspend(|| eprintln!("{}", line.as_ref()));
+        self.bar.suspend(|| note!("{}", line.as_ref()));
     }
 }
 
@@ -105,6 +105,8 @@ impl ReportProgress for Bar {
                     self.say(format!("    N = {n:3}: {verdict:?}"));
                 }
             }
+            // Comparison events; a report runs fits only.
+            ProgressEvent::ParametricDone { .. } | ProgressEvent::RationalStarted { .. } => {}
         }
     }
 
@@ -181,13 +183,13 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     bar.finish_and_clear();
     let written = report::write(&rep, &data, &a.output, a.plane_tol)?;
     if rep.best.is_none() {
-        eprintln!("no configuration gave a verified model: no model written");
+        note!("no configuration gave a verified model: no model written");
     }
     if !a.quiet {
         if let Some(b) = rep.best {
-            println!("best configuration: {}", rep.runs[b].config.name());
+            out!("best configuration: {}", rep.runs[b].config.name());
         }
-        println!(
+        out!(
             "{} sizes in {} configurations, {} on the Pareto front; {} files written to {}",
             rep.rows.len(),
             rep.runs.len(),

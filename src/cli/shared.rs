@@ -13,7 +13,7 @@ pub fn load_data(path: &Path, input_param: Option<&str>) -> Result<Dataset, ratb
 
 /// Prints a verification; `names` label the channels (e.g. r, g, b).
 pub fn print_verification(v: &Verification, names: &[String]) {
-    println!(
+    out!(
         "verification: {} samples, {} outside their segments, min Q/sum|b| on the domain grid {:.3e}, Q > 0 on the box: {}, P >= 0 (f >= 0) on the box: {}",
         v.samples,
         v.outside,
@@ -23,6 +23,6 @@ pub fn print_verification(v: &Verification, names: &[String]) {
     );
     for (c, (linf, l2)) in v.linf.iter().zip(&v.l2).enumerate() {
         let name = names.get(c).map_or_else(|| c.to_string(), |n| n.clone());
-        println!("  channel {name}: Linf {linf:.4e}, L2 {l2:.4e}");
+        out!("  channel {name}: Linf {linf:.4e}, L2 {l2:.4e}");
     }
 }

@@ -131,6 +131,52 @@ pub fn read_data(path: &Path) -> Result<Dataset> {
 /// (or supplies a missing) `#PARAM_IN`; ignored for the other forms, which
 /// always name theirs.
 pub fn read_data_with(path: &Path, input_param: Option<Parametrization>) -> Result<Dataset> {
+    let data = read_any(path, input_param)?;
+    check_coordinates(&data)?;
+    Ok(data)
+}
+
+/// Largest magnitude of an angular input coordinate a data file may hold
+/// (radians): every coordinate of the angular parametrizations lies in
+/// `[-pi, 2 pi]` (Rusinkiewicz's `phi_d` up to `2 pi`), and 1e-6 covers the
+/// files' rounding. A larger value is a unit mistake (degrees) or garbage,
+/// which the maps would otherwise clamp silently onto the hemisphere's edge.
+const MAX_ANGLE: f64 = 2.0 * std::f64::consts::PI + 1e-6;
+
+/// Largest magnitude of a Cartesian coordinate (unit vectors), with the
+/// files' rounding.
+const MAX_UNIT: f64 = 1.0 + 1e-6;
+
+/// Refuses input coordinates that no direction pair has (see [`MAX_ANGLE`]);
+/// raw coordinates have no range. The error names the line and the column.
+fn check_coordinates(d: &Dataset) -> Result<()> {
+    if d.param.is_raw() {
+        return Ok(());
+    }
+    let (limit, what) = if d.param == Parametrization::Cartesian {
+        (MAX_UNIT, "a unit-vector component")
+    } else {
+        (MAX_ANGLE, "an angle in radians (degrees given?)")
+    };
+    let names = d.param.coord_names();
+    for i in 0..d.len() {
+        if let Some((j, v)) = d.xi(i).iter().enumerate().find(|(_, v)| !(v.abs() <= limit)) {
+            return Err(Error::Parse {
+                path: d.source.clone(),
+                line: d.lines.get(i).copied().unwrap_or(i + 1),
+                msg: format!(
+                    "column {} ({}) = {v:?} is out of range for {}: expected {what}, |x| <= {limit:.4}",
+                    j + 1,
+                    names.get(j).copied().unwrap_or("?"),
+                    d.param.cli_name()
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn read_any(path: &Path, input_param: Option<Parametrization>) -> Result<Dataset> {
     // Reading: the content decides, whatever the extension (writing needs a known one).
     match DataFormat::detect(path)? {
         DataFormat::Alta => match input_param {

@@ -77,10 +77,10 @@ pub fn decode_rbdata(bytes: &[u8], path: &Path) -> Result<Dataset> {
         return Err(err(format!("unsupported data file version {version} (this build reads version {VERSION})")));
     }
     let body = &rest[2..];
-    // Length prefixes are checked against the limit before anything is allocated.
-    let limit = bincode::config::standard().with_limit::<MAX_DECODE_BYTES>();
-    let (f, used): (DataFileV1, usize) =
-        bincode::serde::decode_from_slice(body, limit).map_err(|e| err(format!("invalid payload: {e}")))?;
+    // Length prefixes are checked against the limit (and the input's size)
+    // before anything is allocated.
+    let (f, used): (DataFileV1, usize) = ratbrdf_eval::format::decode_bounded(body, MAX_DECODE_BYTES)
+        .map_err(|e| err(format!("invalid payload: {e}")))?;
     if used != body.len() {
         return Err(err(format!("{} trailing bytes", body.len() - used)));
     }

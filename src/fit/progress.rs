@@ -26,6 +26,20 @@ pub enum ProgressEvent {
         /// Verdict.
         verdict: SizeVerdict,
     },
+    /// A comparison (`analysis::compare`) finished its `done`-th parametric
+    /// model fit of `total` (in completion order; they run in parallel).
+    ParametricDone {
+        /// Fits finished so far, this one included.
+        done: usize,
+        /// Parametric fits in all.
+        total: usize,
+    },
+    /// A comparison starts its rational fits in this parametrization; the
+    /// size events that follow belong to it.
+    RationalStarted {
+        /// Fitting parametrization.
+        param: ratbrdf_eval::Parametrization,
+    },
 }
 
 /// Receives [`ProgressEvent`]s; called from worker threads.

@@ -515,6 +515,9 @@ fn is_identifier(s: &str) -> bool {
         && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
         && !s.starts_with("__")
         && !s.starts_with("gl_")
+        // A lone underscore is a placeholder in WGSL (naga: "Identifier
+        // can't be `_`") and in GLSL 4.60, never a name.
+        && s != "_"
 }
 
 /// Small syntax layer over the two languages.

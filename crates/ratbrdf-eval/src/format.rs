@@ -192,11 +192,44 @@ pub const MAX_DECODE_BYTES: usize = 1 << 28;
 /// is named as such.
 pub(crate) fn decode_error_text(e: bincode::error::DecodeError, limit: usize) -> String {
     match e {
-        bincode::error::DecodeError::LimitExceeded => {
-            format!("a length prefix claims more than the decoder's limit of {limit} bytes (corrupt or truncated file)")
-        }
+        bincode::error::DecodeError::LimitExceeded => format!(
+            "a length prefix claims more memory than a file of this size can hold (limit {limit} bytes): \
+             corrupt or truncated file"
+        ),
+        bincode::error::DecodeError::UnexpectedEnd { .. } => "the file ends before its data does (truncated)".into(),
         e => e.to_string(),
     }
+}
+
+/// Memory a payload may claim per byte of input in [`decode_bounded`]:
+/// every claimed element is encoded in at least one byte, and the largest
+/// element our payloads hold in memory per encoded byte is a `Vec` header
+/// (24 bytes for an empty index list, encoded as one length byte) or a
+/// string pair (48 bytes for two empty strings, two bytes). 64 leaves room.
+pub const CLAIM_PER_INPUT_BYTE: usize = 64;
+
+/// Decodes a bincode payload (standard configuration, serde) whose claims
+/// (the declared lengths of strings and sequences, counted before anything
+/// is allocated) may total at most `max` bytes and at most
+/// [`CLAIM_PER_INPUT_BYTE`] times the payload's own length, rounded up to
+/// a power of two (at least 64 KiB). A hostile length prefix below `max`
+/// therefore fails as cleanly as one above it: a 15-byte file that claims
+/// 3 GiB is refused, not allocated. `max` must be a power of two. Returns
+/// the value and the bytes used, or the error's message.
+pub fn decode_bounded<T: serde::de::DeserializeOwned>(bytes: &[u8], max: usize) -> Result<(T, usize), String> {
+    debug_assert!(max.is_power_of_two());
+    let want = bytes.len().saturating_mul(CLAIM_PER_INPUT_BYTE).clamp(1 << 16, max.max(1 << 16));
+    fn run<T: serde::de::DeserializeOwned, const L: usize>(bytes: &[u8]) -> Result<(T, usize), String> {
+        bincode::serde::decode_from_slice(bytes, bincode::config::standard().with_limit::<L>())
+            .map_err(|e| decode_error_text(e, L))
+    }
+    macro_rules! limits {
+        ($($n:literal)*) => {
+            $( if want <= (1usize << $n) { return run::<T, { 1usize << $n }>(bytes); } )*
+        };
+    }
+    limits!(16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34);
+    run::<T, { 1usize << 35 }>(bytes)
 }
 
 /// Decodes either encoding, recognised by its first bytes.
@@ -211,8 +244,7 @@ pub fn decode(bytes: &[u8]) -> Result<Model, FormatError> {
             return Err(FormatError::Version(version as u32));
         }
         let (file, used): (ModelFileV1, usize) =
-            bincode::serde::decode_from_slice(&rest[2..], bincode::config::standard().with_limit::<MAX_DECODE_BYTES>())
-                .map_err(|e| FormatError::Binary(decode_error_text(e, MAX_DECODE_BYTES)))?;
+            decode_bounded(&rest[2..], MAX_DECODE_BYTES).map_err(FormatError::Binary)?;
         if used != rest.len() - 2 {
             return Err(FormatError::Binary(format!("{} trailing bytes", rest.len() - 2 - used)));
         }

@@ -193,10 +193,10 @@ pub fn decode(bytes: &[u8]) -> Result<Pack, PackError> {
         return Err(PackError::Version(version as u32));
     }
     let body = &rest[2..];
-    // Length prefixes are checked against the limit before anything is allocated.
-    let limit = bincode::config::standard().with_limit::<MAX_DECODE_BYTES>();
-    let (file, used): (PackFileV1, usize) = bincode::serde::decode_from_slice(body, limit)
-        .map_err(|e| PackError::Binary(crate::format::decode_error_text(e, MAX_DECODE_BYTES)))?;
+    // Length prefixes are checked against the limit (and the input's size)
+    // before anything is allocated.
+    let (file, used): (PackFileV1, usize) =
+        crate::format::decode_bounded(body, MAX_DECODE_BYTES).map_err(PackError::Binary)?;
     if used != body.len() {
         return Err(PackError::Binary(format!("{} trailing bytes", body.len() - used)));
     }

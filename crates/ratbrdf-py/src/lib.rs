@@ -480,6 +480,16 @@ impl Progress for PyProgress {
                         d.set_item("n", n)?;
                         d.set_item("verdict", format!("{verdict:?}"))?;
                     }
+                    // Comparison events (not produced by `fit`).
+                    ProgressEvent::ParametricDone { done, total } => {
+                        d.set_item("kind", "parametric_done")?;
+                        d.set_item("done", done)?;
+                        d.set_item("total", total)?;
+                    }
+                    ProgressEvent::RationalStarted { param } => {
+                        d.set_item("kind", "rational_started")?;
+                        d.set_item("param", param.cli_name())?;
+                    }
                 }
                 self.callback.call1(py, (d,))?;
                 Ok(())
