@@ -150,17 +150,11 @@ fn degenerate_warnings(
 /// How many segments the noise-aware widths widened ([`super::NoiseWidth`]).
 fn noise_note(prep: &Prepared, s: &FitSettings) -> Option<String> {
     let nw = s.tolerance.noise.as_ref()?;
-    let t = &s.tolerance;
     let mut widened = 0;
     let mut widest: f64 = 0.0;
     for (i, &y) in prep.y.iter().enumerate() {
-        let mut w = match t.kind {
-            super::ToleranceKind::Absolute => t.dt,
-            super::ToleranceKind::Relative => t.dt * y.abs(),
-        };
-        if let Some(m) = t.dt_max {
-            w = w.min(m);
-        }
+        // The plain tolerance's half width (its upper end is never clamped).
+        let w = s.tolerance.segment(y)[1] - y;
         let half = prep.hi[i] - y;
         if half > w * (1.0 + 1e-12) {
             widened += 1;

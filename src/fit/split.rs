@@ -611,8 +611,8 @@ impl<'a> ActiveSet<'a> {
     fn grow(
         &mut self,
         mut viol: Vec<(f64, usize, bool)>,
-        mut gviol: Vec<(f64, usize)>,
-        mut nviol: Vec<(f64, usize)>,
+        gviol: Vec<(f64, usize)>,
+        nviol: Vec<(f64, usize)>,
         batch: usize,
     ) -> usize {
         viol.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
@@ -625,27 +625,23 @@ impl<'a> ActiveSet<'a> {
                 added += 1;
             }
         }
-        gviol.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-        let mut gadded = 0;
-        for &(_, g) in gviol.iter() {
-            if gadded >= POLE_BATCH {
+        added + self.add_grid(gviol, Origin::Fine) + self.add_grid(nviol, Origin::NumFine)
+    }
+
+    /// Up to [`POLE_BATCH`] of the lowest failing grid points `(value, g)`
+    /// join as the rows `origin(g)`, in a total order (value, then index).
+    fn add_grid(&mut self, mut viol: Vec<(f64, usize)>, origin: fn(usize) -> Origin) -> usize {
+        viol.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        let mut added = 0;
+        for &(_, g) in viol.iter() {
+            if added >= POLE_BATCH {
                 break;
             }
-            if self.add(Origin::Fine(g)) {
-                gadded += 1;
+            if self.add(origin(g)) {
+                added += 1;
             }
         }
-        nviol.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-        let mut nadded = 0;
-        for &(_, g) in nviol.iter() {
-            if nadded >= POLE_BATCH {
-                break;
-            }
-            if self.add(Origin::NumFine(g)) {
-                nadded += 1;
-            }
-        }
-        added + gadded + nadded
+        added
     }
 
     /// Removes the sample rows that have room to spare at the solver's point `z`
