@@ -100,6 +100,9 @@ pub fn summary(r: &FitReport) -> String {
             s += &format!("  N={} dt={:e} {:?}:", z.n, z.dt, z.verdict);
             for sp in &z.splits {
                 s += &format!(" {}/{}={:?}", sp.np, sp.nq, sp.status);
+                if sp.status == SplitStatus::OverBudget {
+                    s += &format!("({} wanted, {} rounds)", sp.outliers_wanted, sp.rounds);
+                }
             }
             s += "\n";
         }

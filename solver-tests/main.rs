@@ -781,3 +781,106 @@ fn fits_are_non_negative_between_the_samples() {
     let (fmin, at) = min_f_41(m);
     assert!(fmin >= 0.0, "f = {fmin:e} at u = {at:?}");
 }
+
+// ---------------------------------------------------------------------------
+// Outlier budget (docs/method.md section 9)
+// ---------------------------------------------------------------------------
+
+/// Indices of the samples [`spiked_rational`] corrupts.
+const SPIKES: [usize; 4] = [17, 101, 180, 263];
+
+/// The 7/4 rational's 300 samples with four of them tripled (far outside a
+/// relative band of 1e-3), numbered as lines 1..=300 of a file.
+fn spiked_rational() -> ratbrdf::data::Dataset {
+    let (mut data, _) = rational_samples();
+    for &i in &SPIKES {
+        data.y[i] *= 3.0;
+    }
+    data.lines = (1..=data.len()).collect();
+    data
+}
+
+fn budget_settings(budget: Option<ratbrdf::OutlierBudget>) -> ratbrdf::FitSettings {
+    let mut s = settings(ToleranceKind::Relative, 1e-3, SearchMode::Split(R_NP, R_NQ));
+    s.max_outliers = budget;
+    s
+}
+
+/// Four corrupted samples: without a budget the rational's own split is
+/// certified infeasible; with a budget of 4 the L1 selection finds exactly
+/// the four, the fit without them is verified on the other 296 samples
+/// (excluded from the check, not counted outside), the report lists them
+/// with their lines and distances, and the model records them so that
+/// `outlier_masks` finds the same four among the samples.
+#[test]
+fn outlier_budget_leaves_out_exactly_the_corrupted_samples() {
+    let data = spiked_rational();
+    let plain = fit(&data, &budget_settings(None), &NoProgress).unwrap();
+    assert!(plain.model.is_none(), "{}", summary(&plain));
+    assert_eq!(plain.channels[0].sizes[0].splits[0].status, SplitStatus::Infeasible, "{}", summary(&plain));
+
+    let rep = fit(&data, &budget_settings(Some(ratbrdf::OutlierBudget::Count(4))), &NoProgress).unwrap();
+    assert_verified(&rep);
+    let ch = &rep.channels[0];
+    assert_eq!(ch.outlier_budget, 4);
+    let found: Vec<usize> = ch.outliers.iter().map(|o| o.index).collect();
+    assert_eq!(found, SPIKES.to_vec(), "{}", summary(&rep));
+    for o in &ch.outliers {
+        assert_eq!(o.line, o.index + 1);
+        assert!(o.distance > 0.0 && (o.fit < o.segment[0] || o.fit > o.segment[1]), "{o:?}");
+        assert_eq!(o.value, data.y[o.index]);
+    }
+    let v = rep.verification.as_ref().unwrap();
+    assert_eq!((v.outside, v.excluded), (0, 4), "{v:?}");
+    // Every kept sample inside its band: Linf within 1e-3 relative of values <= 12.
+    assert!(v.linf[0] <= 12.0 * 1e-3, "{v:?}");
+    let m = rep.model.as_ref().unwrap();
+    let meta = |k: &str| m.meta.iter().filter(|(kk, _)| kk == k).map(|(_, v)| v.clone()).collect::<Vec<_>>();
+    assert_eq!(meta("outlier_budget"), vec!["4".to_string()]);
+    assert_eq!(meta("outliers"), vec!["4".to_string()]);
+    assert_eq!(meta("outlier").len(), 4);
+    let (masks, listed, matched) = ratbrdf::fit::outlier_masks(m, &data);
+    assert_eq!((listed, matched), (4, 4));
+    let masked: Vec<usize> = (0..data.len()).filter(|&i| masks[0][i]).collect();
+    assert_eq!(masked, SPIKES.to_vec());
+    // The same check through the verifier, with and without the masks.
+    let segs = vec![ratbrdf::fit::segments(&data, 0, &budget_settings(None), 1e-3)];
+    let with = ratbrdf::fit::verify_excluding(m, &data, &segs, 25, &masks);
+    let without = ratbrdf::fit::verify(m, &data, &segs, 25);
+    assert_eq!((with.outside, with.excluded), (0, 4));
+    assert_eq!((without.outside, without.excluded), (4, 0));
+}
+
+/// A budget smaller than the corruption: no fit, and the split is
+/// `OverBudget` (undecided), never `Infeasible`: a budgeted verdict is not
+/// a certificate. The channel is undecided, not "no fit".
+#[test]
+fn outlier_budget_too_small_is_undecided_not_infeasible() {
+    let data = spiked_rational();
+    let rep = fit(&data, &budget_settings(Some(ratbrdf::OutlierBudget::Count(3))), &NoProgress).unwrap();
+    assert!(rep.model.is_none(), "{}", summary(&rep));
+    let sp = &rep.channels[0].sizes[0].splits[0];
+    assert_eq!(sp.status, SplitStatus::OverBudget, "{}", summary(&rep));
+    assert!(sp.outliers_wanted >= 4, "{sp:?}");
+    assert_eq!(rep.channels[0].status, ChannelStatus::Undecided);
+    assert!(rep.channels[0].notes.iter().any(|n| n.contains("not a certificate")), "{:?}", rep.channels[0].notes);
+}
+
+/// The budgeted minimal-count search gives the same model (outliers
+/// included) with 1 and 2 threads.
+#[test]
+fn outlier_budget_search_does_not_depend_on_threads() {
+    let data = spiked_rational();
+    let mut s = budget_settings(Some(ratbrdf::OutlierBudget::Fraction(0.02)));
+    s.mode = SearchMode::MinCoeffs;
+    s.max_coeffs = 14;
+    s.threads = 1;
+    let one = fit(&data, &s, &NoProgress).unwrap();
+    s.threads = 2;
+    let two = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&one);
+    assert_eq!(one.model, two.model);
+    assert_eq!(one.channels[0].outliers, two.channels[0].outliers);
+    assert!(coeffs(&one) <= R_NP + R_NQ, "{}", summary(&one));
+    assert!(one.channels[0].outliers.len() <= 6, "{:?}", one.channels[0].outliers);
+}

@@ -46,8 +46,8 @@ pub mod report;
 
 pub use error::{Error, Result};
 pub use fit::{
-    fit, ChannelReport, ChannelStatus, DegreeCaps, FitReport, FitSettings, NoProgress, NoiseWidth, Objective, Progress,
-    ProgressEvent, QpSettings, SearchMode, Selection, SizeVerdict, Tolerance, ToleranceKind,
+    fit, ChannelReport, ChannelStatus, DegreeCaps, FitReport, FitSettings, NoProgress, NoiseWidth, Objective,
+    OutlierBudget, Progress, ProgressEvent, QpSettings, SearchMode, Selection, SizeVerdict, Tolerance, ToleranceKind,
 };
 pub use ratbrdf_eval as eval;
 pub use ratbrdf_eval::{Basis, Model, Parametrization, Prefactor};

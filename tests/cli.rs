@@ -411,3 +411,41 @@ fn a_closed_stdout_does_not_stop_a_fit() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(m.exists(), "the model is written");
 }
+
+/// `--max-outliers`: three corrupted samples of a smooth file are left out,
+/// listed by line on standard output and in the model; `eval` of the model
+/// on the same file finds the three and passes; with an explicit `--dt` it
+/// checks every sample and fails. A malformed budget is a clear error.
+#[test]
+fn outlier_budget_is_listed_and_eval_splits_the_samples_the_same_way() {
+    let d = tmpdir();
+    let mut lines: Vec<String> = small_data().lines().map(String::from).collect();
+    // Data lines 10, 100 and 200 of the file (0-based 9, 99, 199): values tripled.
+    for l in [9usize, 99, 199] {
+        let mut cols: Vec<String> = lines[l].split_whitespace().map(String::from).collect();
+        let y: f64 = cols[3].parse().unwrap();
+        cols[3] = format!("{}", 3.0 * y);
+        lines[l] = cols.join(" ");
+    }
+    let data = write(d.path(), "spiked.dat", &(lines.join("\n") + "\n"));
+    let m = d.path().join("m.json");
+    let out = fit_to(&data, &m, &["--param", "native", "--prefactor", "none", "--dt", "0.05", "--max-outliers", "3"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("outliers: 3 of at most 3 samples"), "{stdout}");
+    for l in [10, 100, 200] {
+        assert!(stdout.contains(&format!("line {l:6}")), "line {l} listed: {stdout}");
+    }
+    let text = std::fs::read_to_string(&m).unwrap();
+    assert_eq!(text.matches("\"outlier\"").count(), 3, "{text}");
+    let ev = bin().arg("eval").arg(&m).arg(&data).output().unwrap();
+    let es = String::from_utf8_lossy(&ev.stdout);
+    assert_eq!(ev.status.code(), Some(0), "{es}{}", String::from_utf8_lossy(&ev.stderr));
+    assert!(es.contains("lists 3 samples") && es.contains("3 of them are in"), "{es}");
+    assert!(es.contains("0 outside their segments") && es.contains("3 samples excluded"), "{es}");
+    let strict = bin().arg("eval").arg(&m).arg(&data).args(["--dt", "0.05"]).output().unwrap();
+    assert_eq!(strict.status.code(), Some(1), "{}", String::from_utf8_lossy(&strict.stdout));
+    let bad = fit_to(&data, &d.path().join("b.json"), &["--max-outliers", "5 percent"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("give a sample count"), "{:?}", bad);
+}

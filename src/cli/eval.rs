@@ -98,7 +98,20 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     }
     let segs: Vec<(Vec<f64>, Vec<f64>)> =
         (0..sel.data.nout).map(|c| ratbrdf::fit::segments(&sel.data, c, &s, s.tolerance.dt)).collect();
-    let v = ratbrdf::fit::verify(&model, &sel.data, &segs, s.qp.verify_grid);
+    // The samples a fit with an outlier budget left out (meta `outlier`)
+    // are left out here too, unless a tolerance of the user's own is asked for.
+    let (masks, listed, found) = match a.dt {
+        None => ratbrdf::fit::outlier_masks(&model, &sel.data),
+        Some(_) => (vec![], 0, 0),
+    };
+    if listed > 0 && !a.json {
+        out!(
+            "outliers: the model lists {listed} samples it leaves outside (budget {}); {found} of them are in {}",
+            meta("outlier_budget").unwrap_or_else(|| "?".into()),
+            a.data.display()
+        );
+    }
+    let v = ratbrdf::fit::verify_excluding(&model, &sel.data, &segs, s.qp.verify_grid, &masks);
     for w in ratbrdf::fit::data_warnings(&model, &sel.data) {
         note!("warning: {}: {w}", a.data.display());
     }

@@ -50,6 +50,12 @@ pub struct FitArgs {
     /// With --noise-aware: multiple of the deviation used as the half width.
     #[arg(long, default_value_t = 1.0, requires = "noise_aware")]
     noise_factor: f64,
+    /// Outlier budget: at most K samples per channel (`--max-outliers 20`) or a share of them
+    /// (`--max-outliers 0.5%`) may be left outside their segments, chosen by the solver (an
+    /// L1-slack selection, then the exact fit on the rest). The report and the model list them;
+    /// `eval` leaves the same samples out. See docs/method.md, section 9.
+    #[arg(long, value_name = "K|P%", value_parser = parse_budget)]
+    max_outliers: Option<ratbrdf::OutlierBudget>,
     /// Keep only the retroreflection half (tv cos dphi >= 0 in the file's coordinates).
     #[arg(long)]
     retro_half: bool,
@@ -180,6 +186,7 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
         s.tolerance.noise = Some(ratbrdf::NoiseWidth { neighbours: a.noise_neighbours, factor: a.noise_factor });
     }
     s.tolerance.use_file_intervals = !a.ignore_file_intervals;
+    s.max_outliers = a.max_outliers;
     s.partial = a.partial;
     s.selection.retro_half = a.retro_half;
     s.selection.min = a.min.clone();
@@ -254,6 +261,14 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
     }
 }
 
+/// `--max-outliers`: [`ratbrdf::OutlierBudget`]'s own parser.
+fn parse_budget(v: &str) -> Result<ratbrdf::OutlierBudget, String> {
+    v.parse().map_err(|e: ratbrdf::Error| e.to_string())
+}
+
+/// Outliers printed per channel (the report JSON and the model list all).
+const OUTLIERS_SHOWN: usize = 10;
+
 fn print_report(r: &FitReport) {
     out!("data: {}", r.source);
     for c in &r.channels {
@@ -305,6 +320,31 @@ fn print_report(r: &FitReport) {
                 b.q_min_rel,
                 b.fit_margin
             );
+        }
+        if c.best.is_some() && c.outlier_budget > 0 {
+            out!(
+                "  outliers: {} of at most {} samples left outside their segments; Linf <= dt on all but these",
+                c.outliers.len(),
+                c.outlier_budget
+            );
+            let mut by_distance: Vec<&ratbrdf::fit::Outlier> = c.outliers.iter().collect();
+            by_distance.sort_by(|a, b| b.distance.total_cmp(&a.distance).then(a.index.cmp(&b.index)));
+            for o in by_distance.iter().take(OUTLIERS_SHOWN) {
+                let x: Vec<String> = o.x.iter().map(|v| format!("{v:.5}")).collect();
+                out!(
+                    "    line {:6}  x ({})  value {:.5}  fit {:.5}  segment [{:.5}, {:.5}]  distance {:.5}",
+                    o.line,
+                    x.join(", "),
+                    o.value,
+                    o.fit,
+                    o.segment[0],
+                    o.segment[1],
+                    o.distance
+                );
+            }
+            if c.outliers.len() > OUTLIERS_SHOWN {
+                out!("    ... {} more (all in --report-json and in the model)", c.outliers.len() - OUTLIERS_SHOWN);
+            }
         }
         if !c.undecided_sizes.is_empty() {
             out!("  undecided sizes (not counted as infeasible): {:?}", c.undecided_sizes);

@@ -21,6 +21,9 @@ pub fn print_verification(v: &Verification, names: &[String]) {
         if v.positivity.iter().all(|p| p.is_proven()) { "proven" } else { "NOT proven" },
         if v.nonnegativity.iter().all(|p| p.is_proven()) { "proven" } else { "NOT proven" },
     );
+    if v.excluded > 0 {
+        out!("  {} samples excluded as the model's outliers (not checked, not in Linf and L2)", v.excluded);
+    }
     for (c, (linf, l2)) in v.linf.iter().zip(&v.l2).enumerate() {
         let name = names.get(c).map_or_else(|| c.to_string(), |n| n.clone());
         out!("  channel {name}: Linf {linf:.4e}, L2 {l2:.4e}");

@@ -60,15 +60,20 @@ pub(crate) struct Whitening {
 impl Whitening {
     /// The step around the fit `z0 = (a, b)` of split `(np, nq)`; `None` if
     /// some sample has `Q_0 <= 0` (not a verified fit) or `H` has no
-    /// Cholesky factor.
-    pub fn new(prep: &Prepared, z0: &[f64], np: usize, nq: usize) -> Option<Whitening> {
+    /// Cholesky factor. Samples with `skip[i]` (the outliers of a budget;
+    /// `skip` may be empty) are left out of the objective.
+    pub fn new(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
         let n = prep.len();
+        let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
         let k = prep.k();
         let nv = np + nq;
         let (a0, b0) = z0.split_at(np);
         let mut a = DMatrix::<f64>::zeros(n, nv);
         let mut e = vec![0.0; nv];
         for i in 0..n {
+            if skip.get(i).copied().unwrap_or(false) {
+                continue;
+            }
             let (_, q) = prep.parts(i, a0, b0);
             if !(q > 0.0) || !q.is_finite() {
                 return None;
@@ -79,7 +84,7 @@ impl Whitening {
             }
             for j in 0..nq {
                 a[(i, np + j)] = -prep.y[i] * row[j] / q;
-                e[np + j] += row[j] / q / n as f64;
+                e[np + j] += row[j] / q / kept as f64;
             }
         }
         let mut h = a.tr_mul(&a);

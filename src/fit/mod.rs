@@ -32,15 +32,15 @@ pub mod split;
 pub mod tolerances;
 mod verify;
 
-pub use outcome::{ChannelReport, ChannelStatus, FitReport, SizeReport, SizeVerdict, Verification};
+pub use outcome::{ChannelReport, ChannelStatus, FitReport, Outlier, SizeReport, SizeVerdict, Verification};
 pub use pipeline::fit;
 pub use prepared::{grid_points, Prepared};
 pub use progress::{NoProgress, Progress, ProgressEvent};
 pub use select::{distinct_per_dim, noise_widths, segments, select, Selected};
 pub use settings::{
-    DegreeCaps, FitSettings, NoiseWidth, Objective, QpSettings, SearchMode, Selection, Tolerance, ToleranceKind,
-    MAX_NOISE_NEIGHBOURS,
+    DegreeCaps, FitSettings, NoiseWidth, Objective, OutlierBudget, QpSettings, SearchMode, Selection, Tolerance,
+    ToleranceKind, MAX_NOISE_NEIGHBOURS,
 };
 pub use split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
-pub use verify::{data_warnings, model_values, verify};
+pub use verify::{data_warnings, model_values, outlier_masks, verify, verify_excluding};

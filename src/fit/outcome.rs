@@ -90,10 +90,38 @@ pub struct ChannelReport {
     pub sizes: Vec<SizeReport>,
     /// Sizes with no feasible split and at least one undecided split.
     pub undecided_sizes: Vec<usize>,
+    /// The outlier budget in force, as a count of this channel's samples
+    /// (0: none; [`super::FitSettings::max_outliers`]).
+    #[serde(default)]
+    pub outlier_budget: usize,
+    /// With an outlier budget: the samples the fit leaves outside their
+    /// segments (at most the budget; the guarantee holds on all others),
+    /// in file order. Empty otherwise.
+    #[serde(default)]
+    pub outliers: Vec<Outlier>,
     /// QPs solved in all.
     pub qps: usize,
     /// Wall time in seconds.
     pub seconds: f64,
+}
+
+/// A sample that a fit with an outlier budget leaves outside its segment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Outlier {
+    /// 1-based line of the sample in its data file (0 when not read from a file).
+    pub line: usize,
+    /// Index of the sample among the channel's selected samples.
+    pub index: usize,
+    /// Coordinates in the fitting parametrization.
+    pub x: Vec<f64>,
+    /// Measured value.
+    pub value: f64,
+    /// The fit's value there.
+    pub fit: f64,
+    /// Segment `[lo, hi]` of the sample.
+    pub segment: [f64; 2],
+    /// Distance from the fit's value to the segment (> 0).
+    pub distance: f64,
 }
 
 /// Result of [`fit`](super::fit): per-channel reports and, when every channel was
@@ -126,8 +154,13 @@ pub struct FitReport {
 pub struct Verification {
     /// Samples checked per channel.
     pub samples: usize,
-    /// Samples outside their segments, all channels.
+    /// Samples outside their segments, all channels, not counting the
+    /// excluded outliers.
     pub outside: usize,
+    /// Samples left out of the check as the outliers of a fit with an
+    /// outlier budget (all channels); their errors are not in `linf`/`l2`.
+    #[serde(default)]
+    pub excluded: usize,
     /// Smallest `Q / sum |b|` on the verification grid over the channels.
     pub q_min_rel: f64,
     /// Per channel, the certificate that `Q > 0` on the whole domain box.
@@ -137,9 +170,9 @@ pub struct Verification {
     /// with positive segments, the default; see [`Verification::passes`]).
     #[serde(default)]
     pub nonnegativity: Vec<Positivity>,
-    /// Per channel Linf.
+    /// Per channel Linf (over the samples not excluded).
     pub linf: Vec<f64>,
-    /// Per channel L2 (RMS).
+    /// Per channel L2 (RMS, over the samples not excluded).
     pub l2: Vec<f64>,
 }
 

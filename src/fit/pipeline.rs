@@ -3,7 +3,7 @@
 //! design matrices, run the search the mode asks for and collect its
 //! report; then assemble the model and verify it against every sample.
 
-use super::outcome::{ChannelReport, ChannelStatus, FitReport, SizeReport};
+use super::outcome::{ChannelReport, ChannelStatus, FitReport, Outlier, SizeReport};
 use super::prepared::Prepared;
 use super::progress::Progress;
 use super::search::{Ctx, Searched};
@@ -11,7 +11,7 @@ use super::select::{caps_for, channel_name, segments, select, Selected};
 use super::settings::{FitSettings, SearchMode};
 use super::split::{Deadline, SplitResult, SplitStatus};
 use super::tolerances::MAX_EVAL_CONDITION;
-use super::verify::verify;
+use super::verify::verify_excluding;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use ratbrdf_eval::basis::{count_available, multi_indices};
@@ -222,6 +222,8 @@ struct Fitted {
     channel: Channel,
     lo: Vec<f64>,
     hi: Vec<f64>,
+    /// The outliers the fit leaves outside (with an outlier budget).
+    outliers: Vec<Outlier>,
 }
 
 /// One channel's search: its report, its fit (if any), its domain box.
@@ -278,8 +280,12 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         ));
     }
     let mut prep = prepare_channel(sel, c, s, &mut notes);
+    prep.max_outliers = s.max_outliers.map_or(0, |b| b.count(prep.len()));
+    if s.max_outliers.is_some() && prep.max_outliers == 0 {
+        notes.push(format!("the outlier budget is 0 of {} samples: every sample must fit", prep.len()));
+    }
     notes.extend(noise_note(&prep, s));
-    let warnings = degenerate_warnings(data, sel, &prep.y, &prep.lo, &prep.hi, s);
+    let mut warnings = degenerate_warnings(data, sel, &prep.y, &prep.lo, &prep.hi, s);
     let searched = match s.mode {
         SearchMode::Split(np, nq) => {
             let k = prep.indices.len();
@@ -317,6 +323,9 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     } else {
         ChannelStatus::Undecided
     };
+    let outliers = best.as_ref().map(|b| outliers_of(&prep, &sel.data, b)).unwrap_or_default();
+    notes.extend(outlier_note(&prep, best.as_ref(), &outliers, &sizes));
+    warnings.extend(best.as_ref().and_then(|b| outlier_warning(&prep, b, &outliers)));
     let fitted = best.as_ref().map(|b| {
         let (a, bb) = b.coeffs.clone().expect("feasible splits carry coefficients");
         Fitted {
@@ -328,6 +337,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
             },
             lo: prep.lo.clone(),
             hi: prep.hi.clone(),
+            outliers: outliers.clone(),
         }
     });
     let (p_coeffs, q_coeffs) = best.as_ref().and_then(|b| b.coeffs.clone()).unwrap_or_default();
@@ -345,10 +355,99 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         dt,
         sizes,
         undecided_sizes,
+        outlier_budget: prep.max_outliers,
+        outliers,
         qps,
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok(ChannelFit { report, fitted, domain: prep.domain })
+}
+
+/// The samples the fit `b` (with an outlier budget) leaves outside their
+/// segments, in file order: of the samples its split excluded, those its
+/// final fit misses (an excluded sample the fit meets anyway is inside
+/// like any other).
+fn outliers_of(prep: &Prepared, data: &Dataset, b: &SplitResult) -> Vec<Outlier> {
+    let Some((a, bb)) = &b.coeffs else { return vec![] };
+    b.outliers
+        .iter()
+        .filter_map(|&i| {
+            let (p, q) = prep.parts(i, a, bb);
+            let f = p / q;
+            let (lo, hi) = (prep.lo[i], prep.hi[i]);
+            let distance = if !(q > 0.0) { f64::INFINITY } else { (lo - f).max(f - hi) };
+            (distance > 0.0).then(|| Outlier {
+                line: data.lines.get(i).copied().unwrap_or(0),
+                index: i,
+                x: data.xi(i).to_vec(),
+                value: prep.y[i],
+                fit: f,
+                segment: [lo, hi],
+                distance,
+            })
+        })
+        .collect()
+}
+
+/// What the outlier budget did: how many samples the answer leaves out and
+/// the weaker meaning of the sizes below it.
+fn outlier_note(
+    prep: &Prepared,
+    best: Option<&SplitResult>,
+    outliers: &[Outlier],
+    sizes: &[SizeReport],
+) -> Option<String> {
+    if prep.max_outliers == 0 {
+        return None;
+    }
+    let over = sizes.iter().flat_map(|s| &s.splits).filter(|s| s.status == SplitStatus::OverBudget).count();
+    let worst = outliers.iter().map(|o| o.distance).fold(0.0, f64::max);
+    Some(match best {
+        Some(_) => format!(
+            "outlier budget {}: the fit leaves {} of {} samples outside their segments (largest distance {worst:.4}; listed in the report and the model); the guarantee holds on the other {} samples, and Linf and L2 are over those. Sizes without a fit within the budget are not certified: which samples to leave out is chosen by an L1 selection, not by an exhaustive search ({over} splits over budget)",
+            prep.max_outliers,
+            outliers.len(),
+            prep.len(),
+            prep.len() - outliers.len()
+        ),
+        None => format!(
+            "outlier budget {}: no fit found within it ({over} splits over budget); not a certificate (the outliers are chosen by an L1 selection)",
+            prep.max_outliers
+        ),
+    })
+}
+
+/// Ratio of the L2 error over all samples (outliers included) to the one
+/// over the kept samples above which [`outlier_warning`] speaks: at 2 the
+/// few excluded samples carry most of the squared error, so they are a
+/// feature of the data the fit left out, not isolated artefacts (the
+/// yellow dense retro half at dt 0.5 with a 2% budget: 482 samples of the
+/// retro peak, L2 0.109 kept and 3.49 over all; with 0.5%: 0.104 and
+/// 0.157, measured 2026-12-17).
+const OUTLIER_L2_RATIO: f64 = 2.0;
+
+/// A warning when the outliers of `b` carry most of its error: the errors
+/// over every sample, with the ratio.
+fn outlier_warning(prep: &Prepared, b: &SplitResult, outliers: &[Outlier]) -> Option<String> {
+    let (a, bb) = b.coeffs.as_ref()?;
+    if outliers.is_empty() {
+        return None;
+    }
+    let (mut s2, mut linf) = (0.0, 0.0f64);
+    for i in 0..prep.len() {
+        let (p, q) = prep.parts(i, a, bb);
+        let e = p / q - prep.y[i];
+        s2 += e * e;
+        linf = linf.max(e.abs());
+    }
+    let l2_all = (s2 / prep.len().max(1) as f64).sqrt();
+    (l2_all > OUTLIER_L2_RATIO * b.l2).then(|| {
+        format!(
+            "the {} outliers carry most of the error: over every sample L2 {l2_all:.4} and Linf {linf:.4}, against L2 {:.4} on the kept ones; the budget lets the fit leave out part of the data's shape (largest values or a lobe), not only isolated artefacts: a smaller budget keeps it",
+            outliers.len(),
+            b.l2
+        )
+    })
 }
 
 /// What the infeasibility proofs below the answer cover: each proves that
@@ -409,6 +508,30 @@ fn time_limit_note(best: Option<&SplitResult>) -> String {
     }
 }
 
+/// The model's record of an outlier budget (docs/format.md, `meta`):
+/// `outlier_budget` (the largest channel's count), `outliers` (how many in
+/// all), then one `outlier` entry per excluded sample, `channel line x...
+/// value` with the coordinates in the model's parametrization, each number
+/// in Rust's shortest round-trip form, so that `eval` finds the same
+/// samples and leaves them out of its check.
+fn outlier_meta(fitted: &[Fitted], budget: usize) -> Vec<(String, String)> {
+    let mut meta = vec![
+        ("outlier_budget".to_string(), budget.to_string()),
+        ("outliers".to_string(), fitted.iter().map(|f| f.outliers.len()).sum::<usize>().to_string()),
+    ];
+    for (c, f) in fitted.iter().enumerate() {
+        for o in &f.outliers {
+            let mut v = format!("{c} {}", o.line);
+            for x in &o.x {
+                v.push_str(&format!(" {x:?}"));
+            }
+            v.push_str(&format!(" {:?}", o.value));
+            meta.push(("outlier".to_string(), v));
+        }
+    }
+    meta
+}
+
 /// The model's metadata: generator, source, tolerance and selection.
 fn model_meta(data: &Dataset, settings: &FitSettings, dt: f64) -> Vec<(String, String)> {
     let mut meta = vec![
@@ -443,6 +566,20 @@ fn model_meta(data: &Dataset, settings: &FitSettings, dt: f64) -> Vec<(String, S
 fn assemble_and_verify(report: &mut FitReport, data: &Dataset, sel: &Selected, fitted: Vec<Fitted>, domain: DomainMap) {
     let settings = &report.settings;
     let segs: Vec<(Vec<f64>, Vec<f64>)> = fitted.iter().map(|f| (f.lo.clone(), f.hi.clone())).collect();
+    let excluded: Vec<Vec<bool>> = fitted
+        .iter()
+        .map(|f| {
+            let mut m = vec![false; sel.data.len()];
+            for o in &f.outliers {
+                m[o.index] = true;
+            }
+            m
+        })
+        .collect();
+    let mut meta = model_meta(data, settings, report.channels[0].dt);
+    if settings.max_outliers.is_some() {
+        meta.extend(outlier_meta(&fitted, report.channels.iter().map(|c| c.outlier_budget).max().unwrap_or(0)));
+    }
     let model = Model {
         parametrization: settings.parametrization,
         basis: settings.basis,
@@ -450,9 +587,9 @@ fn assemble_and_verify(report: &mut FitReport, data: &Dataset, sel: &Selected, f
         domain,
         output: data.param_out.as_deref().and_then(OutputUnit::from_alta_name).unwrap_or_default(),
         channels: fitted.into_iter().map(|f| f.channel).collect(),
-        meta: model_meta(data, settings, report.channels[0].dt),
+        meta,
     };
-    let v = verify(&model, &sel.data, &segs, settings.qp.verify_grid);
+    let v = verify_excluding(&model, &sel.data, &segs, settings.qp.verify_grid, &excluded);
     if v.passes(settings.proves_nonneg()) {
         report.model = Some(model);
     } else {

@@ -48,6 +48,12 @@ pub struct Prepared {
     /// pipeline sets it from [`super::FitSettings::proves_nonneg`] (positive
     /// segments, the default); `false` from [`Prepared::new`].
     pub nonneg: bool,
+    /// Outlier budget `K` (docs/method.md section 9): a split's fit may
+    /// leave at most this many samples outside their segments, chosen by
+    /// the L1 selection of `fit::split`. 0 (the default of
+    /// [`Prepared::new`]): every sample inside. The pipeline sets it from
+    /// [`super::FitSettings::max_outliers`].
+    pub max_outliers: usize,
 }
 
 impl Prepared {
@@ -122,6 +128,7 @@ impl Prepared {
             pole_fine,
             pole_fine_u,
             nonneg: false,
+            max_outliers: 0,
         }
     }
 

@@ -52,6 +52,27 @@ pub(crate) const MIN_FEASIBLE_MARGIN: f64 = 1e-9;
 /// split is [`Stall::Unproven`].
 pub(crate) const MIN_FARKAS_BOUND: f64 = 1e4;
 
+/// Margin share of the hard (pole) rows of the elastic problem
+/// ([`min_violation`]), at the scale where `Q` averages 1 on the coarse
+/// grid: `Q(g) >= 1e-6 |B_q(g)|`, positivity with room for rounding, but no
+/// more: a retro lobe's fit has `Q` down to 1e-3 of its mean at the peak,
+/// and a larger floor would push the peak's samples out.
+const ELASTIC_HARD: f64 = 1e-6;
+
+/// Smallest `sigma` (how far outside its segment, in unit-row terms at the
+/// elastic problem's scale) that marks a sample an outlier. The rows that
+/// bind at an LP optimum end on their segment's boundary to within the
+/// solver's tolerance (1e-8 relative to the point's size, coefficients of
+/// up to about 100 at that scale): below 1e-6 a sample counts as inside,
+/// and the exact fit that follows finds the margin it allows.
+pub(crate) const ELASTIC_NOISE: f64 = 1e-6;
+
+/// Bound on each coefficient in the elastic problem, at the scale where `Q`
+/// averages 1: only there to keep the LP bounded along directions the rows
+/// leave free (the optimum need not be unique); fits of the shared files
+/// have coefficients below 1e3 at that scale.
+const ELASTIC_BOX: f64 = 1e6;
+
 /// Iteration cap of the minimum-norm QP. Feasible QPs of the shared data converge in 15-40
 /// iterations; infeasible ones never certify with [`TOL_INFEAS`] and ran to
 /// the full 200-iteration limit (measured: 229 iterations, 0.44 s for one
@@ -327,13 +348,95 @@ pub(crate) fn min_norm_normalised(rows: &Rows, e: &[f64], limits: Limits, stats:
     let mut b = vec![1.0];
     b.extend(rows.margin.iter().map(|m| -m));
     let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(m0)];
-    let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(limits)).ok()?;
+    solve_near(&p, &q, &a, &b, &cones, limits, stats)
+}
+
+/// Solves Clarabel's `min 1/2 x'Px + q'x  s.t.  Ax + s = b, s in cones` and
+/// returns `x` when it ends `Solved` or `AlmostSolved` with finite entries
+/// (the callers check every point exactly).
+fn solve_near(
+    p: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+    limits: Limits,
+    stats: &mut Stats,
+) -> Option<Vec<f64>> {
+    let mut s = DefaultSolver::new(p, q, a, b, cones, settings(limits)).ok()?;
     s.solve();
     stats.solves += 1;
     stats.iterations += s.solution.iterations as usize;
     (matches!(s.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
         && s.solution.x.iter().all(|v| v.is_finite()))
     .then(|| s.solution.x.clone())
+}
+
+/// The elastic (L1-slack) problem of the outlier budget (docs/method.md
+/// section 9):
+/// `min sum_j w_j sigma_j  s.t.  r_i . z + sigma_j >= 0` for the soft rows
+/// (`soft[i]`, one `sigma_j >= 0` each, weighted by `weights[i]`, 1 where
+/// missing), `r_i . z >= ELASTIC_HARD m_i` for the others, `e . z = 1` and
+/// `|z|_inf <= ELASTIC_BOX`. A soft row's `sigma` is how far its sample is
+/// outside its segment (in unit-row terms), 0 inside: a split with a fit
+/// has optimum 0, and otherwise the optimum puts samples outside only
+/// where the conflict forces it, as few and as little as L1 can. Soft rows
+/// ask for no margin: a margin target made every row of a thin band pay a
+/// shortfall, and L1 then preferred pushing hundreds of samples slightly
+/// out (the sparse yellow retro half at dt 1.5, split 4/10, whose fit has a
+/// relative margin of 1.3e-6, wanted 510 outliers; measured 2026-12-17).
+/// The equality fixes the scale (the caller's `e` makes it "mean of `Q`
+/// over the coarse grid is 1"): without it the rows, being homogeneous,
+/// let the optimum shrink `z` towards 0, where every violation is small.
+/// `None` when the solve ends neither `Solved` nor `AlmostSolved`.
+pub(crate) fn min_violation(
+    rows: &Rows,
+    soft: &[bool],
+    weights: &[f64],
+    e: &[f64],
+    limits: Limits,
+    stats: &mut Stats,
+) -> Option<Vec<f64>> {
+    let n = rows.n;
+    let m0 = rows.len();
+    debug_assert_eq!(soft.len(), m0, "one flag per row");
+    let ns = soft.iter().take(m0).filter(|&&x| x).count();
+    // Variables (z, sigma). Rows: e.z + s = 1 (s = 0); -r_i.z - sigma_j + s = 0 (soft),
+    // -r_i.z + s = -h m_i (hard);
+    // -sigma_j + s = 0; z_k + s = B; -z_k + s = B.
+    let mut tri = sprs::TriMat::with_capacity((1 + m0 + ns + 2 * n, n + ns), rows.a.len() + 2 * ns + 3 * n);
+    for (k, &v) in e.iter().enumerate() {
+        if v != 0.0 {
+            tri.add_triplet(0, k, v);
+        }
+    }
+    let mut j = 0;
+    for (i, &is_soft) in soft.iter().enumerate().take(m0) {
+        for (k, &v) in rows.a[i * n..(i + 1) * n].iter().enumerate() {
+            if v != 0.0 {
+                tri.add_triplet(1 + i, k, -v);
+            }
+        }
+        if is_soft {
+            tri.add_triplet(1 + i, n + j, -1.0);
+            tri.add_triplet(1 + m0 + j, n + j, -1.0);
+            j += 1;
+        }
+    }
+    for k in 0..n {
+        tri.add_triplet(1 + m0 + ns + 2 * k, k, 1.0);
+        tri.add_triplet(1 + m0 + ns + 2 * k + 1, k, -1.0);
+    }
+    let a = to_clarabel(tri);
+    let mut b = vec![1.0];
+    b.extend(rows.margin.iter().zip(soft).map(|(m, &sf)| if sf { 0.0 } else { -ELASTIC_HARD * m }));
+    b.extend(std::iter::repeat_n(0.0, ns));
+    b.extend(std::iter::repeat_n(ELASTIC_BOX, 2 * n));
+    let p = identity_upper(n + ns, |_| 0.0);
+    let mut q = vec![0.0; n];
+    q.extend((0..m0).filter(|&i| soft[i]).map(|i| weights.get(i).copied().unwrap_or(1.0)));
+    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(a.m - 1)];
+    solve_near(&p, &q, &a, &b, &cones, limits, stats).map(|x| x[..n].to_vec())
 }
 
 enum MarginOutcome {

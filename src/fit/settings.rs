@@ -243,6 +243,65 @@ impl Default for QpSettings {
     }
 }
 
+/// How many samples a fit may leave outside their segments
+/// ([`FitSettings::max_outliers`]): the outlier budget of docs/method.md
+/// section 9. The solver chooses which (an L1-slack LP), the report and the
+/// model list them, and the guarantee becomes "inside its segment on all
+/// but K samples".
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutlierBudget {
+    /// At most this many samples per channel.
+    Count(usize),
+    /// At most this fraction (in `[0, 1)`) of a channel's selected samples,
+    /// rounded down: `0.005` is 0.5%.
+    Fraction(f64),
+}
+
+impl OutlierBudget {
+    /// The budget as a count for a channel of `samples` selected samples.
+    ///
+    /// ```
+    /// use ratbrdf::fit::OutlierBudget;
+    /// assert_eq!(OutlierBudget::Fraction(0.005).count(34_534), 172);
+    /// assert_eq!(OutlierBudget::Count(10).count(5), 5);
+    /// ```
+    pub fn count(self, samples: usize) -> usize {
+        match self {
+            OutlierBudget::Count(k) => k.min(samples),
+            OutlierBudget::Fraction(f) => ((f * samples as f64).floor() as usize).min(samples),
+        }
+    }
+}
+
+impl std::str::FromStr for OutlierBudget {
+    type Err = Error;
+
+    /// `K` (a count) or `P%` (a share of the samples, `0 <= P < 100`), as
+    /// `--max-outliers` takes them.
+    ///
+    /// ```
+    /// use ratbrdf::fit::OutlierBudget;
+    /// assert_eq!("20".parse::<OutlierBudget>().unwrap(), OutlierBudget::Count(20));
+    /// assert_eq!("2%".parse::<OutlierBudget>().unwrap(), OutlierBudget::Fraction(0.02));
+    /// assert!("-1".parse::<OutlierBudget>().is_err() && "100%".parse::<OutlierBudget>().is_err());
+    /// ```
+    fn from_str(v: &str) -> Result<Self> {
+        let bad = |m: String| Error::Settings(m);
+        match v.trim().strip_suffix('%') {
+            Some(p) => match p.trim().parse::<f64>() {
+                Ok(p) if (0.0..100.0).contains(&p) => Ok(OutlierBudget::Fraction(p / 100.0)),
+                _ => Err(bad(format!(
+                    "outlier budget '{v}': a share must be a number from 0 to below 100 followed by %, e.g. 0.5%"
+                ))),
+            },
+            None => v.trim().parse::<usize>().map(OutlierBudget::Count).map_err(|_| {
+                bad(format!("outlier budget '{v}': give a sample count (20) or a share of the samples (0.5%)"))
+            }),
+        }
+    }
+}
+
 /// What the search looks for.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -297,6 +356,11 @@ pub struct FitSettings {
     pub threads: usize,
     /// Wall-clock limit for the whole search in seconds (0 = none). Default: 0.
     pub time_limit: f64,
+    /// Outlier budget: how many samples per channel the fit may leave
+    /// outside their segments, chosen by the solver and listed in the
+    /// report and the model. Default: none (every sample inside).
+    #[serde(default)]
+    pub max_outliers: Option<OutlierBudget>,
     /// Solver settings.
     pub qp: QpSettings,
 }
@@ -318,6 +382,7 @@ impl Default for FitSettings {
             dt_precision: 0.01,
             threads: 0,
             time_limit: 0.0,
+            max_outliers: None,
             qp: QpSettings::default(),
         }
     }
@@ -340,6 +405,11 @@ impl FitSettings {
             }
             if !(nw.factor.is_finite() && nw.factor > 0.0) {
                 return bad(format!("--noise-factor must be a finite number > 0, got {}", nw.factor));
+            }
+        }
+        if let Some(OutlierBudget::Fraction(f)) = self.max_outliers {
+            if !(0.0..1.0).contains(&f) {
+                return bad(format!("--max-outliers as a fraction must be in [0, 100%), got {}%", f * 100.0));
             }
         }
         if !(t.dt.is_finite() && t.dt > 0.0) {

@@ -29,7 +29,7 @@
 use super::l2::{Whitening, L2_MARGIN_FRACTION};
 use super::poles::{certify, Positivity};
 use super::prepared::Prepared;
-use super::qp::{self, Limits, Outcome, Rows, Stall};
+use super::qp::{self, Limits, Outcome, Rows, Stall, ELASTIC_NOISE};
 use super::settings::{Objective, QpSettings};
 use super::tolerances::{MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 use ratbrdf_eval::basis::{max_degrees, Tables};
@@ -116,6 +116,11 @@ pub enum SplitStatus {
     /// Every sample fits and `Q > 0` is proven, but evaluating the fit
     /// amplifies rounding beyond [`MAX_EVAL_CONDITION`]: not trustworthy.
     IllConditioned,
+    /// With an outlier budget: the L1 selection left more samples outside
+    /// than the budget allows, or the fit without the selected ones failed.
+    /// Not a certificate: which K samples to drop is a combinatorial choice
+    /// the L1 problem only approximates (docs/method.md section 9).
+    OverBudget,
 }
 
 impl SplitStatus {
@@ -188,6 +193,15 @@ pub struct SplitResult {
     /// proof's margin. NaN otherwise.
     #[serde(default = "nan")]
     pub fit_margin: f64,
+    /// With an outlier budget ([`Prepared::max_outliers`]): the samples a
+    /// feasible fit leaves out (indices into the prepared channel, in
+    /// increasing order), at most the budget. Empty otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outliers: Vec<usize>,
+    /// With an outlier budget: how many samples the last L1 selection left
+    /// outside (for [`SplitStatus::OverBudget`], more than the budget).
+    #[serde(default)]
+    pub outliers_wanted: usize,
     /// Coefficients `(a, b)` of a feasible fit.
     #[serde(skip)]
     pub coeffs: Option<(Vec<f64>, Vec<f64>)>,
@@ -235,6 +249,8 @@ impl SplitResult {
             eval_condition: f64::NAN,
             proof_margin: f64::NAN,
             fit_margin: f64::NAN,
+            outliers: vec![],
+            outliers_wanted: 0,
             qps: 0,
             iterations: 0,
             rounds: 0,
@@ -271,7 +287,22 @@ struct Check {
     margin: f64,
 }
 
-fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
+/// The segment of the samples an outlier budget excludes: the channel's
+/// whole range `[min lo, max hi]`. An excluded sample is still held inside
+/// it, so that the fit cannot run off where nothing else constrains it
+/// (without it, the yellow dense retro half at dt 0.5 with a 2% budget had
+/// a fit of 555 at a sample of value 14.8, measured 2026-12-17).
+fn envelope(prep: &Prepared) -> (f64, f64) {
+    let lo = prep.lo.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = prep.hi.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi)
+}
+
+/// Checks `z` against every sample; those with `skip[i]` (the excluded
+/// outliers of a budget; `skip` may be empty) against the [`envelope`]
+/// only, and they count nowhere else: not in the errors, not in the
+/// margin, not in the condition number.
+fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     let (a, b) = z.split_at(np);
     let k = prep.k();
     let n = prep.len();
@@ -281,9 +312,19 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
     let mut cond: f64 = 0.0;
     let zmax = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let mut margin = f64::INFINITY;
+    let mut kept = 0usize;
+    let env = if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) };
     for i in 0..n {
         let (p, q) = prep.parts(i, a, b);
         let f = p / q;
+        if skip.get(i).copied().unwrap_or(false) {
+            if !(q > 0.0 && f >= env.0 && f <= env.1) {
+                let upper = !(q > 0.0) || f > env.1;
+                violations.push((if q > 0.0 { (f - env.1).max(env.0 - f) } else { 1.0 }, i, upper));
+            }
+            continue;
+        }
+        kept += 1;
         let row = &prep.design[i * k..(i + 1) * k];
         let pa: f64 = a.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
         let qa: f64 = b.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
@@ -370,7 +411,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize) -> Check {
         num_violations,
         grid_lowest: all,
         linf,
-        l2: (sum2 / n as f64).sqrt(),
+        l2: (sum2 / kept.max(1) as f64).sqrt(),
         q_min_rel,
         eval_condition: cond,
         margin,
@@ -469,12 +510,16 @@ struct ActiveSet<'a> {
     degs: Vec<usize>,
     /// Scratch row of length `np + nq`.
     r: Vec<f64>,
+    /// Samples excluded by an outlier budget (empty: none): their rows hold
+    /// them inside the [`envelope`] `env` instead of their segments.
+    skip: Vec<bool>,
+    env: (f64, f64),
 }
 
 impl<'a> ActiveSet<'a> {
     /// Round 0's rows: both sides of a spread subset of samples and every
     /// coarse pole-grid point.
-    fn seed(prep: &'a Prepared, np: usize, nq: usize, initial: usize) -> Self {
+    fn seed(prep: &'a Prepared, np: usize, nq: usize, initial: usize, skip: Vec<bool>) -> Self {
         let n = prep.len();
         let k = prep.k();
         let mut set = ActiveSet {
@@ -492,6 +537,8 @@ impl<'a> ActiveSet<'a> {
             num_witnesses: vec![],
             degs: max_degrees(&prep.indices, prep.dim),
             r: vec![0.0; np + nq],
+            env: if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) },
+            skip,
         };
         for i in initial_samples(prep, initial) {
             set.add(Origin::Sample { i, upper: true });
@@ -530,14 +577,16 @@ impl<'a> ActiveSet<'a> {
             Origin::Sample { i, upper } => {
                 let row = &prep.design[i * k..(i + 1) * k];
                 let s = if upper { -1.0 } else { 1.0 };
-                let bound = if upper { prep.hi[i] } else { prep.lo[i] };
+                let (lo, hi) =
+                    if self.skip.get(i).copied().unwrap_or(false) { self.env } else { (prep.lo[i], prep.hi[i]) };
+                let bound = if upper { hi } else { lo };
                 for (rj, bj) in self.r[..np].iter_mut().zip(row) {
                     *rj = s * prep.c[i] * bj;
                 }
                 for (rj, bj) in self.r[np..np + nq].iter_mut().zip(row) {
                     *rj = -s * bound * bj;
                 }
-                self.rows.push_normalised(&self.r, SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]))
+                self.rows.push_normalised(&self.r, SAMPLE_MARGIN * relative_width(lo, hi))
             }
             Origin::Coarse(g) => self.push_pole_values(&prep.pole_coarse[g * k..(g + 1) * k]),
             Origin::Fine(g) => self.push_pole_values(&prep.pole_fine[g * k..(g + 1) * k]),
@@ -738,7 +787,7 @@ impl<'a> ActiveSet<'a> {
     /// positivity certificate of `Q`, whose witnesses become pole rows.
     fn check_and_grow(&mut self, z: &[f64], qs: &QpSettings, result: &mut SplitResult) -> RoundEnd {
         let (prep, np, nq) = (self.prep, self.np, self.nq);
-        let check = check_point(prep, z, np);
+        let check = check_point(prep, z, np, &self.skip);
         if !check.violations.is_empty() || !check.grid_violations.is_empty() || !check.num_violations.is_empty() {
             return match self.grow(check.violations, check.grid_violations, check.num_violations, qs.batch) {
                 // Every violated row is already active: the solver's point
@@ -880,6 +929,9 @@ pub fn fit_split(
 /// [`fit_split`], abandoned (status [`SplitStatus::TimeLimit`]) at the
 /// start of a round once `cancelled()` is true: the search's early stop of
 /// a size whose verdict another split has settled.
+///
+/// With an outlier budget ([`Prepared::max_outliers`] > 0) the fit is the
+/// budgeted one of [`fit_with_budget`].
 pub(crate) fn fit_split_until(
     prep: &Prepared,
     np: usize,
@@ -889,10 +941,221 @@ pub(crate) fn fit_split_until(
     warm: Option<&WarmStart>,
     cancelled: &(dyn Fn() -> bool + Sync),
 ) -> SplitResult {
-    let start = Instant::now();
     let k = prep.k();
     assert!(np <= k && nq <= k, "split exceeds the prepared basis");
-    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active);
+    if prep.max_outliers > 0 {
+        return fit_with_budget(prep, np, nq, qs, deadline, warm, cancelled);
+    }
+    exact_fit(prep, np, nq, qs, deadline, warm, cancelled, vec![])
+}
+
+/// `skip` as a mask over `n` samples: true at the listed indices.
+fn mask(n: usize, list: &[usize]) -> Vec<bool> {
+    let mut m = vec![false; n];
+    for &i in list {
+        if i < n {
+            m[i] = true;
+        }
+    }
+    m
+}
+
+/// Re-weighted solves of [`select_outliers`] after its rows settle. On the
+/// test with four corrupted samples of a rational (solver tests), plain L1
+/// left five samples outside; with two re-weightings it finds the four.
+/// Each costs one LP of the final working set.
+const REWEIGHT_STEPS: usize = 2;
+
+/// The `sigma` at which a row's weight halves in a re-weighting: 100 times
+/// [`ELASTIC_NOISE`], so that noise-level rows keep their full weight.
+const REWEIGHT_SCALE: f64 = 1e-4;
+
+/// Passes of [`fit_with_budget`] at most: an L1 selection then the exact
+/// fit without the selected samples; a pass whose exact fit is infeasible
+/// (rows the L1 problem did not hold: the fine grid, the certificates'
+/// witnesses) hands its rows to the next selection. On the shared files
+/// the first pass settled every split that fitted; 3 leaves room for
+/// certificate rows without letting an unlucky split run on.
+const OUTLIER_PASSES: usize = 3;
+
+/// The fit with an outlier budget `K = prep.max_outliers` (docs/method.md
+/// section 9): per pass, [`select_outliers`] finds the samples the L1
+/// problem leaves outside; more than `K` ends the split
+/// [`SplitStatus::OverBudget`]; else the exact active-set fit runs without
+/// them and its verdict is the split's (an infeasible one is only
+/// infeasible for that selection: the next pass selects again). A feasible
+/// result lists its outliers in [`SplitResult::outliers`].
+fn fit_with_budget(
+    prep: &Prepared,
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    deadline: Deadline,
+    warm: Option<&WarmStart>,
+    cancelled: &(dyn Fn() -> bool + Sync),
+) -> SplitResult {
+    let start = Instant::now();
+    let mut stats = qp::Stats::default();
+    let mut rounds = 0;
+    let mut seed = warm.cloned();
+    let mut tried: Vec<Vec<usize>> = vec![];
+    let mut out = SplitResult::empty(np, nq, SplitStatus::OverBudget);
+    for _ in 0..OUTLIER_PASSES {
+        // After a pass whose exact fit failed, samples outside by less than
+        // the noise level count too: that fit showed they do not fit.
+        let strict = !tried.is_empty();
+        let (sel, warm) =
+            match select_outliers(prep, np, nq, qs, deadline, seed.as_ref(), cancelled, &mut stats, strict) {
+                (Ok(found), r) => {
+                    rounds += r;
+                    found
+                }
+                (Err(status), r) => {
+                    rounds += r;
+                    out.status = status;
+                    break;
+                }
+            };
+        out.outliers_wanted = sel.len();
+        if sel.len() > prep.max_outliers || tried.contains(&sel) {
+            out.status = SplitStatus::OverBudget;
+            out.warm = warm;
+            break;
+        }
+        let r = exact_fit(prep, np, nq, qs, deadline, Some(&warm), cancelled, mask(prep.len(), &sel));
+        stats.solves += r.qps;
+        stats.iterations += r.iterations;
+        rounds += r.rounds;
+        let wanted = sel.len();
+        match r.status {
+            SplitStatus::Infeasible => {
+                // Infeasible without this selection only: select again,
+                // holding the rows that decided it.
+                seed = Some(r.warm.clone());
+                tried.push(sel);
+                out.status = SplitStatus::OverBudget;
+                out.warm = r.warm;
+            }
+            SplitStatus::Feasible => {
+                out = SplitResult { outliers: sel, outliers_wanted: wanted, ..r };
+                break;
+            }
+            _ => {
+                out = SplitResult { outliers_wanted: wanted, ..r };
+                break;
+            }
+        }
+    }
+    out.qps = stats.solves;
+    out.iterations = stats.iterations;
+    out.rounds = rounds;
+    out.proof_margin = f64::NAN;
+    out.seconds = start.elapsed().as_secs_f64();
+    out
+}
+
+/// The L1 selection of one pass: the active-set loop of the elastic
+/// problem ([`qp::min_violation`]): sample rows are soft, pole rows hard;
+/// after each solve every sample is checked, and violated ones join (as
+/// soft rows) until none outside the set is violated; then
+/// [`REWEIGHT_STEPS`] re-weighted solves. The outliers are the samples
+/// further outside their segments than [`ELASTIC_NOISE`] at that optimum
+/// (with `strict`, every sample outside at all), in increasing index
+/// order, with the
+/// final rows as a seed for the exact fit; or the status that ended it.
+/// Returns the rounds used beside it.
+#[allow(clippy::too_many_arguments)]
+fn select_outliers(
+    prep: &Prepared,
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    deadline: Deadline,
+    warm: Option<&WarmStart>,
+    cancelled: &(dyn Fn() -> bool + Sync),
+    stats: &mut qp::Stats,
+    strict: bool,
+) -> (Result<(Vec<usize>, WarmStart), SplitStatus>, usize) {
+    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, vec![]);
+    if let Some(w) = warm {
+        set.add_warm(w);
+    }
+    let mut limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false };
+    // The scale: `Q` averages 1 over the coarse grid.
+    let k = prep.k();
+    let g = (prep.pole_coarse.len() / k).max(1);
+    let mut e = vec![0.0; np + nq];
+    for row in prep.pole_coarse.chunks(k) {
+        for j in 0..nq {
+            e[np + j] += row[j] / g as f64;
+        }
+    }
+    let mut rounds = 0;
+    let mut weights: Vec<f64> = vec![];
+    let mut reweighted = 0;
+    while rounds < qs.max_rounds {
+        rounds += 1;
+        if deadline.passed() || cancelled() {
+            return (Err(SplitStatus::TimeLimit), rounds);
+        }
+        let soft: Vec<bool> = set.origins.iter().map(|o| matches!(o, Origin::Sample { .. })).collect();
+        // Rows that joined since the last re-weighting weigh 1.
+        weights.resize(set.rows.len(), 1.0);
+        let Some(v) = qp::min_violation(&set.rows, &soft, &weights, &e, limits, stats) else {
+            if !limits.refine {
+                limits.refine = true;
+                continue;
+            }
+            return (Err(SplitStatus::NumericalError), rounds);
+        };
+        let check = check_point(prep, &v, np, &[]);
+        let outside: Vec<usize> = check.violations.iter().map(|&(_, i, _)| i).collect();
+        if set.grow(check.violations, check.grid_violations, check.num_violations, qs.batch) > 0 {
+            continue;
+        }
+        if reweighted < REWEIGHT_STEPS {
+            // Re-weighted L1 (Candes, Wakin and Boyd 2008): a row's weight
+            // falls with its `sigma`, so far outliers become cheap to leave
+            // out and the optimum concentrates the conflict on fewer samples.
+            reweighted += 1;
+            for (r, w) in weights.iter_mut().enumerate() {
+                let sigma = (-set.rows.margin_ratio(r, &v) * set.rows.margin[r]).max(0.0);
+                *w = 1.0 / (1.0 + sigma / REWEIGHT_SCALE);
+            }
+            continue;
+        }
+        // Settled: every violated sample already has its soft row; those
+        // further outside than solver noise are the outliers, and with
+        // `strict` every sample outside its segment at all.
+        let mut out = if strict { mask(prep.len(), &outside) } else { vec![false; prep.len()] };
+        for (r, o) in set.origins.iter().enumerate() {
+            if let Origin::Sample { i, .. } = *o {
+                if !(set.rows.margin_ratio(r, &v) * set.rows.margin[r] >= -ELASTIC_NOISE) {
+                    out[i] = true;
+                }
+            }
+        }
+        let list = (0..prep.len()).filter(|&i| out[i]).collect();
+        return (Ok((list, set.warm_start())), rounds);
+    }
+    (Err(SplitStatus::MaxRounds), rounds)
+}
+
+/// The exact active-set fit of `docs/method.md` over every sample but
+/// those with `skip[i]` (empty: all).
+#[allow(clippy::too_many_arguments)]
+fn exact_fit(
+    prep: &Prepared,
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    deadline: Deadline,
+    warm: Option<&WarmStart>,
+    cancelled: &(dyn Fn() -> bool + Sync),
+    skip: Vec<bool>,
+) -> SplitResult {
+    let start = Instant::now();
+    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, skip);
     if let Some(w) = warm {
         set.add_warm(w);
     }
@@ -996,10 +1259,20 @@ type Candidate = (Vec<f64>, Check, Option<Positivity>, Option<Positivity>);
 /// The first damped point between the verified fit `z` and the candidate
 /// `zc` (both at the normalised scale) that passes every check (samples,
 /// fine grid, certificate, condition) with an L2 error below `l2`.
-fn damped(prep: &Prepared, z: &[f64], zc: &[f64], np: usize, nq: usize, qs: &QpSettings, l2: f64) -> Option<Candidate> {
+#[allow(clippy::too_many_arguments)]
+fn damped(
+    prep: &Prepared,
+    z: &[f64],
+    zc: &[f64],
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    l2: f64,
+    skip: &[bool],
+) -> Option<Candidate> {
     for alpha in L2_DAMPING {
         let za: Vec<f64> = z.iter().zip(zc).map(|(a, b)| a + alpha * (b - a)).collect();
-        let c = check_point(prep, &za, np);
+        let c = check_point(prep, &za, np, skip);
         if !c.violations.is_empty() || !c.grid_violations.is_empty() || !c.num_violations.is_empty() || !(c.l2 < l2) {
             continue;
         }
@@ -1036,7 +1309,8 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
     }
     let start = Instant::now();
     let (np, nq) = (r.np, r.nq);
-    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active);
+    let skip = mask(prep.len(), &r.outliers);
+    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, skip.clone());
     set.add_warm(&r.warm);
     let mut stats = qp::Stats::default();
     let limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: true };
@@ -1044,7 +1318,7 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
     let mut rounds = 0;
     let mut first_margin: Option<[f64; 2]> = None;
     'steps: for _ in 0..L2_STEPS {
-        let Some(white) = Whitening::new(prep, &z, np, nq) else { break };
+        let Some(white) = Whitening::new(prep, &z, np, nq, &skip) else { break };
         // The last fit at the normalised scale, and its smallest margin.
         let scale = white.scale(&z);
         if !(scale > 0.0) {
@@ -1092,7 +1366,7 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
                     // `z`, so a damped step towards the candidate keeps the
                     // samples inside; the first one that is verified and
                     // better ends the step.
-                    if let Some(d) = damped(prep, &z, &zc, np, nq, qs, r.l2) {
+                    if let Some(d) = damped(prep, &z, &zc, np, nq, qs, r.l2, &skip) {
                         found = Some(d);
                         break;
                     }
@@ -1141,7 +1415,7 @@ mod tests {
     fn condition_of_a_benign_point_is_small() {
         let p = prepared();
         // P = 1, Q = 1.
-        let c = check_point(&p, &[1.0, 0.0, 1.0], 2);
+        let c = check_point(&p, &[1.0, 0.0, 1.0], 2, &[]);
         assert!(c.violations.is_empty());
         assert!(c.eval_condition <= 2.0 + 1e-12, "{}", c.eval_condition);
     }
@@ -1151,7 +1425,7 @@ mod tests {
         let p = prepared();
         // P = 1e12 (1 - u) + u ~ 1 near u = 1: huge terms cancelling.
         let a = [1e12, -1e12 + 1.0];
-        let c = check_point(&p, &[a[0], a[1], 1.0], 2);
+        let c = check_point(&p, &[a[0], a[1], 1.0], 2, &[]);
         assert!(c.eval_condition > MAX_EVAL_CONDITION, "{}", c.eval_condition);
     }
 }

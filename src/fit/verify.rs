@@ -16,15 +16,35 @@ use ratbrdf_eval::Model;
 /// the positivity certificate of each denominator, and the certificate
 /// that each numerator is non-negative ([`Verification::nonnegativity`]).
 pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid: usize) -> Verification {
+    verify_excluding(model, data, segs, grid, &[])
+}
+
+/// [`verify`] with the outliers of a budget left out: `excluded[c][i]`
+/// (missing entries count as false) takes sample `i` of channel `c` out of
+/// the sample check and the errors; [`Verification::excluded`] counts them.
+pub fn verify_excluding(
+    model: &Model,
+    data: &Dataset,
+    segs: &[(Vec<f64>, Vec<f64>)],
+    grid: usize,
+    excluded: &[Vec<bool>],
+) -> Verification {
     let ev = model.evaluator();
     let dim = model.dim();
     let mut outside = 0;
+    let mut skipped = 0;
     let mut linf = vec![];
     let mut l2 = vec![];
     for (c, (lo, hi)) in segs.iter().enumerate() {
         let mut m: f64 = 0.0;
         let mut s2 = 0.0;
+        let mut kept = 0usize;
         for i in 0..data.len() {
+            if excluded.get(c).and_then(|e| e.get(i)).copied().unwrap_or(false) {
+                skipped += 1;
+                continue;
+            }
+            kept += 1;
             let (p, q) = ev.parts_coords(c, data.xi(i));
             let f = p / q;
             if !(q > 0.0 && f >= lo[i] && f <= hi[i]) {
@@ -35,7 +55,7 @@ pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid
             s2 += e * e;
         }
         linf.push(m);
-        l2.push((s2 / data.len() as f64).sqrt());
+        l2.push((s2 / kept.max(1) as f64).sqrt());
     }
     let pts = grid_points(dim, grid_within(dim, grid, MAX_GRID_POINTS));
     let mut x = vec![0.0; dim];
@@ -50,7 +70,16 @@ pub fn verify(model: &Model, data: &Dataset, segs: &[(Vec<f64>, Vec<f64>)], grid
     }
     let positivity = model.channels.iter().map(|c| certify(model.basis, &c.q, dim, DEFAULT_CELL_BUDGET)).collect();
     let nonnegativity = model.channels.iter().map(|c| certify(model.basis, &c.p, dim, DEFAULT_CELL_BUDGET)).collect();
-    Verification { samples: data.len(), outside, q_min_rel: qmin, positivity, nonnegativity, linf, l2 }
+    Verification {
+        samples: data.len(),
+        outside,
+        excluded: skipped,
+        q_min_rel: qmin,
+        positivity,
+        nonnegativity,
+        linf,
+        l2,
+    }
 }
 
 /// `data` with its measured values replaced by the model's at every sample
@@ -143,4 +172,55 @@ fn unit_name(u: ratbrdf_eval::OutputUnit) -> &'static str {
         ratbrdf_eval::OutputUnit::InvSteradian => "f_r in 1/sr",
         ratbrdf_eval::OutputUnit::InvSteradianCosineFactor => "f_r cos(theta_v) in 1/sr",
     }
+}
+
+/// Relative tolerance of [`outlier_masks`]' match: the model stores the
+/// coordinates and values in shortest round-trip form, so the same file
+/// read the same way matches exactly; 1e-9 also matches a copy written
+/// with 10 or more significant digits (ALTA text files carry 8 to 17).
+const OUTLIER_MATCH_REL: f64 = 1e-9;
+
+/// The outliers a model records (`meta` entries `outlier`, written by a
+/// fit with an outlier budget; docs/format.md) found among the samples of
+/// `data` (in the model's parametrization, as [`verify`] takes them): the
+/// per-channel masks for [`verify_excluding`], the number of entries the
+/// model lists and how many of them matched a sample. Entries that do not
+/// parse are not counted as found.
+pub fn outlier_masks(model: &Model, data: &Dataset) -> (Vec<Vec<bool>>, usize, usize) {
+    let dim = data.nin();
+    let mut masks = vec![vec![false; data.len()]; model.channels.len()];
+    let close = |a: f64, b: f64| (a - b).abs() <= OUTLIER_MATCH_REL * (1.0 + a.abs().max(b.abs()));
+    // Samples by their first coordinate, for a binary search.
+    let mut order: Vec<usize> = (0..data.len()).collect();
+    if dim > 0 {
+        order.sort_by(|&a, &b| data.xi(a)[0].total_cmp(&data.xi(b)[0]).then(a.cmp(&b)));
+    }
+    let (mut listed, mut found) = (0, 0);
+    for (_, v) in model.meta.iter().filter(|(k, _)| k == "outlier") {
+        listed += 1;
+        let nums: Vec<&str> = v.split_whitespace().collect();
+        if nums.len() != dim + 3 || dim == 0 {
+            continue;
+        }
+        let (Ok(c), Ok(x), Ok(y)) = (
+            nums[0].parse::<usize>(),
+            nums[2..2 + dim].iter().map(|t| t.parse::<f64>()).collect::<Result<Vec<f64>, _>>(),
+            nums[2 + dim].parse::<f64>(),
+        ) else {
+            continue;
+        };
+        if c >= masks.len() {
+            continue;
+        }
+        let from = order.partition_point(|&i| data.xi(i)[0] < x[0] - OUTLIER_MATCH_REL * (1.0 + x[0].abs()));
+        let hit =
+            order[from..].iter().take_while(|&&i| data.xi(i)[0] <= x[0] + OUTLIER_MATCH_REL * (1.0 + x[0].abs())).find(
+                |&&i| !masks[c][i] && data.xi(i).iter().zip(&x).all(|(a, b)| close(*a, *b)) && close(data.yi(i, c), y),
+            );
+        if let Some(&i) = hit {
+            masks[c][i] = true;
+            found += 1;
+        }
+    }
+    (masks, listed, found)
 }

@@ -523,7 +523,7 @@ fn enum_arg<T: Copy>(name: &str, value: &str, all: &[(&str, T)]) -> PyResult<T> 
     min = None, max = None, basis = "chebyshev", prefactor = None, separable = false, degree_caps = None,
     min_coeffs = 2, max_coeffs = 100, coeffs = None, np = None, min_dt = false, threads = 0, time_limit = 0.0,
     objective = "l2", ignore_file_intervals = false, input_param = None, nonneg_proof = true,
-    noise_aware = false, noise_neighbours = 8, noise_factor = 1.0, progress = None
+    noise_aware = false, noise_neighbours = 8, noise_factor = 1.0, max_outliers = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn fit(
@@ -555,6 +555,7 @@ fn fit(
     noise_aware: bool,
     noise_neighbours: usize,
     noise_factor: f64,
+    max_outliers: Option<&Bound<'_, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<FitReport> {
     let ds = match data.downcast::<Dataset>() {
@@ -623,6 +624,18 @@ fn fit(
     if noise_aware {
         s.tolerance.noise = Some(ratbrdf::NoiseWidth { neighbours: noise_neighbours, factor: noise_factor });
     }
+    // `--max-outliers K` or `"P%"`: an int or the command line's text.
+    s.max_outliers = match max_outliers {
+        None => None,
+        Some(v) => Some(match v.extract::<usize>() {
+            Ok(k) => ratbrdf::OutlierBudget::Count(k),
+            Err(_) => {
+                let text: String =
+                    v.extract().map_err(|_| value_err("max_outliers: an int or a text such as '0.5%'"))?;
+                text.parse().map_err(|e: ratbrdf::Error| value_err(e.to_string()))?
+            }
+        }),
+    };
     s.selection.retro_half = retro_half;
     s.selection.min = min;
     s.selection.max = max;

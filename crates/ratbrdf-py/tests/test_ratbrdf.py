@@ -83,6 +83,22 @@ def test_fit_noise_and_nonneg_options_match_the_cli(tmp_path):
     assert b'"nonneg"' not in text
 
 
+def test_fit_outlier_budget_matches_the_cli(tmp_path):
+    rep = ratbrdf.fit(DATA, retro_half=True, dt=1.5, coeffs=14, np=4, max_outliers="1%")
+    assert rep.statuses == ["Fitted"]
+    py_json = tmp_path / "py.json"
+    rep.model.save(py_json)
+    cli_json = tmp_path / "cli.json"
+    out = cli("fit", DATA, "--retro-half", "--dt", "1.5", "--coeffs", "14", "--np", "4",
+              "--max-outliers", "1%", "-q", "-o", cli_json)
+    assert out.returncode == 0, out.stderr
+    text = py_json.read_bytes()
+    assert text == cli_json.read_bytes()
+    assert b'"outlier_budget"' in text and b'"26"' in text  # 1% of 2,644 samples
+    with pytest.raises(ValueError):
+        ratbrdf.fit(DATA, retro_half=True, dt=1.5, coeffs=14, np=4, max_outliers="100%")
+
+
 def test_eval_matches_the_cli_values_and_batches(fitted, tmp_path):
     m = fitted.model
     path = tmp_path / "m.rbrdf"
