@@ -830,6 +830,8 @@ fn outlier_budget_leaves_out_exactly_the_corrupted_samples() {
         assert!(o.distance > 0.0 && (o.fit < o.segment[0] || o.fit > o.segment[1]), "{o:?}");
         assert_eq!(o.value, data.y[o.index]);
     }
+    // Tripled values carry nearly all of the squared error: the warning says so.
+    assert!(ch.warnings.iter().any(|w| w.contains("carry most of the error")), "{:?}", ch.warnings);
     let v = rep.verification.as_ref().unwrap();
     assert_eq!((v.outside, v.excluded), (0, 4), "{v:?}");
     // Every kept sample inside its band: Linf within 1e-3 relative of values <= 12.
