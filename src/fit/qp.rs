@@ -113,8 +113,14 @@ impl Rows {
     /// `row_i . z / margin_i`: 1 on a row that binds with its margin, more
     /// on one with room to spare.
     pub fn margin_ratio(&self, i: usize, z: &[f64]) -> f64 {
+        self.value(i, z) / self.margin[i]
+    }
+
+    /// `row_i . z`: how far the point is inside the row's half-space
+    /// (negative outside), in unit-row terms.
+    pub fn value(&self, i: usize, z: &[f64]) -> f64 {
         let row = &self.a[i * self.n..(i + 1) * self.n];
-        row.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() / self.margin[i]
+        row.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
     }
 
     /// Keeps the rows `i` with `keep[i]`, in order.

@@ -1119,7 +1119,7 @@ fn select_outliers(
             // out and the optimum concentrates the conflict on fewer samples.
             reweighted += 1;
             for (r, w) in weights.iter_mut().enumerate() {
-                let sigma = (-set.rows.margin_ratio(r, &v) * set.rows.margin[r]).max(0.0);
+                let sigma = (-set.rows.value(r, &v)).max(0.0);
                 *w = 1.0 / (1.0 + sigma / REWEIGHT_SCALE);
             }
             continue;
@@ -1130,7 +1130,7 @@ fn select_outliers(
         let mut out = if strict { mask(prep.len(), &outside) } else { vec![false; prep.len()] };
         for (r, o) in set.origins.iter().enumerate() {
             if let Origin::Sample { i, .. } = *o {
-                if !(set.rows.margin_ratio(r, &v) * set.rows.margin[r] >= -ELASTIC_NOISE) {
+                if !(set.rows.value(r, &v) >= -ELASTIC_NOISE) {
                     out[i] = true;
                 }
             }
