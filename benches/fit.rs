@@ -140,5 +140,23 @@ fn evaluation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, assembly, fixed_split, dense_sizes, full_search, evaluation);
+/// The positivity certificate (`poles::certify`) on the committed reference
+/// model's denominator and numerator: the branch and bound that every
+/// feasible split runs once or more per round after its samples fit.
+fn certificate(c: &mut Criterion) {
+    let model = ratbrdf::eval::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/reference-model.rbrdf"))
+        .expect("committed reference model");
+    let ch = &model.channels[0];
+    let dim = model.dim();
+    let mut g = c.benchmark_group("certificate");
+    g.bench_function("Q > 0 of the reference model (48 coefficients), default cell budget", |b| {
+        b.iter(|| black_box(ratbrdf::fit::poles::certify(model.basis, &ch.q, dim, ratbrdf::fit::DEFAULT_CELL_BUDGET)))
+    });
+    g.bench_function("P >= 0 of the reference model, default cell budget", |b| {
+        b.iter(|| black_box(ratbrdf::fit::poles::certify(model.basis, &ch.p, dim, ratbrdf::fit::DEFAULT_CELL_BUDGET)))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, assembly, fixed_split, dense_sizes, full_search, evaluation, certificate);
 criterion_main!(benches);

@@ -26,7 +26,7 @@
 //! proven.
 
 use super::tolerances::POLE_MIN_REL;
-use ratbrdf_eval::basis::{max_degrees, Tables, MAX_DIM};
+use ratbrdf_eval::basis::{max_degrees, MAX_DIM};
 use ratbrdf_eval::{Basis, Poly};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -123,6 +123,57 @@ impl Transform {
     }
 }
 
+/// Applies the matrix `m(out, in)` along dimension `j` of the tensor `vals`
+/// of `shape` (first dimension fastest), through the scratch `tmp`.
+fn contract(vals: &mut Vec<f64>, tmp: &mut Vec<f64>, shape: &[usize], j: usize, m: impl Fn(usize, usize) -> f64) {
+    let n = shape[j];
+    let stride: usize = shape[..j].iter().product();
+    let block = stride * n;
+    for (src, dst) in vals.chunks_exact(block).zip(tmp.chunks_exact_mut(block)) {
+        for o in 0..n {
+            let out = &mut dst[o * stride..(o + 1) * stride];
+            out.iter_mut().for_each(|v| *v = 0.0);
+            for i in 0..n {
+                let w = m(o, i);
+                if w != 0.0 {
+                    for (d, &x) in out.iter_mut().zip(&src[i * stride..(i + 1) * stride]) {
+                        *d += w * x;
+                    }
+                }
+            }
+        }
+    }
+    std::mem::swap(vals, tmp);
+}
+
+/// `Q` at the tensor Chebyshev nodes of the cell `c + h t` (index: first
+/// dimension fastest), from its dense coefficient tensor `coef` over
+/// `shape`: one basis table per dimension and node (`mats`), then one
+/// [`contract`] per dimension.
+#[allow(clippy::too_many_arguments)]
+fn node_values(
+    basis: Basis,
+    coef: &[f64],
+    shape: &[usize],
+    tr: &[Transform],
+    c: &[f64; MAX_DIM],
+    h: &[f64; MAX_DIM],
+    mats: &mut [Vec<f64>],
+    vals: &mut Vec<f64>,
+    tmp: &mut Vec<f64>,
+) {
+    for (j, &n) in shape.iter().enumerate() {
+        for i in 0..n {
+            basis.eval_1d(c[j] + h[j] * tr[j].nodes[i], &mut mats[j][i * n..(i + 1) * n]);
+        }
+    }
+    vals.copy_from_slice(coef);
+    for (j, &n) in shape.iter().enumerate() {
+        let m = &mats[j];
+        contract(vals, tmp, shape, j, |i, k| m[i * n + k]);
+    }
+}
+
 /// Tries to prove `Q > POLE_MIN_REL * sum|b|` on `[-1,1]^dim`, within `budget` cells.
 pub fn certify(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity {
     let degs = max_degrees(&q.indices, dim);
@@ -136,8 +187,25 @@ pub fn certify(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity 
     let tr: Vec<Transform> = degs.iter().map(|&d| Transform::new(d + 1)).collect();
     let shape: Vec<usize> = degs.iter().map(|&d| d + 1).collect();
     let total: usize = shape.iter().product();
+    // Q's coefficients as a dense tensor over `shape` (first dimension
+    // fastest), so that its values at a cell's tensor nodes are a product
+    // of one small matrix per dimension (sum factorisation): about
+    // `total * sum(shape)` operations a cell, where evaluating each node
+    // alone cost `total * terms` plus a basis table per node.
+    let mut coef = vec![0.0; total];
+    for (k, &b) in q.indices.iter().zip(&q.coeffs) {
+        let mut flat = 0;
+        let mut stride = 1;
+        for j in 0..dim {
+            flat += k[j] as usize * stride;
+            stride *= shape[j];
+        }
+        coef[flat] += b;
+    }
     let mut vals = vec![0.0; total];
     let mut tmp = vec![0.0; total];
+    // Per dimension, `mats[j][i * n + k]` = basis `k` at the cell's node `i`.
+    let mut mats: Vec<Vec<f64>> = shape.iter().map(|&n| vec![0.0; n * n]).collect();
     let mut heap = BinaryHeap::new();
     let mut cells = 0;
     let mut lowest = (f64::INFINITY, vec![0.0; dim]);
@@ -147,21 +215,24 @@ pub fn certify(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity 
         'cells_inner: for (c, h) in todo.drain(..) {
             cells += 1;
             // Values at the tensor nodes (index: first dimension fastest).
-            for (flat, v) in vals.iter_mut().enumerate() {
-                let mut r = flat;
-                for j in 0..dim {
-                    u[j] = c[j] + h[j] * tr[j].nodes[r % shape[j]];
-                    r /= shape[j];
+            node_values(basis, &coef, &shape, &tr, &c, &h, &mut mats, &mut vals, &mut tmp);
+            for (flat, &v) in vals.iter().enumerate() {
+                let node = |u: &mut [f64; MAX_DIM]| {
+                    let mut r = flat;
+                    for j in 0..dim {
+                        u[j] = c[j] + h[j] * tr[j].nodes[r % shape[j]];
+                        r /= shape[j];
+                    }
+                };
+                if v < lowest.0 {
+                    node(&mut u);
+                    lowest = (v, u[..dim].to_vec());
                 }
-                let t = Tables::new(basis, &u[..dim], &degs);
-                *v = q.eval_tables(&t);
-                if *v < lowest.0 {
-                    lowest = (*v, u[..dim].to_vec());
-                }
-                if !(*v >= threshold) {
+                if !(v >= threshold) {
                     // A witness: record it and drop the cell.
+                    node(&mut u);
                     witnesses.push(u[..dim].to_vec());
-                    wmin = wmin.min(*v / s);
+                    wmin = wmin.min(v / s);
                     if witnesses.len() >= MAX_WITNESSES {
                         break 'cells None;
                     }
@@ -169,23 +240,8 @@ pub fn certify(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity 
                 }
             }
             // Transform dimension by dimension: vals -> Chebyshev coefficients.
-            let mut stride = 1;
-            for j in 0..dim {
-                let n = shape[j];
-                for base in 0..total {
-                    if (base / stride) % n != 0 {
-                        continue;
-                    }
-                    for k in 0..n {
-                        let mut acc = 0.0;
-                        for i in 0..n {
-                            acc += tr[j].w[k][i] * vals[base + i * stride];
-                        }
-                        tmp[base + k * stride] = acc;
-                    }
-                }
-                std::mem::swap(&mut vals, &mut tmp);
-                stride *= n;
+            for (j, t) in tr.iter().enumerate() {
+                contract(&mut vals, &mut tmp, &shape, j, |k, i| t.w[k][i]);
             }
             let mut rest = 0.0;
             let mut contrib = [0.0; MAX_DIM];
@@ -235,6 +291,42 @@ pub fn certify(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity 
 mod tests {
     use super::*;
     use ratbrdf_eval::basis::multi_indices;
+
+    proptest::proptest! {
+        /// The sum-factorised node values are the polynomial's values, for
+        /// every basis, on any cell.
+        #[test]
+        fn node_values_match_direct_evaluation(
+            raw in proptest::collection::vec(-1.0f64..1.0, 40),
+            cell in proptest::collection::vec(-0.9f64..0.9, 3),
+            half in proptest::collection::vec(0.01f64..0.1, 3),
+            which in 0usize..3,
+        ) {
+            let basis = [Basis::Chebyshev, Basis::Legendre, Basis::Monomial][which];
+            let q = poly(raw, [2, 5, 4]);
+            let degs = max_degrees(&q.indices, 3);
+            let shape: Vec<usize> = degs.iter().map(|&d| d + 1).collect();
+            let tr: Vec<Transform> = shape.iter().map(|&n| Transform::new(n)).collect();
+            let total: usize = shape.iter().product();
+            let mut coef = vec![0.0; total];
+            for (k, &b) in q.indices.iter().zip(&q.coeffs) {
+                coef[k[0] as usize + shape[0] * (k[1] as usize + shape[1] * k[2] as usize)] += b;
+            }
+            let (mut c, mut h) = ([0.0; MAX_DIM], [0.0; MAX_DIM]);
+            c[..3].copy_from_slice(&cell);
+            h[..3].copy_from_slice(&half);
+            let mut mats: Vec<Vec<f64>> = shape.iter().map(|&n| vec![0.0; n * n]).collect();
+            let (mut vals, mut tmp) = (vec![0.0; total], vec![0.0; total]);
+            node_values(basis, &coef, &shape, &tr, &c, &h, &mut mats, &mut vals, &mut tmp);
+            for (flat, v) in vals.iter().enumerate() {
+                let mut r = flat;
+                let u: Vec<f64> = (0..3).map(|j| { let x = c[j] + h[j] * tr[j].nodes[r % shape[j]]; r /= shape[j]; x }).collect();
+                let t = ratbrdf_eval::basis::Tables::new(basis, &u, &degs);
+                let want = q.eval_tables(&t);
+                proptest::prop_assert!((v - want).abs() <= 1e-12 * (1.0 + q.abs_sum()), "{v} vs {want} at {u:?}");
+            }
+        }
+    }
 
     fn poly(coeffs: Vec<f64>, caps: [usize; 3]) -> Poly {
         let indices = multi_indices(3, &caps, false, coeffs.len()).unwrap();
