@@ -161,8 +161,10 @@ pub(crate) enum Outcome {
     Point(Vec<f64>, Option<f64>),
     /// The rows admit no point `z` with margin above `proof * |z|_inf`
     /// (relative margin `proof`, at most `1 / MIN_FARKAS_BOUND`): a Farkas
-    /// vector checked by [`farkas_bound`] proves it.
-    Infeasible(f64),
+    /// vector checked by [`farkas_bound`] proves it. `support` lists the
+    /// rows that carry it (weight at least [`SUPPORT_WEIGHT`] of the
+    /// largest), the conflict a neighbouring split is likely to share.
+    Infeasible { proof: f64, support: Vec<usize> },
     /// Neither.
     Undecided(Stall),
 }
@@ -256,11 +258,23 @@ pub(crate) fn decide(rows: &Rows, limits: Limits, stats: &mut Stats) -> Outcome 
             Outcome::Point(z.iter().map(|v| v / t).collect(), Some(t))
         }
         MarginOutcome::Margin(_, _, y) => match farkas_bound(rows, &y) {
-            b if b >= MIN_FARKAS_BOUND => Outcome::Infeasible(1.0 / b),
+            b if b >= MIN_FARKAS_BOUND => Outcome::Infeasible { proof: 1.0 / b, support: support(&y) },
             _ => Outcome::Undecided(Stall::Unproven),
         },
         MarginOutcome::Undecided(st) => Outcome::Undecided(st),
     }
+}
+
+/// Share of the largest Farkas weight above which a row counts as part of
+/// an infeasibility certificate's support ([`Outcome::Infeasible`]). An
+/// interior-point dual leaves weights of order `mu / slack` on rows that do
+/// not take part; 1e-4 of the largest keeps the rows that do.
+const SUPPORT_WEIGHT: f64 = 1e-4;
+
+/// The rows whose weight in `y` is at least [`SUPPORT_WEIGHT`] of the largest.
+fn support(y: &[f64]) -> Vec<usize> {
+    let top = y.iter().copied().filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    (0..y.len()).filter(|&i| y[i].is_finite() && y[i] >= SUPPORT_WEIGHT * top && y[i] > 0.0).collect()
 }
 
 /// `k u / (1 - k u)` with `u` the unit roundoff: Higham's bound on the
@@ -562,7 +576,9 @@ mod tests {
         r.push_normalised(&[-1.0], 1.0);
         let mut st = Stats::default();
         match decide(&r, L, &mut st) {
-            Outcome::Infeasible(p) => assert!(p < 1e-6, "Farkas vector near (1/2, 1/2), proof margin {p:e}"),
+            Outcome::Infeasible { proof: p, .. } => {
+                assert!(p < 1e-6, "Farkas vector near (1/2, 1/2), proof margin {p:e}")
+            }
             o => panic!("{o:?}"),
         }
         assert_eq!(st.solves, 1);

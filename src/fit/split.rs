@@ -31,7 +31,7 @@ use super::poles::{certify, Positivity};
 use super::prepared::Prepared;
 use super::qp::{self, Limits, Outcome, Rows, Stall, ELASTIC_NOISE};
 use super::settings::{Objective, QpSettings};
-use super::tolerances::{MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
+use super::tolerances::{CERTIFY_RETRY, MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 use ratbrdf_eval::basis::{max_degrees, Tables};
 use ratbrdf_eval::Poly;
 use serde::{Deserialize, Serialize};
@@ -756,8 +756,16 @@ impl<'a> ActiveSet<'a> {
 
     /// The active rows by origin (coarse-grid rows are in every seed anyway).
     fn warm_start(&self) -> WarmStart {
+        self.warm_start_of(|_| true)
+    }
+
+    /// The rows of [`ActiveSet::warm_start`] with `keep(row)`.
+    fn warm_start_of(&self, keep: impl Fn(usize) -> bool) -> WarmStart {
         let mut w = WarmStart::default();
-        for &o in &self.origins {
+        for (i, &o) in self.origins.iter().enumerate() {
+            if !keep(i) {
+                continue;
+            }
             match o {
                 Origin::Sample { i, upper } => w.samples.push((i, upper)),
                 Origin::Fine(g) => w.fine.push(g),
@@ -798,7 +806,7 @@ impl<'a> ActiveSet<'a> {
         }
         // Samples and grid pass: prove Q > 0 on the whole box.
         let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: z[np..].to_vec() };
-        let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
+        let pos = certify_or_retry(prep, &q, qs.pole_cells);
         let witnesses = match &pos {
             Positivity::Proven { .. } => None,
             Positivity::Witness { at, .. } => Some(at.clone()),
@@ -809,7 +817,7 @@ impl<'a> ActiveSet<'a> {
             None if prep.nonneg => {
                 // `Q > 0` is proven: now `P >= 0`, so that `f >= 0` on the box.
                 let p = Poly { indices: prep.indices[..np].to_vec(), coeffs: z[..np].to_vec() };
-                let sign = certify(prep.basis, &p, prep.dim, qs.pole_cells);
+                let sign = certify_or_retry(prep, &p, qs.pole_cells);
                 let points = match &sign {
                     Positivity::Proven { .. } => None,
                     Positivity::Witness { at, .. } => Some(at.clone()),
@@ -837,6 +845,20 @@ impl<'a> ActiveSet<'a> {
                 }
             },
         }
+    }
+}
+
+/// [`certify`] within `budget` cells and, if that runs out without a
+/// witness, once more within [`CERTIFY_RETRY`] times the budget: a
+/// denominator that stays positive but comes close to 0 needs more cells
+/// than most, and the only other way on is to add the lowest centre found
+/// as a row, which ends the split undecided when that point is a row
+/// already (the yellow dense split 4/61 at dt 1.0, N = 65, ended
+/// `PoleUnproven` after 50 rounds that way).
+fn certify_or_retry(prep: &Prepared, p: &Poly, budget: usize) -> Positivity {
+    match certify(prep.basis, p, prep.dim, budget) {
+        Positivity::Unresolved { .. } => certify(prep.basis, p, prep.dim, budget.saturating_mul(CERTIFY_RETRY)),
+        done => done,
     }
 }
 
@@ -1164,6 +1186,7 @@ fn exact_fit(
     let mut result = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
     let mut qp_converges = true;
     let mut last: Option<Optimum> = None;
+    let mut seed = Seed::All;
     for round in 0..qs.max_rounds {
         result.rounds = round + 1;
         if deadline.passed() || cancelled() {
@@ -1181,9 +1204,10 @@ fn exact_fit(
             // Accepted from an unrefined solve too: the Farkas vector is
             // checked with rounding bounds, so the solver's accuracy
             // decides how strong the proof is, not whether it holds.
-            Outcome::Infeasible(proof) => {
+            Outcome::Infeasible { proof, support } => {
                 result.status = SplitStatus::Infeasible;
                 result.proof_margin = proof;
+                seed = Seed::Support(support);
                 break;
             }
             Outcome::Undecided(_) if !limits.refine => {
@@ -1199,6 +1223,7 @@ fn exact_fit(
         match set.check_and_grow(&z, qs, &mut result) {
             RoundEnd::Verified(c) => {
                 accept(&mut result, c, &z, np);
+                seed = Seed::Binding(z);
                 break;
             }
             RoundEnd::Grown => {
@@ -1230,9 +1255,31 @@ fn exact_fit(
     result.qps = stats.solves;
     result.iterations = stats.iterations;
     result.active_rows = set.rows.len();
-    result.warm = set.warm_start();
+    result.warm = match seed {
+        Seed::All => set.warm_start(),
+        Seed::Binding(z) => set.warm_start_of(|i| set.rows.margin_ratio(i, &z) < 1.0 + PRUNE_SLACK),
+        Seed::Support(rows) => {
+            let mut keep = vec![false; set.rows.len()];
+            for i in rows {
+                if let Some(k) = keep.get_mut(i) {
+                    *k = true;
+                }
+            }
+            set.warm_start_of(|i| keep[i])
+        }
+    };
     result.seconds = start.elapsed().as_secs_f64();
     result
+}
+
+/// Which of a finished split's rows seed its neighbours ([`SplitResult::warm`]).
+enum Seed {
+    /// Every row (the split ended undecided).
+    All,
+    /// The rows within [`PRUNE_SLACK`] of binding at the verified point.
+    Binding(Vec<f64>),
+    /// The rows of the infeasibility certificate.
+    Support(Vec<usize>),
 }
 
 /// Sanathanan-Koerner steps of [`polish_l2`] at most. Each re-weights by

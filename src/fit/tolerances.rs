@@ -38,6 +38,12 @@ pub const MAX_EVAL_CONDITION: f64 = 1e10;
 /// `Q` (147 for degrees (2, 6, 6)) and a small transform.
 pub const DEFAULT_CELL_BUDGET: usize = 20_000;
 
+/// Factor on [`DEFAULT_CELL_BUDGET`] (or `pole_cells`) for the second try
+/// of a positivity certificate whose budget ran out without a witness
+/// (`fit::split`). Sum-factorised cells (2026-12-17) made a cell about 5x
+/// cheaper, so 8x the budget costs about what one pass cost before.
+pub const CERTIFY_RETRY: usize = 8;
+
 /// Points in all of one grid over the domain box (the verification grid,
 /// the pole grids): 1e6 points hold 24 MB of coordinates in 3-D and take
 /// about 0.1 s to evaluate at 50 terms. `--verify-grid 1000` used to
