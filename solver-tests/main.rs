@@ -440,6 +440,26 @@ fn minimality_is_stated_with_the_proofs_margin() {
     assert!(note.contains(&format!("{:.1e}", best.fit_margin)), "{note}");
 }
 
+/// The bundled default job: every split of the size just below the answer
+/// is decided by a solve of its own, none only by dominance from another
+/// size's (weak) certificates (`Ctx::solve_pruned`; before it, 6 of the 12
+/// splits of N = 13 had 0 QPs). The answer is the same N = 14.
+#[test]
+fn the_size_below_the_answer_is_solved_split_by_split() {
+    let (data, s) = default_job();
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let ch = &rep.channels[0];
+    let best = ch.best.as_ref().unwrap();
+    let n = best.np + best.nq;
+    assert_eq!(n, 14, "{}", summary(&rep));
+    let below = ch.sizes.iter().rfind(|z| z.n == n - 1).expect("the size below the answer was probed");
+    assert_eq!(below.verdict, ratbrdf::SizeVerdict::Infeasible);
+    for x in &below.splits {
+        assert!(x.qps > 0, "split {}/{} of N = {} was not solved", x.np, x.nq, below.n);
+    }
+}
+
 // ---------------------------------------------------------------------------
 // 8. Pole safety between incidences
 // ---------------------------------------------------------------------------

@@ -174,6 +174,57 @@ impl Ctx<'_> {
         report.seconds += start.elapsed().as_secs_f64();
     }
 
+    /// Solves the splits of `report` that dominance pruning marked
+    /// infeasible without a solve (0 QPs), in verdict mode, and returns
+    /// true if the size turns out feasible.
+    ///
+    /// A certificate proves "no fit with a relative margin above its
+    /// `proof_margin`" (`docs/method.md` section 5), and a pruned split
+    /// inherits its dominating split's claim, so a split pruned by a weak
+    /// certificate may still have a fit of smaller margin. The size just
+    /// below the answer is the one whose verdict makes the answer minimal,
+    /// so its pruned splits get a solve of their own: on the yellow dense
+    /// retro half at dt 0.5 every split of N = 68 had been pruned from
+    /// N = 69's certificates (proof margins 2e-6 to 2e-5), where an earlier
+    /// build had found a fit at N = 68 with margin 4.5e-9.
+    fn solve_pruned(&self, prep: &Prepared, report: &mut SizeReport) -> bool {
+        let pruned: Vec<(usize, usize)> = report
+            .splits
+            .iter()
+            .filter(|r| r.status == SplitStatus::Infeasible && r.qps == 0)
+            .map(|r| (r.np, r.nq))
+            .collect();
+        if pruned.is_empty() {
+            return false;
+        }
+        let start = Instant::now();
+        self.progress.event(ProgressEvent::SizeStarted {
+            channel: self.channel,
+            n: report.n,
+            dt: report.dt,
+            splits: pruned.len(),
+        });
+        let solved: Vec<SplitResult> = std::mem::take(&mut report.splits)
+            .into_iter()
+            .filter(|r| !(r.status == SplitStatus::Infeasible && r.qps == 0))
+            .collect();
+        let mut order = split_order(report.n, prep.indices.len(), None);
+        order.retain(|sp| pruned.contains(sp));
+        let mut results = self.run_splits(prep, &order, solved, &[], &[], SizeMode::Verdict);
+        // Splits a feasible one left unsolved keep their pruned verdict.
+        for &(np, nq) in &pruned {
+            if !results.iter().any(|r| r.np == np) {
+                results.push(SplitResult::empty(np, nq, SplitStatus::Infeasible));
+            }
+        }
+        results.sort_by_key(|r| r.np);
+        report.verdict = size_verdict(&results);
+        report.splits = results;
+        report.seconds += start.elapsed().as_secs_f64();
+        self.progress.event(ProgressEvent::SizeDone { n: report.n, verdict: report.verdict });
+        report.verdict == SizeVerdict::Feasible
+    }
+
     /// With [`Objective::L2`]: the least-squares fit inside the band for
     /// every feasible split of `splits` (in parallel; each is independent,
     /// so the result does not depend on the thread count).
@@ -297,16 +348,31 @@ impl Ctx<'_> {
         // Bisect.
         let mut best = None;
         if let Some(mut h) = hi_ok {
-            while h - lo_bad > 1 && !self.deadline.passed() {
-                let mid = lo_bad + (h - lo_bad) / 2;
-                let r = self.size(prep, mid, dt, &mut known, &sizes, SizeMode::Verdict);
-                let ok = r.verdict == SizeVerdict::Feasible;
-                sizes.push(r);
-                if ok {
-                    h = mid;
-                } else {
-                    lo_bad = mid;
+            loop {
+                while h - lo_bad > 1 && !self.deadline.passed() {
+                    let mid = lo_bad + (h - lo_bad) / 2;
+                    let r = self.size(prep, mid, dt, &mut known, &sizes, SizeMode::Verdict);
+                    let ok = r.verdict == SizeVerdict::Feasible;
+                    sizes.push(r);
+                    if ok {
+                        h = mid;
+                    } else {
+                        lo_bad = mid;
+                    }
                 }
+                // The size just below the answer: solve the splits that
+                // dominance marked infeasible without a solve.
+                let Some(i) = sizes.iter().rposition(|r| r.n == lo_bad && r.n + 1 == h) else { break };
+                if self.deadline.passed() || !self.solve_pruned(prep, &mut sizes[i]) {
+                    break;
+                }
+                h = lo_bad;
+                lo_bad = sizes
+                    .iter()
+                    .filter(|r| r.n < h && r.verdict != SizeVerdict::Feasible)
+                    .map(|r| r.n)
+                    .max()
+                    .unwrap_or(s.min_coeffs - 1);
             }
             best = sizes.iter().position(|r: &SizeReport| r.n == h && r.verdict == SizeVerdict::Feasible);
             if let Some(i) = best {
