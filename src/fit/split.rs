@@ -1360,7 +1360,9 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
     let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, skip.clone());
     set.add_warm(&r.warm);
     let mut stats = qp::Stats::default();
-    let limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: true };
+    // Unrefined first, as in the decision loop (`Limits::refine`); refined
+    // from the first solve that fails.
+    let mut limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false };
     let mut z: Vec<f64> = a0.iter().chain(&b0).copied().collect();
     let mut rounds = 0;
     let mut first_margin: Option<[f64; 2]> = None;
@@ -1398,7 +1400,17 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
             let kinds: Vec<usize> =
                 set.origins.iter().map(|o| usize::from(!matches!(o, Origin::Sample { .. }))).collect();
             let Some(rows) = white.rows(&set.rows, |i| scale_of[kinds[i]]) else { break 'steps };
-            let Some(w) = qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats) else { break 'steps };
+            let w = match qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats) {
+                Some(w) => w,
+                None if !limits.refine => {
+                    limits.refine = true;
+                    match qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats) {
+                        Some(w) => w,
+                        None => break 'steps,
+                    }
+                }
+                None => break 'steps,
+            };
             let Some(zc) = white.point(&w) else { break 'steps };
             let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
             let end = set.check_and_grow(&zc, qs, &mut scratch);
