@@ -25,7 +25,7 @@
 //! cells bounds the work; running out is reported as unresolved, never as
 //! proven.
 
-use super::tolerances::POLE_MIN_REL;
+use super::tolerances::{CERTIFY_RETRY, POLE_MIN_REL};
 use ratbrdf_eval::basis::{max_degrees, MAX_DIM};
 use ratbrdf_eval::{Basis, Poly};
 use serde::{Deserialize, Serialize};
@@ -54,7 +54,8 @@ pub enum Positivity {
         /// Smallest `Q / sum|b|` among them.
         q_rel: f64,
     },
-    /// The budget ran out first.
+    /// The budget ran out first (on the retry too), or a cell could not
+    /// be split further.
     Unresolved {
         /// Cells examined.
         cells: usize,
@@ -174,8 +175,26 @@ fn node_values(
     }
 }
 
-/// Tries to prove `Q > POLE_MIN_REL * sum|b|` on `[-1,1]^dim`, within `budget` cells.
+/// Tries to prove `Q > POLE_MIN_REL * sum|b|` on `[-1,1]^dim`, within
+/// `budget` cells and, if those run out without a witness, once more within
+/// [`CERTIFY_RETRY`] times as many. A denominator that stays positive but
+/// comes close to 0 needs more cells than most; the fitting loop's only
+/// other way on is to add the lowest centre found as a row, which ends the
+/// split undecided when that point is a row already (the yellow dense
+/// split 4/61 at dt 1.0, N = 65, ended `PoleUnproven` after 50 rounds that
+/// way). Every caller (the fitting loop, `verify`, scene packs) gets the
+/// same retry, so what the fit proved, the check after it proves too.
 pub fn certify(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity {
+    match search(basis, q, dim, budget) {
+        Positivity::Unresolved { cells, .. } if cells >= budget => {
+            search(basis, q, dim, budget.saturating_mul(CERTIFY_RETRY))
+        }
+        done => done,
+    }
+}
+
+/// The branch and bound of [`certify`], within `budget` cells.
+fn search(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity {
     let degs = max_degrees(&q.indices, dim);
     let s: f64 = q.abs_sum();
     if !(s > 0.0) {

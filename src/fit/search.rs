@@ -211,10 +211,21 @@ impl Ctx<'_> {
         let mut order = split_order(report.n, prep.indices.len(), None);
         order.retain(|sp| pruned.contains(sp));
         let mut results = self.run_splits(prep, &order, solved, &[], &[], SizeMode::Verdict);
-        // Splits a feasible one left unsolved keep their pruned verdict.
-        for &(np, nq) in &pruned {
-            if !results.iter().any(|r| r.np == np) {
-                results.push(SplitResult::empty(np, nq, SplitStatus::Infeasible));
+        let feasible = results.iter().any(|r| r.status == SplitStatus::Feasible);
+        // A pruned split's own solve replaces its dominance claim only if it
+        // decided (a time or round limit proves less than the claim did).
+        results.retain(|r| {
+            !pruned.contains(&(r.np, r.nq))
+                || r.status == SplitStatus::Feasible
+                || (r.status == SplitStatus::Infeasible && r.qps > 0)
+        });
+        // If the size is now the answer, `complete` runs the splits left
+        // out; otherwise they keep their pruned verdict.
+        if !feasible {
+            for &(np, nq) in &pruned {
+                if !results.iter().any(|r| r.np == np) {
+                    results.push(SplitResult::empty(np, nq, SplitStatus::Infeasible));
+                }
             }
         }
         results.sort_by_key(|r| r.np);

@@ -31,7 +31,7 @@ use super::poles::{certify, Positivity};
 use super::prepared::Prepared;
 use super::qp::{self, Limits, Outcome, Rows, Stall, ELASTIC_NOISE};
 use super::settings::{Objective, QpSettings};
-use super::tolerances::{CERTIFY_RETRY, MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
+use super::tolerances::{MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 use ratbrdf_eval::basis::{max_degrees, Tables};
 use ratbrdf_eval::Poly;
 use serde::{Deserialize, Serialize};
@@ -806,7 +806,7 @@ impl<'a> ActiveSet<'a> {
         }
         // Samples and grid pass: prove Q > 0 on the whole box.
         let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: z[np..].to_vec() };
-        let pos = certify_or_retry(prep, &q, qs.pole_cells);
+        let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
         let witnesses = match &pos {
             Positivity::Proven { .. } => None,
             Positivity::Witness { at, .. } => Some(at.clone()),
@@ -817,7 +817,7 @@ impl<'a> ActiveSet<'a> {
             None if prep.nonneg => {
                 // `Q > 0` is proven: now `P >= 0`, so that `f >= 0` on the box.
                 let p = Poly { indices: prep.indices[..np].to_vec(), coeffs: z[..np].to_vec() };
-                let sign = certify_or_retry(prep, &p, qs.pole_cells);
+                let sign = certify(prep.basis, &p, prep.dim, qs.pole_cells);
                 let points = match &sign {
                     Positivity::Proven { .. } => None,
                     Positivity::Witness { at, .. } => Some(at.clone()),
@@ -845,20 +845,6 @@ impl<'a> ActiveSet<'a> {
                 }
             },
         }
-    }
-}
-
-/// [`certify`] within `budget` cells and, if that runs out without a
-/// witness, once more within [`CERTIFY_RETRY`] times the budget: a
-/// denominator that stays positive but comes close to 0 needs more cells
-/// than most, and the only other way on is to add the lowest centre found
-/// as a row, which ends the split undecided when that point is a row
-/// already (the yellow dense split 4/61 at dt 1.0, N = 65, ended
-/// `PoleUnproven` after 50 rounds that way).
-fn certify_or_retry(prep: &Prepared, p: &Poly, budget: usize) -> Positivity {
-    match certify(prep.basis, p, prep.dim, budget) {
-        Positivity::Unresolved { .. } => certify(prep.basis, p, prep.dim, budget.saturating_mul(CERTIFY_RETRY)),
-        done => done,
     }
 }
 
@@ -1431,6 +1417,8 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
                     }
                 }
                 RoundEnd::Grown => {}
+                // The point missed its own rows: solve again, refined.
+                RoundEnd::Stop(SplitStatus::Inaccurate) if !limits.refine => limits.refine = true,
                 RoundEnd::Stop(_) => break 'steps,
             }
         }

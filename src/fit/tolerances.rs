@@ -40,8 +40,11 @@ pub const DEFAULT_CELL_BUDGET: usize = 20_000;
 
 /// Factor on [`DEFAULT_CELL_BUDGET`] (or `pole_cells`) for the second try
 /// of a positivity certificate whose budget ran out without a witness
-/// (`fit::split`). Sum-factorised cells (2026-12-17) made a cell about 5x
-/// cheaper, so 8x the budget costs about what one pass cost before.
+/// ([`super::poles::certify`]). Sum-factorised cells (2026-12-17) made a
+/// cell about 5x cheaper, so a certificate that needs the retry costs
+/// about 1.8 passes of the certificate before that change (0.2 + 1.6);
+/// one that does not, 0.2. With 8x, the yellow dense split 4/61 (N = 65,
+/// dt 1.0), which had ended `PoleUnproven`, is proven.
 pub const CERTIFY_RETRY: usize = 8;
 
 /// Points in all of one grid over the domain box (the verification grid,
