@@ -65,6 +65,12 @@ fn size_verdict(results: &[SplitResult]) -> SizeVerdict {
     }
 }
 
+/// True for a split marked infeasible by dominance pruning, without a
+/// solve of its own (0 QPs).
+fn pruned(r: &SplitResult) -> bool {
+    r.status == SplitStatus::Infeasible && r.qps == 0
+}
+
 /// Splits of one size are solved in batches of this many, in priority order
 /// (most balanced `np / nq` first). A batch is the unit of parallel work and
 /// of early stopping: a constant, not the thread count, so that which splits
@@ -146,7 +152,7 @@ impl Ctx<'_> {
         let mut results = self.run_splits(prep, &splits, vec![], &known, prev, mode);
         results.sort_by_key(|r| r.np);
         for r in &results {
-            if r.status == SplitStatus::Infeasible && r.qps > 0 {
+            if r.status == SplitStatus::Infeasible && !pruned(r) {
                 known_infeasible.push((r.np, r.nq));
             }
         }
@@ -188,13 +194,8 @@ impl Ctx<'_> {
     /// N = 69's certificates (proof margins 2e-6 to 2e-5), where an earlier
     /// build had found a fit at N = 68 with margin 4.5e-9.
     fn solve_pruned(&self, prep: &Prepared, report: &mut SizeReport) -> bool {
-        let pruned: Vec<(usize, usize)> = report
-            .splits
-            .iter()
-            .filter(|r| r.status == SplitStatus::Infeasible && r.qps == 0)
-            .map(|r| (r.np, r.nq))
-            .collect();
-        if pruned.is_empty() {
+        let todo: Vec<(usize, usize)> = report.splits.iter().filter(|r| pruned(r)).map(|r| (r.np, r.nq)).collect();
+        if todo.is_empty() {
             return false;
         }
         let start = Instant::now();
@@ -202,27 +203,24 @@ impl Ctx<'_> {
             channel: self.channel,
             n: report.n,
             dt: report.dt,
-            splits: pruned.len(),
+            splits: todo.len(),
         });
-        let solved: Vec<SplitResult> = std::mem::take(&mut report.splits)
-            .into_iter()
-            .filter(|r| !(r.status == SplitStatus::Infeasible && r.qps == 0))
-            .collect();
+        let solved: Vec<SplitResult> = std::mem::take(&mut report.splits).into_iter().filter(|r| !pruned(r)).collect();
         let mut order = split_order(report.n, prep.indices.len(), None);
-        order.retain(|sp| pruned.contains(sp));
+        order.retain(|sp| todo.contains(sp));
         let mut results = self.run_splits(prep, &order, solved, &[], &[], SizeMode::Verdict);
         let feasible = results.iter().any(|r| r.status == SplitStatus::Feasible);
         // A pruned split's own solve replaces its dominance claim only if it
         // decided (a time or round limit proves less than the claim did).
         results.retain(|r| {
-            !pruned.contains(&(r.np, r.nq))
+            !todo.contains(&(r.np, r.nq))
                 || r.status == SplitStatus::Feasible
-                || (r.status == SplitStatus::Infeasible && r.qps > 0)
+                || (r.status == SplitStatus::Infeasible && !pruned(r))
         });
         // If the size is now the answer, `complete` runs the splits left
         // out; otherwise they keep their pruned verdict.
         if !feasible {
-            for &(np, nq) in &pruned {
+            for &(np, nq) in &todo {
                 if !results.iter().any(|r| r.np == np) {
                     results.push(SplitResult::empty(np, nq, SplitStatus::Infeasible));
                 }

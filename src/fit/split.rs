@@ -1386,17 +1386,12 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
             let kinds: Vec<usize> =
                 set.origins.iter().map(|o| usize::from(!matches!(o, Origin::Sample { .. }))).collect();
             let Some(rows) = white.rows(&set.rows, |i| scale_of[kinds[i]]) else { break 'steps };
-            let w = match qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats) {
-                Some(w) => w,
-                None if !limits.refine => {
-                    limits.refine = true;
-                    match qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats) {
-                        Some(w) => w,
-                        None => break 'steps,
-                    }
-                }
-                None => break 'steps,
-            };
+            let mut w = qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats);
+            if w.is_none() && !limits.refine {
+                limits.refine = true;
+                w = qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats);
+            }
+            let Some(w) = w else { break 'steps };
             let Some(zc) = white.point(&w) else { break 'steps };
             let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
             let end = set.check_and_grow(&zc, qs, &mut scratch);
