@@ -162,6 +162,110 @@ pub fn multi_indices(dim: usize, caps: &[usize], separable: bool, count: usize) 
     }
 }
 
+/// A term family: which multi-indices a polynomial may use, and in which
+/// order a size-`n` polynomial takes its first `n`.
+///
+/// Terms are ordered by their **weighted degree** `sum_j w_j k_j`, then by
+/// total degree, then lexicographically ascending, so all weights 1 (the
+/// default) give the total-degree order of the module documentation. A
+/// larger weight makes a dimension's degrees dearer: with `w = (2, 1, 1)`
+/// the incidence angle's first degree comes with the second degrees of the
+/// other two coordinates. Dimensions listed in `even` keep only even
+/// degrees, so the polynomial is even in that coordinate about the centre
+/// of the domain box (for an isotropic BRDF, the mirror symmetry about the
+/// plane of incidence; the fitting engine then centres the box in those
+/// dimensions).
+///
+/// ```
+/// use ratbrdf_eval::basis::TermFamily;
+/// let f = TermFamily { weights: vec![2.0, 1.0, 1.0], even: vec![2] };
+/// let k = f.indices(3, &[2, 8, 8], false);
+/// // (1, 0, 0) has weighted degree 2, as (0, 0, 2), and the lower total degree.
+/// assert_eq!(&k[..5], &[vec![0, 0, 0], vec![0, 1, 0], vec![1, 0, 0], vec![0, 0, 2], vec![0, 2, 0]]);
+/// assert!(k.iter().all(|k| k[2] % 2 == 0));
+/// ```
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct TermFamily {
+    /// Per-dimension degree weights, each finite and `> 0`; empty means all
+    /// 1 (total degree). Default: empty.
+    #[serde(default)]
+    pub weights: Vec<f64>,
+    /// Dimensions (0-based) with only even degrees. Default: none.
+    #[serde(default)]
+    pub even: Vec<usize>,
+}
+
+/// Resolution of weighted degrees when they are compared: sums closer than
+/// this count as equal, so `0.1 + 0.2` ties with `0.3` (weights are user
+/// input with a few digits; a finer difference is not a choice anyone made).
+const WEIGHT_RESOLUTION: f64 = 1e-9;
+
+impl TermFamily {
+    /// The total-degree family (all weights 1, every degree).
+    pub fn total_degree() -> TermFamily {
+        TermFamily::default()
+    }
+
+    /// True for the total-degree order.
+    pub fn is_total_degree(&self) -> bool {
+        self.weights.iter().all(|&w| w == 1.0) && self.even.is_empty()
+    }
+
+    /// Short description for reports: `"total degree"`, `"weights 2,1,1"`,
+    /// `"total degree, even in x2"`.
+    pub fn label(&self, names: &[&str]) -> String {
+        let mut s = if self.weights.iter().all(|&w| w == 1.0) {
+            "total degree".to_string()
+        } else {
+            format!("weights {}", self.weights.iter().map(|w| format!("{w}")).collect::<Vec<_>>().join(","))
+        };
+        if !self.even.is_empty() {
+            let dims: Vec<String> =
+                self.even.iter().map(|&j| names.get(j).map_or(format!("x{j}"), |n| format!("'{n}'"))).collect();
+            s += &format!(", even in {}", dims.join(" and "));
+        }
+        s
+    }
+
+    /// Checks the family against the input dimension; the message names the
+    /// problem.
+    pub fn validate(&self, dim: usize) -> Result<(), String> {
+        if !self.weights.is_empty() && self.weights.len() != dim {
+            return Err(format!("{} term weights for {dim} dimensions", self.weights.len()));
+        }
+        if let Some(w) = self.weights.iter().find(|w| !(w.is_finite() && **w > 0.0 && **w <= 1e6)) {
+            return Err(format!("term weight {w} is not in (0, 1e6]"));
+        }
+        if let Some(j) = self.even.iter().find(|&&j| j >= dim) {
+            return Err(format!("even dimension {j} does not exist in {dim} dimensions"));
+        }
+        Ok(())
+    }
+
+    fn weight(&self, j: usize) -> f64 {
+        self.weights.get(j).copied().unwrap_or(1.0)
+    }
+
+    /// Every multi-index of the family under the caps (and without cross
+    /// terms if `separable`), in the family's order. The family must have
+    /// passed [`TermFamily::validate`] for `dim`.
+    pub fn indices(&self, dim: usize, caps: &[usize], separable: bool) -> Vec<Vec<u32>> {
+        let n = count_available(dim, caps, separable);
+        let all = multi_indices(dim, caps, separable, n).unwrap_or_default();
+        let mut kept: Vec<(i64, Vec<u32>)> = all
+            .into_iter()
+            .filter(|k| self.even.iter().all(|&j| k.get(j).is_none_or(|d| d % 2 == 0)))
+            .map(|k| {
+                let w: f64 = k.iter().enumerate().map(|(j, &d)| self.weight(j) * d as f64).sum();
+                ((w / WEIGHT_RESOLUTION).round() as i64, k)
+            })
+            .collect();
+        // Stable: within a weighted degree, the total-degree order.
+        kept.sort_by_key(|(w, _)| *w);
+        kept.into_iter().map(|(_, k)| k).collect()
+    }
+}
+
 /// How many multi-indices exist in total under the given caps.
 pub fn count_available(dim: usize, caps: &[usize], separable: bool) -> usize {
     let caps: Vec<usize> = caps.iter().take(dim).map(|&c| c.min(MAX_DEGREE)).collect();
@@ -326,6 +430,45 @@ mod tests {
                 }
             }
         }
+    }
+
+    proptest! {
+        #[test]
+        fn term_family_orders_by_weighted_degree(
+            c0 in 0usize..4, c1 in 0usize..6, c2 in 0usize..6, sep in any::<bool>(),
+            w in proptest::collection::vec(0.25f64..4.0, 3), even in proptest::option::of(0usize..3),
+        ) {
+            let caps = [c0, c1, c2];
+            let n = count_available(3, &caps, sep);
+            // All weights 1 and no even dimension: the total-degree order.
+            prop_assert_eq!(TermFamily::total_degree().indices(3, &caps, sep), multi_indices(3, &caps, sep, n).unwrap());
+            let f = TermFamily { weights: w.clone(), even: even.into_iter().collect() };
+            prop_assert!(f.validate(3).is_ok());
+            let k = f.indices(3, &caps, sep);
+            let wd = |k: &[u32]| k.iter().zip(&w).map(|(&d, w)| d as f64 * w).sum::<f64>();
+            for p in k.windows(2) {
+                prop_assert!(wd(&p[0]) <= wd(&p[1]) + 1e-8, "{:?} before {:?}", p[0], p[1]);
+            }
+            // Exactly the total-degree terms that pass the even filter.
+            let mut a = k.clone();
+            a.sort();
+            let mut b: Vec<Vec<u32>> = multi_indices(3, &caps, sep, n).unwrap().into_iter()
+                .filter(|k| even.is_none_or(|j| k[j] % 2 == 0)).collect();
+            b.sort();
+            prop_assert_eq!(a, b);
+        }
+    }
+
+    #[test]
+    fn term_family_validation() {
+        assert!(TermFamily { weights: vec![1.0, 2.0], even: vec![] }.validate(3).is_err());
+        assert!(TermFamily { weights: vec![1.0, 0.0, 1.0], even: vec![] }.validate(3).is_err());
+        assert!(TermFamily { weights: vec![], even: vec![3] }.validate(3).is_err());
+        assert!(TermFamily { weights: vec![3.0, 1.0, 1.0], even: vec![2] }.validate(3).is_ok());
+        assert_eq!(
+            TermFamily { weights: vec![2.0, 1.0, 1.0], even: vec![2] }.label(&["tl", "x", "y"]),
+            "weights 2,1,1, even in 'y'"
+        );
     }
 
     #[test]

@@ -361,9 +361,11 @@ impl Model {
 ///   registers without a loop or a memset;
 /// * per channel, the union of `P`'s and `Q`'s multi-indices with the
 ///   coefficient pair `(a_k, b_k)` of each (0 where a polynomial lacks the
-///   term). A fitted model's `P` and `Q` use prefixes of one term order, so
-///   the union is the longer list and every tensor term
-///   `prod_j p_{k_j}(u_j)` is computed once for both polynomials. Terms are
+///   term). With the default term family a fitted model's `P` and `Q` use
+///   prefixes of one term order, so the union is the longer list; with
+///   other families or pruned terms it is `P`'s terms then `Q`'s others.
+///   Either way every tensor term `prod_j p_{k_j}(u_j)` is computed once
+///   for both polynomials. Terms are
 ///   grouped by their first-dimension degree (sum factorisation), and
 ///   taken two at a time so that the chain of dependent additions is one per
 ///   pair.
