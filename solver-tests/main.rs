@@ -906,3 +906,129 @@ fn outlier_budget_search_does_not_depend_on_threads() {
     assert!(coeffs(&one) <= R_NP + R_NQ, "{}", summary(&one));
     assert!(one.channels[0].outliers.len() <= 6, "{:?}", one.channels[0].outliers);
 }
+
+// ---------------------------------------------------------------------------
+// 12. Term families and pruning
+// ---------------------------------------------------------------------------
+
+/// Whether `p` and `q` are prefixes of one term order (one starts the other).
+fn one_prefix(m: &ratbrdf::Model) -> bool {
+    let c = &m.channels[0];
+    c.q.indices.starts_with(&c.p.indices) || c.p.indices.starts_with(&c.q.indices)
+}
+
+/// The bundled default job with `--terms auto`: the search keeps the
+/// family with the fewest coefficients; it is at most the total-degree
+/// answer (14), the report records every family and marks exactly one as
+/// chosen, its terms are those of the model, and 1 and 2 threads agree.
+#[test]
+fn term_family_search_keeps_the_smallest_family() {
+    let (data, mut s) = default_job();
+    s.term_search = ratbrdf::TermPair::auto_candidates(3);
+    s.threads = 1;
+    let one = fit(&data, &s, &NoProgress).unwrap();
+    s.threads = 2;
+    let two = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&one);
+    assert_eq!(one.model, two.model);
+    let ch = &one.channels[0];
+    assert_eq!(ch.families.len(), s.term_search.len(), "{:?}", ch.families);
+    assert_eq!(ch.families.iter().filter(|f| f.chosen).count(), 1);
+    let chosen = ch.families.iter().find(|f| f.chosen).unwrap();
+    assert_eq!(chosen.terms, ch.terms);
+    let n = coeffs(&one);
+    assert!(n <= 14, "{}", summary(&one));
+    // No family fits with fewer coefficients than the chosen one.
+    for f in &ch.families {
+        if let Some((np, nq)) = f.split {
+            assert!(np + nq >= n, "{f:?}");
+        }
+    }
+    // The model's terms are the first np / nq of the chosen families' orders.
+    let m = one.model.as_ref().unwrap();
+    let caps = &ch.degree_caps;
+    let best = ch.best.as_ref().unwrap();
+    assert_eq!(m.channels[0].p.indices, ch.terms.p.indices(3, caps, false)[..best.np]);
+    assert_eq!(m.channels[0].q.indices, ch.terms.q_family().indices(3, caps, false)[..best.nq]);
+}
+
+/// The bundled default job with pruning: terms are dropped from the N = 14
+/// answer while the refit stays feasible, so the model is smaller than
+/// every total-degree prefix allows (N = 13 is certified infeasible for
+/// them), its terms are no longer prefixes of one order, and it is
+/// verified and certified like any fit. Its file, its scene pack and its
+/// GLSL shader work with these explicit term lists: the reloaded model and
+/// the packed one evaluate as the fitted one, and the shader validates.
+#[test]
+fn pruned_fit_is_smaller_and_its_files_work() {
+    let (data, mut s) = default_job();
+    s.prune = ratbrdf::fit::Pruning::Smallest(4);
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let ch = &rep.channels[0];
+    let v = rep.verification.as_ref().unwrap();
+    assert!(v.positivity.iter().all(|p| matches!(p, Positivity::Proven { .. })), "{v:?}");
+    let n = coeffs(&rep);
+    assert!(n < 14, "{}", summary(&rep));
+    assert_eq!(ch.pruned.len(), 14 - n, "{:?}", ch.pruned);
+    assert_eq!(ch.pruned.last().unwrap().n, n);
+    let m = rep.model.as_ref().unwrap();
+    assert!(!one_prefix(m), "{:?}", m.channels[0]);
+    assert!(ch.notes.iter().any(|t| t.starts_with("pruning removed")), "{:?}", ch.notes);
+    // File round trip, pack, shader.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("pruned.rbrdf");
+    ratbrdf::output::models::save(m, &path).unwrap();
+    let back = ratbrdf::output::models::load(&path).unwrap();
+    assert_eq!(&back, m);
+    std::fs::write(dir.path().join("scene.toml"), "[[material]]\nname = \"tape\"\nmodel = \"pruned.rbrdf\"\n").unwrap();
+    let (pack, _) = ratbrdf::output::scene::build_pack(&dir.path().join("scene.toml")).unwrap();
+    let packed = &pack.materials()[0].1;
+    for i in (0..data.len()).step_by(97) {
+        let d = data.param.to_dirs(data.xi(i));
+        let (a, b) = (m.eval(0, d.l, d.v), packed.eval(0, d.l, d.v));
+        assert_eq!(a.to_bits(), b.to_bits(), "sample {i}");
+    }
+    let glsl = ratbrdf::output::shader::export_shader(
+        m,
+        &ratbrdf::output::shader::ExportOptions::new(ratbrdf::output::shader::ShaderLang::Glsl),
+    )
+    .unwrap();
+    let src = format!(
+        "#version 450\nlayout(location = 0) in vec3 in_wi;\nlayout(location = 1) in vec3 in_wo;\n\
+         layout(location = 0) out vec4 out_color;\n{glsl}\n\
+         void main() {{\n    out_color = vec4(brdf(in_wi, in_wo), 1.0);\n}}\n"
+    );
+    let module = naga::front::glsl::Frontend::default()
+        .parse(&naga::front::glsl::Options::from(naga::ShaderStage::Fragment), &src)
+        .unwrap_or_else(|e| panic!("{e:?}\n{src}"));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{e:?}\n{src}"));
+}
+
+/// Separate term lists for `P` and `Q`, one of them even in the mirror
+/// coordinate: on data that are even in `tv sin dphi`, a fit whose
+/// denominator keeps only even degrees there is verified, and its domain
+/// box is centred on 0 in that coordinate.
+#[test]
+fn separate_and_even_term_families_fit_symmetric_data() {
+    let mut rng = Rng::new(21);
+    let x = random_native(&mut rng, 300, (0.1, 1.2), (0.0, 1.3));
+    let data = dataset_from(Parametrization::Native, x, |p| 0.5 + (1.5 * p[0]).cos() + 0.4 * p[2] * p[2]);
+    let mut s = settings(ToleranceKind::Absolute, 0.05, SearchMode::MinCoeffs);
+    s.max_coeffs = 20;
+    s.terms = ratbrdf::TermPair {
+        p: ratbrdf::TermFamily::total_degree(),
+        q: Some(ratbrdf::TermFamily { weights: vec![2.0, 1.0, 1.0], even: vec![2] }),
+    };
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let m = rep.model.as_ref().unwrap();
+    assert!(m.channels[0].q.indices.iter().all(|k| k[2] % 2 == 0), "{:?}", m.channels[0].q);
+    assert_eq!(m.domain.min[2], -m.domain.max[2]);
+    assert!(rep.channels[0]
+        .terms
+        .label(&["a", "b", "c"])
+        .starts_with("P: total degree; Q: weights 2,1,1, even in 'c'"));
+}

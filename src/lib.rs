@@ -47,7 +47,9 @@ pub mod report;
 pub use error::{Error, Result};
 pub use fit::{
     fit, ChannelReport, ChannelStatus, DegreeCaps, FitReport, FitSettings, NoProgress, NoiseWidth, Objective,
-    OutlierBudget, Progress, ProgressEvent, QpSettings, SearchMode, Selection, SizeVerdict, Tolerance, ToleranceKind,
+    OutlierBudget, Progress, ProgressEvent, Pruning, QpSettings, SearchMode, Selection, SizeVerdict, TermPair,
+    Tolerance, ToleranceKind,
 };
 pub use ratbrdf_eval as eval;
+pub use ratbrdf_eval::basis::TermFamily;
 pub use ratbrdf_eval::{Basis, Model, Parametrization, Prefactor};

@@ -51,7 +51,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Fit a data file with the smallest rational function inside the tolerance.
-    Fit(FitArgs),
+    Fit(Box<FitArgs>),
     /// Evaluate a model against a data file: Linf, L2, samples outside the tolerance.
     Eval(cli::eval::EvalArgs),
     /// Error against run time and coefficient count over configurations: CSV, Markdown, SVG plots.

@@ -449,3 +449,38 @@ fn outlier_budget_is_listed_and_eval_splits_the_samples_the_same_way() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("give a sample count"), "{:?}", bad);
 }
+
+/// `fit --terms auto --prune`: the printed report names the chosen term
+/// family and the pruning; the model `eval` reads back has 0 samples
+/// outside; bad term options are one-line usage or settings errors that
+/// leave no model.
+#[test]
+fn term_families_and_pruning_from_the_command_line() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let m = d.path().join("m.json");
+    let out = bin()
+        .arg("fit")
+        .arg(&data)
+        .args(["--dt", "0.02", "--terms", "auto", "--prune", "-o"])
+        .arg(&m)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("  terms: "), "{text}");
+    assert!(text.contains("term families searched"), "{text}");
+    assert!(text.contains("pruning"), "{text}");
+    let ev = bin().arg("eval").arg(&m).arg(&data).args(["--dt", "0.02"]).output().unwrap();
+    let ev_text = String::from_utf8_lossy(&ev.stdout);
+    assert!(ev.status.success() && ev_text.contains(" 0 outside"), "{ev_text}");
+    let m2 = d.path().join("m2.json");
+    fails_cleanly(&fit_to(&data, &m2, &["--term-weights", "1,2"]), "2 term weights for 3 dimensions", &m2);
+    fails_cleanly(&fit_to(&data, &m2, &["--term-weights", "1,0,1"]), "term weight 0 is not in (0, 1e6]", &m2);
+    fails_cleanly(&fit_to(&data, &m2, &["--even", "3"]), "even dimension 3 does not exist", &m2);
+    // A usage error (clap's, with its hint line).
+    let out = fit_to(&data, &m2, &["--prune", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected 'all' or a number of terms >= 1"));
+    assert!(!m2.exists());
+}

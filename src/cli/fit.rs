@@ -2,12 +2,13 @@
 
 use super::progress::Bar;
 use super::shared::{load_data, print_verification};
-use super::values::{BasisArg, ObjectiveArg, ParamArg, PrefactorArg};
+use super::values::{BasisArg, ObjectiveArg, ParamArg, PrefactorArg, TermsArg};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use ratbrdf::output::models;
 use ratbrdf::{
-    ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, QpSettings, SearchMode, SizeVerdict, ToleranceKind,
+    ChannelStatus, DegreeCaps, FitReport, FitSettings, Objective, Pruning, QpSettings, SearchMode, SizeVerdict,
+    TermFamily, TermPair, ToleranceKind,
 };
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -74,6 +75,35 @@ pub struct FitArgs {
     /// Omit cross terms.
     #[arg(long)]
     separable: bool,
+    /// Term degree weights per coordinate (comma separated), for P and Q:
+    /// terms are taken in order of sum_j w_j k_j, so a larger weight makes a
+    /// coordinate's degrees dearer [default: 1 each, total degree].
+    #[arg(long, value_delimiter = ',')]
+    term_weights: Option<Vec<f64>>,
+    /// Coordinates (0-based, comma separated) in which P and Q keep only even
+    /// degrees: a fit even in that coordinate (mirror symmetry; the domain
+    /// box is centred on 0 there).
+    #[arg(long, value_delimiter = ',')]
+    even: Option<Vec<usize>>,
+    /// The denominator's own term weights [default: those of --term-weights].
+    #[arg(long, value_delimiter = ',')]
+    q_weights: Option<Vec<f64>>,
+    /// The denominator's own even coordinates [default: those of --even].
+    #[arg(long, value_delimiter = ',')]
+    q_even: Option<Vec<usize>>,
+    /// `auto`: search several term families (total degree, each coordinate
+    /// weighted, the denominator alone weighted) and keep the one with the
+    /// fewest coefficients, then the lowest L2; `given`: the families of the
+    /// options above only.
+    #[arg(long, value_enum, default_value = "given", conflicts_with_all = ["term_weights", "even", "q_weights", "q_even"])]
+    terms: TermsArg,
+    /// After the minimal-count search, drop terms of the answer one at a
+    /// time while the fit without them stays feasible (verified and
+    /// certified): a smaller fit than the family's prefixes allow. Each
+    /// step tries the K terms of smallest share, or every term (`all`, the
+    /// value when none is given; one refit per term).
+    #[arg(long, value_name = "K|all", num_args = 0..=1, default_missing_value = "all", value_parser = parse_prune, conflicts_with = "coeffs")]
+    prune: Option<Pruning>,
     /// Per-dimension degree caps (comma separated); default: distinct sample values - 1.
     #[arg(long, value_delimiter = ',')]
     degree_caps: Option<Vec<usize>>,
@@ -194,6 +224,22 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
     if let Some(c) = &a.degree_caps {
         s.degree_caps = DegreeCaps::Manual(c.clone());
     }
+    let family = |w: &Option<Vec<f64>>, e: &Option<Vec<usize>>| TermFamily {
+        weights: w.clone().unwrap_or_default(),
+        even: e.clone().unwrap_or_default(),
+    };
+    s.terms.p = family(&a.term_weights, &a.even);
+    if a.q_weights.is_some() || a.q_even.is_some() {
+        let q = family(
+            if a.q_weights.is_some() { &a.q_weights } else { &a.term_weights },
+            if a.q_even.is_some() { &a.q_even } else { &a.even },
+        );
+        s.terms.q = Some(q);
+    }
+    s.prune = a.prune.unwrap_or(Pruning::Off);
+    if a.terms == TermsArg::Auto {
+        s.term_search = TermPair::auto_candidates(s.parametrization.dim());
+    }
     s.mode = match (a.coeffs, a.np, a.min_dt) {
         (Some(n), Some(np), true) => SearchMode::MinDtSplit(np, n.saturating_sub(np)),
         (Some(n), None, true) => SearchMode::MinDt(n),
@@ -284,6 +330,7 @@ fn print_report(r: &FitReport) {
             c.qps,
             c.seconds
         );
+        out!("  terms: {}", c.terms.label(r.settings.parametrization.coord_names()));
         for note in &c.notes {
             out!("  note: {note}");
         }
@@ -382,5 +429,16 @@ fn settings_msg(e: ratbrdf::Error) -> String {
     match e {
         ratbrdf::Error::Settings(m) => m,
         other => other.to_string(),
+    }
+}
+
+/// `--prune` values: `all` or a count of at least 1.
+fn parse_prune(v: &str) -> Result<Pruning, String> {
+    match v {
+        "all" => Ok(Pruning::All),
+        _ => match v.parse::<usize>() {
+            Ok(k) if k >= 1 => Ok(Pruning::Smallest(k)),
+            _ => Err(format!("'{v}': expected 'all' or a number of terms >= 1")),
+        },
     }
 }

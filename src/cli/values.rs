@@ -72,3 +72,12 @@ pub enum ObjectiveArg {
     MinNorm,
     L2,
 }
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+/// `--terms` values.
+pub enum TermsArg {
+    /// The term families of `--term-weights`, `--even`, `--q-weights`, `--q-even`.
+    Given,
+    /// A search over several families ([`ratbrdf::TermPair::auto_candidates`]).
+    Auto,
+}

@@ -65,7 +65,6 @@ impl Whitening {
     pub fn new(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
         let n = prep.len();
         let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
-        let k = prep.k();
         let nv = np + nq;
         let (a0, b0) = z0.split_at(np);
         let mut a = DMatrix::<f64>::zeros(n, nv);
@@ -78,13 +77,13 @@ impl Whitening {
             if !(q > 0.0) || !q.is_finite() {
                 return None;
             }
-            let row = &prep.design[i * k..(i + 1) * k];
+            let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
             for j in 0..np {
-                a[(i, j)] = prep.c[i] * row[j] / q;
+                a[(i, j)] = prep.c[i] * prow[j] / q;
             }
             for j in 0..nq {
-                a[(i, np + j)] = -prep.y[i] * row[j] / q;
-                e[np + j] += row[j] / q / kept as f64;
+                a[(i, np + j)] = -prep.y[i] * qrow[j] / q;
+                e[np + j] += qrow[j] / q / kept as f64;
             }
         }
         let mut h = a.tr_mul(&a);

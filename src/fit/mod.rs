@@ -24,6 +24,7 @@ mod pipeline;
 pub mod poles;
 pub mod prepared;
 mod progress;
+pub mod prune;
 mod qp;
 mod search;
 mod select;
@@ -32,14 +33,16 @@ pub mod split;
 pub mod tolerances;
 mod verify;
 
-pub use outcome::{ChannelReport, ChannelStatus, FitReport, Outlier, SizeReport, SizeVerdict, Verification};
+pub use outcome::{
+    ChannelReport, ChannelStatus, FamilyOutcome, FitReport, Outlier, SizeReport, SizeVerdict, Verification,
+};
 pub use pipeline::fit;
-pub use prepared::{grid_points, Prepared};
+pub use prepared::{grid_points, Prepared, TermLists};
 pub use progress::{NoProgress, Progress, ProgressEvent};
 pub use select::{distinct_per_dim, noise_widths, segments, select, Selected};
 pub use settings::{
-    DegreeCaps, FitSettings, NoiseWidth, Objective, OutlierBudget, QpSettings, SearchMode, Selection, Tolerance,
-    ToleranceKind, MAX_NOISE_NEIGHBOURS,
+    DegreeCaps, FitSettings, NoiseWidth, Objective, OutlierBudget, Pruning, QpSettings, SearchMode, Selection,
+    TermPair, Tolerance, ToleranceKind, MAX_NOISE_NEIGHBOURS,
 };
 pub use split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};

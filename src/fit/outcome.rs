@@ -3,7 +3,7 @@
 //! Numerical outcomes live here as values, never as `Err`.
 
 use super::poles::Positivity;
-use super::settings::FitSettings;
+use super::settings::{FitSettings, TermPair};
 use super::split::{SplitResult, SplitStatus};
 use ratbrdf_eval::Model;
 use serde::{Deserialize, Serialize};
@@ -102,6 +102,68 @@ pub struct ChannelReport {
     /// QPs solved in all.
     pub qps: usize,
     /// Wall time in seconds.
+    pub seconds: f64,
+    /// The term families of this report's search (of the chosen fit, with
+    /// a term-family search that found one).
+    #[serde(default)]
+    pub terms: TermPair,
+    /// With a term-family search ([`FitSettings::term_search`]): each
+    /// family's outcome, in the order searched. Empty otherwise.
+    #[serde(default)]
+    pub families: Vec<FamilyOutcome>,
+    /// With [`FitSettings::prune`]: the terms removed from the search's
+    /// answer, in order (the chosen fit is the last one's). Empty otherwise.
+    #[serde(default)]
+    pub pruned: Vec<PrunedTerm>,
+}
+
+/// Which polynomial a pruned term belonged to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Side {
+    /// The numerator `P`.
+    Numerator,
+    /// The denominator `Q`.
+    Denominator,
+}
+
+/// One term that pruning removed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PrunedTerm {
+    /// Its polynomial.
+    pub side: Side,
+    /// Its multi-index.
+    pub index: Vec<u32>,
+    /// Its share of the polynomial in the fit it was dropped from.
+    pub share: f64,
+    /// Its place in that step's ranking by share (0: the smallest).
+    pub rank: usize,
+    /// The size after dropping it.
+    pub n: usize,
+    /// L2 error of the fit without it.
+    pub l2: f64,
+}
+
+/// One term family's search, with a term-family search.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FamilyOutcome {
+    /// The families of `P` and `Q`.
+    pub terms: TermPair,
+    /// Its label, e.g. `"total degree"` (coordinates named).
+    pub label: String,
+    /// How its search ended.
+    pub status: ChannelStatus,
+    /// Largest size it was allowed: a later family searches only up to the
+    /// best size found before it (it must beat that size, or tie it with a
+    /// lower L2).
+    pub max_coeffs: usize,
+    /// The size and split of its fit, if any.
+    pub split: Option<(usize, usize)>,
+    /// Its fit's L2 error, if any.
+    pub l2: Option<f64>,
+    /// Whether it is the one kept.
+    pub chosen: bool,
+    /// Wall time of its search in seconds.
     pub seconds: f64,
 }
 

@@ -3,18 +3,18 @@
 //! design matrices, run the search the mode asks for and collect its
 //! report; then assemble the model and verify it against every sample.
 
-use super::outcome::{ChannelReport, ChannelStatus, FitReport, Outlier, SizeReport};
-use super::prepared::Prepared;
+use super::outcome::{ChannelReport, ChannelStatus, FamilyOutcome, FitReport, Outlier, SizeReport};
+use super::prepared::{Prepared, TermLists};
 use super::progress::Progress;
 use super::search::{Ctx, Searched};
 use super::select::{caps_for, channel_name, segments, select, Selected};
-use super::settings::{FitSettings, SearchMode};
+use super::settings::{FitSettings, Pruning, SearchMode};
 use super::split::{Deadline, SplitResult, SplitStatus};
 use super::tolerances::MAX_EVAL_CONDITION;
 use super::verify::verify_excluding;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use ratbrdf_eval::basis::{count_available, multi_indices};
+use ratbrdf_eval::basis::TermFamily;
 use ratbrdf_eval::{Basis, Channel, ChannelStats, DomainMap, Model, OutputUnit, Poly};
 use std::time::{Duration, Instant};
 
@@ -38,13 +38,16 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
             .then(|| Duration::try_from_secs_f64(settings.time_limit).ok().and_then(|d| start.checked_add(d)))
             .flatten(),
     );
-    let mut ctx = Ctx { s: settings, pool, progress, deadline, channel: 0 };
     let mut channels = vec![];
     let mut fitted = vec![];
     let mut domain = None;
     for c in 0..sel.data.nout {
-        ctx.channel = c;
-        let ch = fit_channel(&ctx, data, &sel, c)?;
+        let ctx = Ctx { s: settings, pool: &pool, progress, deadline, channel: c };
+        let ch = if settings.term_search.is_empty() {
+            fit_channel(&ctx, data, &sel, c)?
+        } else {
+            search_families(&ctx, data, &sel, c)?
+        };
         channels.push(ch.report);
         fitted.extend(ch.fitted.map(|f| (c, f)));
         domain = Some(ch.domain);
@@ -246,22 +249,127 @@ fn max_size(mode: &SearchMode, max_coeffs: usize) -> usize {
 fn prepare_channel(sel: &Selected, c: usize, s: &FitSettings, notes: &mut Vec<String>) -> Prepared {
     let dim = s.parametrization.dim();
     let caps = caps_for(&sel.data, s, notes);
-    let avail = count_available(dim, &caps, s.separable);
     let max_n = max_size(&s.mode, s.max_coeffs);
-    let kmax = avail.min(max_n.saturating_sub(1)).max(1);
-    if 2 * avail < max_n {
+    let take = |f: &TermFamily| {
+        let mut all = f.indices(dim, &caps, s.separable);
+        all.truncate(max_n.saturating_sub(1).max(1));
+        all
+    };
+    let (p, q) = (take(&s.terms.p), take(s.terms.q_family()));
+    let avail = p.len() + q.len();
+    if avail < max_n {
         notes.push(format!(
-            "only {avail} basis terms exist under the degree caps: sizes above {} cannot be tried",
-            2 * avail
+            "only {} numerator and {} denominator terms exist under the degree caps{}: sizes above {avail} cannot be tried",
+            p.len(),
+            q.len(),
+            if s.terms.p.is_total_degree() && s.terms.q_family().is_total_degree() { "" } else { " and term families" },
         ));
     }
-    let indices = multi_indices(dim, &caps, s.separable, kmax).expect("kmax <= available");
+    let mut centred: Vec<usize> = s.terms.p.even.iter().chain(&s.terms.q_family().even).copied().collect();
+    centred.sort_unstable();
+    centred.dedup();
+    let terms = TermLists { p, q, centred };
     let (lo, hi) = segments(&sel.data, c, s, s.tolerance.dt);
     let y: Vec<f64> = (0..sel.data.len()).map(|i| sel.data.yi(i, c)).collect();
-    let mut prep =
-        Prepared::new(s.parametrization, s.basis, s.prefactor, sel.data.x.clone(), y, lo, hi, caps, indices, &s.qp);
+    let mut prep = Prepared::with_terms(
+        s.parametrization,
+        s.basis,
+        s.prefactor,
+        sel.data.x.clone(),
+        y,
+        lo,
+        hi,
+        caps,
+        terms,
+        &s.qp,
+    );
     prep.nonneg = s.proves_nonneg();
     prep
+}
+
+/// A channel's search over the term families of
+/// [`FitSettings::term_search`], in order: each family runs the mode's
+/// search (a minimal-count search only up to the best size so far), and
+/// the fit with the fewest coefficients wins, then the lowest L2, then the
+/// earlier family. Each search is deterministic, so the choice is too.
+/// Without any fit, the first family's report stands.
+fn search_families(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<ChannelFit> {
+    let s = ctx.s;
+    let names = s.parametrization.coord_names();
+    let mut kept: Option<(usize, ChannelFit)> = None;
+    let mut first: Option<ChannelFit> = None;
+    let mut outcomes: Vec<FamilyOutcome> = vec![];
+    let (mut qps, mut seconds) = (0, 0.0);
+    for (t, terms) in s.term_search.iter().enumerate() {
+        let mut sf = FitSettings { terms: terms.clone(), term_search: vec![], ..s.clone() };
+        let best_n = kept.as_ref().and_then(|(_, k)| k.report.best.as_ref()).map(|b| b.np + b.nq);
+        if let (SearchMode::MinCoeffs, Some(n)) = (&s.mode, best_n) {
+            if n < sf.min_coeffs {
+                break;
+            }
+            sf.max_coeffs = n;
+        }
+        let ch = fit_channel(
+            &Ctx { s: &sf, pool: ctx.pool, progress: ctx.progress, deadline: ctx.deadline, channel: c },
+            data,
+            sel,
+            c,
+        )?;
+        qps += ch.report.qps;
+        seconds += ch.report.seconds;
+        let b = ch.report.best.as_ref();
+        outcomes.push(FamilyOutcome {
+            terms: terms.clone(),
+            label: terms.label(names),
+            status: ch.report.status,
+            max_coeffs: sf.max_coeffs,
+            split: b.map(|b| (b.np, b.nq)),
+            l2: b.map(|b| b.l2),
+            chosen: false,
+            seconds: ch.report.seconds,
+        });
+        let better = match (b, kept.as_ref().and_then(|(_, k)| k.report.best.as_ref())) {
+            (None, _) => false,
+            (Some(_), None) => true,
+            (Some(a), Some(k)) => (a.np + a.nq, a.l2) < (k.np + k.nq, k.l2),
+        };
+        if better {
+            kept = Some((t, ch));
+        } else if first.is_none() && t == 0 {
+            first = Some(ch);
+        }
+        if ctx.deadline.passed() {
+            break;
+        }
+    }
+    let (chosen, mut ch) = match kept {
+        Some((t, ch)) => (Some(t), ch),
+        None => (None, first.expect("the first family's report is kept when it does not fit")),
+    };
+    if let Some(t) = chosen {
+        outcomes[t].chosen = true;
+    }
+    let summary: Vec<String> = outcomes
+        .iter()
+        .map(|o| match o.split {
+            Some((np, nq)) => format!(
+                "{}: N = {} ({np}/{nq}), L2 {:.4}{}",
+                o.label,
+                np + nq,
+                o.l2.unwrap_or(f64::NAN),
+                if o.chosen { " (kept)" } else { "" }
+            ),
+            None => format!("{}: no fit up to N = {} ({:?})", o.label, o.max_coeffs, o.status),
+        })
+        .collect();
+    ch.report.notes.push(format!(
+        "term families searched, each up to the best size before it: {}. The size is minimal over these families only",
+        summary.join("; ")
+    ));
+    ch.report.families = outcomes;
+    ch.report.qps = qps;
+    ch.report.seconds = seconds;
+    Ok(ch)
 }
 
 /// Prepares, searches and reports one channel.
@@ -288,11 +396,11 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     let mut warnings = degenerate_warnings(data, sel, &prep.y, &prep.lo, &prep.hi, s);
     let searched = match s.mode {
         SearchMode::Split(np, nq) => {
-            let k = prep.indices.len();
-            if np > k || nq > k {
-                let avail = count_available(s.parametrization.dim(), &prep.caps, s.separable);
+            if np > prep.kp() || nq > prep.kq() {
                 return Err(Error::Settings(format!(
-                    "split {np}/{nq} needs more basis terms than the {avail} available"
+                    "split {np}/{nq} needs more basis terms than the {}/{} available",
+                    prep.kp(),
+                    prep.kq()
                 )));
             }
             ctx.one_split(&prep, np, nq)
@@ -306,9 +414,28 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     };
     let Searched { sizes, best, dt } = searched;
     notes.extend(min_dt_note(&s.mode, &sizes, best.is_some()));
-    let best = best.and_then(|i| sizes[i].best().cloned());
+    let mut best = best.and_then(|i| sizes[i].best().cloned());
     notes.extend(ill_conditioned_note(&sizes, s.basis));
     notes.extend(best.as_ref().and_then(|b| minimality_note(&sizes, b)));
+    let mut pruned = vec![];
+    if let (true, SearchMode::MinCoeffs, Some(b)) = (s.prune != Pruning::Off, &s.mode, best.clone()) {
+        let n0 = b.np + b.nq;
+        let (p2, b2, steps) = super::prune::prune(ctx, prep, b);
+        notes.push(if steps.removed.is_empty() {
+            format!("pruning: no term of the N = {n0} fit could go ({} refits, {:.1} s)", steps.refits, steps.seconds)
+        } else {
+            format!(
+                "pruning removed {} terms ({} refits, {:.1} s): N = {n0} -> {}; the sizes above are minimal for the family's prefixes, not for pruned sets",
+                steps.removed.len(),
+                steps.refits,
+                steps.seconds,
+                b2.np + b2.nq
+            )
+        });
+        prep = p2;
+        best = Some(b2);
+        pruned = steps.removed;
+    }
     if ctx.deadline.passed() {
         notes.push(time_limit_note(best.as_ref()));
     }
@@ -331,8 +458,8 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         Fitted {
             channel: Channel {
                 name: channel_name(data, c),
-                p: Poly { indices: prep.indices[..b.np].to_vec(), coeffs: a },
-                q: Poly { indices: prep.indices[..b.nq].to_vec(), coeffs: bb },
+                p: Poly { indices: prep.p_indices[..b.np].to_vec(), coeffs: a },
+                q: Poly { indices: prep.q_indices[..b.nq].to_vec(), coeffs: bb },
                 stats: ChannelStats { linf: b.linf, l2: b.l2, samples: prep.len() },
             },
             lo: prep.lo.clone(),
@@ -359,6 +486,9 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         outliers,
         qps,
         seconds: start.elapsed().as_secs_f64(),
+        terms: s.terms.clone(),
+        families: vec![],
+        pruned,
     };
     Ok(ChannelFit { report, fitted, domain: prep.domain })
 }

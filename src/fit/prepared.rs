@@ -22,8 +22,17 @@ pub struct Prepared {
     pub domain: DomainMap,
     /// Per-dimension degree caps in force.
     pub caps: Vec<usize>,
-    /// Multi-indices available (the longest prefix any split may use).
-    pub indices: Vec<Vec<u32>>,
+    /// The numerator's multi-indices in its family's order: a split with
+    /// `np` numerator coefficients uses the first `np`.
+    pub p_indices: Vec<Vec<u32>>,
+    /// The denominator's, likewise (the same list unless the term families
+    /// of `P` and `Q` differ).
+    pub q_indices: Vec<Vec<u32>>,
+    /// Length of a row of [`Prepared::design`] and of the grids: `P`'s
+    /// values, then `Q`'s when their orders differ.
+    stride: usize,
+    /// Where `Q`'s values start in a row (0 when `P` and `Q` share one order).
+    q_off: usize,
     /// Sample values.
     pub y: Vec<f64>,
     /// Segment lower ends.
@@ -34,14 +43,17 @@ pub struct Prepared {
     pub c: Vec<f64>,
     /// Fitting coordinates, row-major `n x dim`.
     pub x: Vec<f64>,
-    /// Basis values, row-major `n x indices.len()`.
+    /// Basis values at the samples, row-major, rows of the private stride
+    /// (read them with [`Prepared::p_row`] and [`Prepared::q_row`]).
     pub design: Vec<f64>,
-    /// Coarse pole grid: basis values, row-major `g x indices.len()`.
+    /// Coarse pole grid: basis values, rows as in `design`.
     pub pole_coarse: Vec<f64>,
-    /// Verification grid: basis values, row-major `g x indices.len()`.
+    /// Verification grid: basis values, rows as in `design`.
     pub pole_fine: Vec<f64>,
     /// Verification grid points in `u` coordinates, row-major.
     pub pole_fine_u: Vec<f64>,
+    /// Points per dimension of the coarse and the verification grid.
+    grids: (usize, usize),
     /// Whether a fit must also have `P >= 0` on the whole box (so `f >= 0`):
     /// the numerator is then checked on the verification grid, certified
     /// like `Q` (`fit::poles`), and held up by rows where it dips. The
@@ -56,8 +68,31 @@ pub struct Prepared {
     pub max_outliers: usize,
 }
 
+/// The term lists of a channel: `P`'s and `Q`'s multi-indices in their
+/// families' orders, and the dimensions whose domain interval is centred on
+/// 0 (those where a family keeps only even degrees, so that the fitted
+/// function is even in that coordinate).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct TermLists {
+    /// Numerator terms, in order.
+    pub p: Vec<Vec<u32>>,
+    /// Denominator terms, in order.
+    pub q: Vec<Vec<u32>>,
+    /// Dimensions whose domain interval becomes `[-m, m]`, `m` the largest
+    /// sample magnitude there.
+    pub centred: Vec<usize>,
+}
+
+impl TermLists {
+    /// One list for both polynomials, nothing centred.
+    pub fn shared(indices: Vec<Vec<u32>>) -> TermLists {
+        TermLists { p: indices.clone(), q: indices, centred: vec![] }
+    }
+}
+
 impl Prepared {
-    /// Builds the design matrices. `x` are the fitting coordinates.
+    /// Builds the design matrices with one term list for `P` and `Q`. `x`
+    /// are the fitting coordinates.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         param: Parametrization,
@@ -71,6 +106,23 @@ impl Prepared {
         indices: Vec<Vec<u32>>,
         qp: &QpSettings,
     ) -> Prepared {
+        Prepared::with_terms(param, basis, prefactor, x, y, lo, hi, caps, TermLists::shared(indices), qp)
+    }
+
+    /// Builds the design matrices for the given term lists.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_terms(
+        param: Parametrization,
+        basis: Basis,
+        prefactor: Prefactor,
+        x: Vec<f64>,
+        y: Vec<f64>,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        caps: Vec<usize>,
+        terms: TermLists,
+        qp: &QpSettings,
+    ) -> Prepared {
         let dim = param.dim();
         let n = y.len();
         let mut min = vec![f64::INFINITY; dim];
@@ -81,9 +133,61 @@ impl Prepared {
                 max[j] = max[j].max(x[i * dim + j]);
             }
         }
+        for &j in &terms.centred {
+            if j < dim {
+                let m = min[j].abs().max(max[j].abs());
+                (min[j], max[j]) = (-m, m);
+            }
+        }
         let domain = DomainMap { min, max };
-        let degs = max_degrees(&indices, dim);
-        let k = indices.len();
+        let mut prep = Prepared {
+            param,
+            basis,
+            prefactor,
+            dim,
+            domain,
+            caps,
+            p_indices: vec![],
+            q_indices: vec![],
+            stride: 0,
+            q_off: 0,
+            y,
+            lo,
+            hi,
+            c: vec![],
+            x,
+            design: vec![],
+            pole_coarse: vec![],
+            pole_fine: vec![],
+            pole_fine_u: vec![],
+            grids: (qp.pole_grid, qp.verify_grid),
+            nonneg: false,
+            max_outliers: 0,
+        };
+        prep.tabulate(terms.p, terms.q);
+        prep
+    }
+
+    /// This channel with other term lists: the same samples, segments,
+    /// domain box (`terms.centred` is not applied again) and grids.
+    pub fn with_term_lists(&self, terms: TermLists) -> Prepared {
+        let mut prep = Prepared { design: vec![], pole_coarse: vec![], pole_fine: vec![], ..self.clone() };
+        prep.tabulate(terms.p, terms.q);
+        prep
+    }
+
+    /// Fills the prefactor, the design matrix and the grids for the lists.
+    fn tabulate(&mut self, p_indices: Vec<Vec<u32>>, q_indices: Vec<Vec<u32>>) {
+        let (dim, n, basis, prefactor, param) = (self.dim, self.y.len(), self.basis, self.prefactor, self.param);
+        let (x, domain) = (&self.x, &self.domain);
+        let shared = p_indices == q_indices;
+        let (stride, q_off) =
+            if shared { (p_indices.len(), 0) } else { (p_indices.len() + q_indices.len(), p_indices.len()) };
+        // Both orders laid out in one row: P's terms, then Q's unless shared.
+        let row_terms: Vec<Vec<u32>> =
+            if shared { p_indices.clone() } else { p_indices.iter().chain(&q_indices).cloned().collect() };
+        let degs = max_degrees(&row_terms, dim);
+        let k = stride;
         let mut design = vec![0.0; n * k];
         let mut c = vec![0.0; n];
         let mut u = vec![0.0; dim];
@@ -91,7 +195,7 @@ impl Prepared {
             let xi = &x[i * dim..(i + 1) * dim];
             domain.to_unit(xi, &mut u);
             let t = Tables::new(basis, &u, &degs);
-            for (kk, idx) in indices.iter().enumerate() {
+            for (kk, idx) in row_terms.iter().enumerate() {
                 design[i * k + kk] = t.term(idx);
             }
             c[i] = prefactor.value(&param.to_dirs(xi));
@@ -102,34 +206,17 @@ impl Prepared {
             let mut vals = vec![0.0; g * k];
             for p in 0..g {
                 let t = Tables::new(basis, &pts[p * dim..(p + 1) * dim], &degs);
-                for (kk, idx) in indices.iter().enumerate() {
+                for (kk, idx) in row_terms.iter().enumerate() {
                     vals[p * k + kk] = t.term(idx);
                 }
             }
             (vals, pts)
         };
-        let (pole_coarse, _) = grid(qp.pole_grid);
-        let (pole_fine, pole_fine_u) = grid(qp.verify_grid);
-        Prepared {
-            param,
-            basis,
-            prefactor,
-            dim,
-            domain,
-            caps,
-            indices,
-            y,
-            lo,
-            hi,
-            c,
-            x,
-            design,
-            pole_coarse,
-            pole_fine,
-            pole_fine_u,
-            nonneg: false,
-            max_outliers: 0,
-        }
+        let (pole_coarse, _) = grid(self.grids.0);
+        let (pole_fine, pole_fine_u) = grid(self.grids.1);
+        (self.p_indices, self.q_indices, self.stride, self.q_off) = (p_indices, q_indices, stride, q_off);
+        (self.design, self.c, self.pole_coarse, self.pole_fine, self.pole_fine_u) =
+            (design, c, pole_coarse, pole_fine, pole_fine_u);
     }
 
     /// Number of samples.
@@ -142,21 +229,86 @@ impl Prepared {
         self.y.is_empty()
     }
 
-    pub(crate) fn k(&self) -> usize {
-        self.indices.len()
+    /// Numerator terms available (the largest `np`).
+    pub fn kp(&self) -> usize {
+        self.p_indices.len()
+    }
+
+    /// Denominator terms available (the largest `nq`).
+    pub fn kq(&self) -> usize {
+        self.q_indices.len()
+    }
+
+    /// The numerator's basis values in row `r` of a row-major table laid
+    /// out like [`Prepared::design`].
+    #[inline]
+    fn p_part<'t>(&self, table: &'t [f64], r: usize) -> &'t [f64] {
+        &table[r * self.stride..r * self.stride + self.kp()]
+    }
+
+    /// The denominator's, likewise.
+    #[inline]
+    fn q_part<'t>(&self, table: &'t [f64], r: usize) -> &'t [f64] {
+        let s = r * self.stride + self.q_off;
+        &table[s..s + self.kq()]
+    }
+
+    /// `P`'s basis values at sample `i`, in `P`'s term order.
+    #[inline]
+    pub fn p_row(&self, i: usize) -> &[f64] {
+        self.p_part(&self.design, i)
+    }
+
+    /// `Q`'s basis values at sample `i`, in `Q`'s term order.
+    #[inline]
+    pub fn q_row(&self, i: usize) -> &[f64] {
+        self.q_part(&self.design, i)
+    }
+
+    /// Number of coarse pole-grid points.
+    pub fn coarse_len(&self) -> usize {
+        self.pole_coarse.len() / self.stride.max(1)
+    }
+
+    /// Number of verification-grid points.
+    pub fn fine_len(&self) -> usize {
+        self.pole_fine.len() / self.stride.max(1)
+    }
+
+    /// `Q`'s basis values at coarse grid point `g`.
+    #[inline]
+    pub fn coarse_q(&self, g: usize) -> &[f64] {
+        self.q_part(&self.pole_coarse, g)
+    }
+
+    /// `Q`'s basis values at verification grid point `g`.
+    #[inline]
+    pub fn fine_q(&self, g: usize) -> &[f64] {
+        self.q_part(&self.pole_fine, g)
+    }
+
+    /// `P`'s basis values at verification grid point `g`.
+    #[inline]
+    pub fn fine_p(&self, g: usize) -> &[f64] {
+        self.p_part(&self.pole_fine, g)
+    }
+
+    /// Per-dimension highest degree of either term list.
+    pub fn degrees(&self) -> Vec<usize> {
+        let (p, q) = (max_degrees(&self.p_indices, self.dim), max_degrees(&self.q_indices, self.dim));
+        p.iter().zip(&q).map(|(a, b)| *a.max(b)).collect()
     }
 
     /// `(c P, Q)` at sample `i` for coefficients `a` (len np), `b` (len nq),
     /// summed in the same order as the model evaluator.
     #[inline]
     pub fn parts(&self, i: usize, a: &[f64], b: &[f64]) -> (f64, f64) {
-        let row = &self.design[i * self.k()..(i + 1) * self.k()];
         let mut p = 0.0;
-        for (ak, bk) in a.iter().zip(row) {
+        for (ak, bk) in a.iter().zip(self.p_row(i)) {
             p += ak * bk;
         }
         let mut q = 0.0;
-        for (bk, rk) in b.iter().zip(row) {
+        for (bk, rk) in b.iter().zip(self.q_row(i)) {
             q += bk * rk;
         }
         (self.c[i] * p, q)

@@ -47,7 +47,7 @@ pub(crate) struct Searched {
 /// the deadline of the whole fit.
 pub(crate) struct Ctx<'a> {
     pub s: &'a FitSettings,
-    pub pool: rayon::ThreadPool,
+    pub pool: &'a rayon::ThreadPool,
     pub progress: &'a dyn Progress,
     pub deadline: Deadline,
     pub channel: usize,
@@ -106,9 +106,9 @@ fn np_ref(sizes: &[SizeReport]) -> Option<usize> {
 /// size to size: the yellow dense file's feasible splits had np 53 at
 /// N = 77, 53-56 at N = 82), else most balanced first; ties to the
 /// smaller `np`.
-fn split_order(n: usize, k: usize, np_ref: Option<usize>) -> Vec<(usize, usize)> {
+fn split_order(n: usize, (kp, kq): (usize, usize), np_ref: Option<usize>) -> Vec<(usize, usize)> {
     let mut splits: Vec<(usize, usize)> =
-        (1..n).map(|np| (np, n - np)).filter(|&(np, nq)| np <= k && nq <= k).collect();
+        (1..n).map(|np| (np, n - np)).filter(|&(np, nq)| np <= kp && nq <= kq).collect();
     match np_ref {
         Some(r) => splits.sort_by_key(|&(np, _)| (np.abs_diff(r), np)),
         None => splits.sort_by_key(|&(np, nq)| (np.abs_diff(nq), np)),
@@ -146,7 +146,7 @@ impl Ctx<'_> {
     ) -> SizeReport {
         let start = Instant::now();
         let prev = earlier.last().map_or(&[][..], |r| &r.splits[..]);
-        let splits = split_order(n, prep.indices.len(), np_ref(earlier));
+        let splits = split_order(n, (prep.kp(), prep.kq()), np_ref(earlier));
         self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: splits.len() });
         let known = known_infeasible.clone();
         let mut results = self.run_splits(prep, &splits, vec![], &known, prev, mode);
@@ -165,7 +165,7 @@ impl Ctx<'_> {
     /// run left out, so that its best split is the best of all.
     pub fn complete(&self, prep: &Prepared, report: &mut SizeReport, known_infeasible: &[(usize, usize)]) {
         let start = Instant::now();
-        let todo: Vec<(usize, usize)> = split_order(report.n, prep.indices.len(), None)
+        let todo: Vec<(usize, usize)> = split_order(report.n, (prep.kp(), prep.kq()), None)
             .into_iter()
             .filter(|&(np, _)| !report.splits.iter().any(|r| r.np == np))
             .collect();
@@ -206,7 +206,7 @@ impl Ctx<'_> {
             splits: todo.len(),
         });
         let solved: Vec<SplitResult> = std::mem::take(&mut report.splits).into_iter().filter(|r| !pruned(r)).collect();
-        let mut order = split_order(report.n, prep.indices.len(), None);
+        let mut order = split_order(report.n, (prep.kp(), prep.kq()), None);
         order.retain(|sp| todo.contains(sp));
         let mut results = self.run_splits(prep, &order, solved, &[], &[], SizeMode::Verdict);
         let feasible = results.iter().any(|r| r.status == SplitStatus::Feasible);
@@ -333,7 +333,7 @@ impl Ctx<'_> {
         let dt = s.tolerance.dt;
         let mut sizes = vec![];
         let mut known = vec![];
-        let top = s.max_coeffs.min(2 * prep.indices.len());
+        let top = s.max_coeffs.min(prep.kp() + prep.kq());
         let mut lo_bad = s.min_coeffs - 1; // largest size known not feasible
         let mut hi_ok: Option<usize> = None;
         let mut step = 1;
@@ -463,11 +463,11 @@ mod tests {
     #[test]
     fn split_order_prefers_balance_then_the_reference_numerator() {
         let n = |v: Vec<(usize, usize)>| v.into_iter().map(|(np, _)| np).collect::<Vec<_>>();
-        assert_eq!(n(split_order(6, 10, None)), vec![3, 2, 4, 1, 5]);
-        assert_eq!(n(split_order(6, 10, Some(5))), vec![5, 4, 3, 2, 1]);
+        assert_eq!(n(split_order(6, (10, 10), None)), vec![3, 2, 4, 1, 5]);
+        assert_eq!(n(split_order(6, (10, 10), Some(5))), vec![5, 4, 3, 2, 1]);
         // Limited by the prepared terms: np <= 3 and nq <= 3.
-        assert_eq!(split_order(6, 3, Some(1)), vec![(3, 3)]);
-        assert!(split_order(10, 12, Some(40)).iter().all(|&(np, nq)| np + nq == 10));
-        assert_eq!(split_order(10, 12, Some(40))[0], (9, 1));
+        assert_eq!(split_order(6, (3, 3), Some(1)), vec![(3, 3)]);
+        assert!(split_order(10, (12, 12), Some(40)).iter().all(|&(np, nq)| np + nq == 10));
+        assert_eq!(split_order(10, (12, 12), Some(40))[0], (9, 1));
     }
 }

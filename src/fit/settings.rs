@@ -3,6 +3,7 @@
 
 use super::tolerances::{grid_within, DEFAULT_CELL_BUDGET, MAX_GRID_POINTS, MAX_POLE_GRID_POINTS, MAX_THREADS};
 use crate::error::{Error, Result};
+use ratbrdf_eval::basis::TermFamily;
 use ratbrdf_eval::{Basis, Parametrization, Prefactor};
 use serde::{Deserialize, Serialize};
 
@@ -139,6 +140,79 @@ pub enum DegreeCaps {
     /// Explicit caps, one per dimension, used as given (larger than the
     /// automatic ones is allowed: `Q > 0` is still imposed between samples).
     Manual(Vec<usize>),
+}
+
+/// The term families of a fit's numerator and denominator (see
+/// [`TermFamily`]): a split `(np, nq)` takes the first `np` terms of `p`'s
+/// order and the first `nq` of `q`'s.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct TermPair {
+    /// The numerator's family. Default: total degree.
+    pub p: TermFamily,
+    /// The denominator's family; `None`: the numerator's. Default: none.
+    #[serde(default)]
+    pub q: Option<TermFamily>,
+}
+
+impl TermPair {
+    /// The same family for both polynomials.
+    pub fn shared(f: TermFamily) -> TermPair {
+        TermPair { p: f, q: None }
+    }
+
+    /// The denominator's family.
+    pub fn q_family(&self) -> &TermFamily {
+        self.q.as_ref().unwrap_or(&self.p)
+    }
+
+    /// `"total degree"`, or `"P: weights 2,1,1; Q: total degree"` when the
+    /// two differ; `names` are the coordinates' names.
+    pub fn label(&self, names: &[&str]) -> String {
+        match &self.q {
+            Some(q) if *q != self.p => format!("P: {}; Q: {}", self.p.label(names), q.label(names)),
+            _ => self.p.label(names),
+        }
+    }
+
+    /// The term-family search of `--terms auto` for `dim` input dimensions:
+    /// total degree first (the default, so a tie keeps it), then the
+    /// incidence angle (the first coordinate, three values in the
+    /// retroreflection files) at weight 2, then each other coordinate at
+    /// weight 1.5, then the denominator alone at those weights (a narrow
+    /// lobe lives in `Q`; the numerator keeps total degree). Deterministic:
+    /// the list depends on `dim` only. In fewer than 2 dimensions, total
+    /// degree only.
+    pub fn auto_candidates(dim: usize) -> Vec<TermPair> {
+        let mut out = vec![TermPair::default()];
+        if dim < 2 {
+            return out;
+        }
+        let weighted = |j: usize, w: f64| {
+            let mut weights = vec![1.0; dim];
+            weights[j] = w;
+            TermFamily { weights, even: vec![] }
+        };
+        let mut families = vec![weighted(0, 2.0)];
+        families.extend((1..dim).map(|j| weighted(j, 1.5)));
+        out.extend(families.iter().cloned().map(TermPair::shared));
+        out.extend(families.into_iter().map(|f| TermPair { p: TermFamily::total_degree(), q: Some(f) }));
+        out
+    }
+}
+
+/// Term pruning after a minimal-count search (`fit::prune`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Pruning {
+    /// No pruning. Default.
+    #[default]
+    Off,
+    /// Each step tries at most this many terms, those of smallest share.
+    Smallest(usize),
+    /// Each step tries every term, in order of share, until one can go.
+    /// On the yellow dense retro half at dt 0.5 this took N = 69 to 62 in
+    /// 508 refits (531 s); the 4 terms of smallest share could not go.
+    All,
 }
 
 /// Which point of the feasible set a fixed-size fit returns.
@@ -332,6 +406,21 @@ pub struct FitSettings {
     pub prefactor: Prefactor,
     /// Omit cross terms. Default: false.
     pub separable: bool,
+    /// Term families of `P` and `Q`. Default: total degree for both.
+    #[serde(default)]
+    pub terms: TermPair,
+    /// Term families to search, each with its own minimal-count (or fixed
+    /// size) search, the best kept: fewest coefficients, then lowest L2,
+    /// then the earlier in the list. Empty: [`FitSettings::terms`] only.
+    /// `--terms auto` gives [`TermPair::auto_candidates`]. Default: empty.
+    #[serde(default)]
+    pub term_search: Vec<TermPair>,
+    /// After a minimal-count search, drop terms of the answer one at a time
+    /// while a refit without the term stays feasible (`fit::prune`): a
+    /// smaller fit than the family's prefixes allow, found greedily.
+    /// Default: [`Pruning::Off`].
+    #[serde(default)]
+    pub prune: Pruning,
     /// Degree caps per dimension. Default: automatic.
     pub degree_caps: DegreeCaps,
     /// Vertical segments. Default: absolute 0.5, positive.
@@ -372,6 +461,9 @@ impl Default for FitSettings {
             basis: Basis::Chebyshev,
             prefactor: Prefactor::default(),
             separable: false,
+            terms: TermPair::default(),
+            term_search: vec![],
+            prune: Pruning::Off,
             degree_caps: DegreeCaps::Auto,
             tolerance: Tolerance::default(),
             selection: Selection::default(),
@@ -472,6 +564,25 @@ impl FitSettings {
                     return bad(format!("--{name} has a NaN"));
                 }
             }
+        }
+        for t in std::iter::once(&self.terms).chain(&self.term_search) {
+            for f in std::iter::once(&t.p).chain(&t.q) {
+                if let Err(e) = f.validate(dim) {
+                    return bad(format!("term family: {e}"));
+                }
+                if !f.even.is_empty() && self.parametrization.is_raw() {
+                    return bad(
+                        "even term families need a mirror symmetry of the coordinates; raw coordinates have none"
+                            .into(),
+                    );
+                }
+            }
+        }
+        if self.prune == Pruning::Smallest(0) {
+            return bad("pruning with 0 candidate terms per step: use Off, or at least 1".into());
+        }
+        if !self.term_search.is_empty() && matches!(self.mode, SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _)) {
+            return bad("a term-family search (--terms auto) runs with the minimal-count search or --coeffs; the smallest-tolerance search takes one family".into());
         }
         if let DegreeCaps::Manual(c) = &self.degree_caps {
             if c.len() != dim {

@@ -32,7 +32,7 @@ use super::prepared::Prepared;
 use super::qp::{self, Limits, Outcome, Rows, Stall, ELASTIC_NOISE};
 use super::settings::{Objective, QpSettings};
 use super::tolerances::{MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
-use ratbrdf_eval::basis::{max_degrees, Tables};
+use ratbrdf_eval::basis::Tables;
 use ratbrdf_eval::Poly;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -304,7 +304,6 @@ fn envelope(prep: &Prepared) -> (f64, f64) {
 /// margin, not in the condition number.
 fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     let (a, b) = z.split_at(np);
-    let k = prep.k();
     let n = prep.len();
     let mut violations = vec![];
     let mut sum2 = 0.0;
@@ -325,12 +324,12 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
             continue;
         }
         kept += 1;
-        let row = &prep.design[i * k..(i + 1) * k];
-        let pa: f64 = a.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
-        let qa: f64 = b.iter().zip(row).map(|(x, y)| (x * y).abs()).sum();
+        let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
+        let pa: f64 = a.iter().zip(prow).map(|(x, y)| (x * y).abs()).sum();
+        let qa: f64 = b.iter().zip(qrow).map(|(x, y)| (x * y).abs()).sum();
         {
-            let p2: f64 = row[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
-            let q2: f64 = row[..b.len()].iter().map(|v| v * v).sum();
+            let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
+            let q2: f64 = qrow[..b.len()].iter().map(|v| v * v).sum();
             let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
             for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
                 let norm = (p2 + bound * bound * q2).sqrt();
@@ -360,18 +359,17 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     let mut q_min_rel = f64::INFINITY;
     // The lowest grid points are used only in witness rounds (every sample fits).
     let want_lowest = violations.is_empty();
-    let mut all = Vec::with_capacity(if want_lowest { prep.pole_fine.len() / k } else { 0 });
+    let mut all = Vec::with_capacity(if want_lowest { prep.fine_len() } else { 0 });
     let pole_margin = |row: &[f64]| {
         let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
         let norm = row[..b.len()].iter().map(|v| v * v).sum::<f64>().sqrt();
         (q, if norm > 0.0 { q / norm / (POLE_MARGIN * zmax) } else { f64::INFINITY })
     };
-    for row in prep.pole_coarse.chunks(k) {
-        margin = margin.min(pole_margin(row).1);
+    for g in 0..prep.coarse_len() {
+        margin = margin.min(pole_margin(prep.coarse_q(g)).1);
     }
-    for g in 0..prep.pole_fine.len() / k {
-        let row = &prep.pole_fine[g * k..(g + 1) * k];
-        let (q, mg) = pole_margin(row);
+    for g in 0..prep.fine_len() {
+        let (q, mg) = pole_margin(prep.fine_q(g));
         margin = margin.min(mg);
         let rel = q / s_abs;
         q_min_rel = q_min_rel.min(rel);
@@ -386,8 +384,8 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     let mut num_violations = vec![];
     if prep.nonneg {
         let a_abs: f64 = a.iter().map(|v| v.abs()).sum();
-        for g in 0..prep.pole_fine.len() / k {
-            let row = &prep.pole_fine[g * k..(g + 1) * k];
+        for g in 0..prep.fine_len() {
+            let row = prep.fine_p(g);
             let p: f64 = a.iter().zip(row).map(|(x, y)| x * y).sum();
             let norm = row[..np].iter().map(|v| v * v).sum::<f64>().sqrt();
             if norm > 0.0 {
@@ -521,7 +519,6 @@ impl<'a> ActiveSet<'a> {
     /// coarse pole-grid point.
     fn seed(prep: &'a Prepared, np: usize, nq: usize, initial: usize, skip: Vec<bool>) -> Self {
         let n = prep.len();
-        let k = prep.k();
         let mut set = ActiveSet {
             prep,
             np,
@@ -530,12 +527,12 @@ impl<'a> ActiveSet<'a> {
             origins: vec![],
             upper: vec![RowState::default(); n],
             lower: vec![RowState::default(); n],
-            coarse: vec![RowState::default(); prep.pole_coarse.len() / k],
-            fine: vec![RowState::default(); prep.pole_fine.len() / k],
+            coarse: vec![RowState::default(); prep.coarse_len()],
+            fine: vec![RowState::default(); prep.fine_len()],
             witnesses: vec![],
-            num_fine: vec![RowState::default(); prep.pole_fine.len() / k],
+            num_fine: vec![RowState::default(); prep.fine_len()],
             num_witnesses: vec![],
-            degs: max_degrees(&prep.indices, prep.dim),
+            degs: prep.degrees(),
             r: vec![0.0; np + nq],
             env: if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) },
             skip,
@@ -572,33 +569,31 @@ impl<'a> ActiveSet<'a> {
             return false;
         }
         let (prep, np, nq) = (self.prep, self.np, self.nq);
-        let k = prep.k();
         let pushed = match o {
             Origin::Sample { i, upper } => {
-                let row = &prep.design[i * k..(i + 1) * k];
                 let s = if upper { -1.0 } else { 1.0 };
                 let (lo, hi) =
                     if self.skip.get(i).copied().unwrap_or(false) { self.env } else { (prep.lo[i], prep.hi[i]) };
                 let bound = if upper { hi } else { lo };
-                for (rj, bj) in self.r[..np].iter_mut().zip(row) {
+                for (rj, bj) in self.r[..np].iter_mut().zip(prep.p_row(i)) {
                     *rj = s * prep.c[i] * bj;
                 }
-                for (rj, bj) in self.r[np..np + nq].iter_mut().zip(row) {
+                for (rj, bj) in self.r[np..np + nq].iter_mut().zip(prep.q_row(i)) {
                     *rj = -s * bound * bj;
                 }
                 self.rows.push_normalised(&self.r, SAMPLE_MARGIN * relative_width(lo, hi))
             }
-            Origin::Coarse(g) => self.push_pole_values(&prep.pole_coarse[g * k..(g + 1) * k]),
-            Origin::Fine(g) => self.push_pole_values(&prep.pole_fine[g * k..(g + 1) * k]),
+            Origin::Coarse(g) => self.push_pole_values(prep.coarse_q(g)),
+            Origin::Fine(g) => self.push_pole_values(prep.fine_q(g)),
             Origin::Witness(w) => {
                 let t = Tables::new(prep.basis, &self.witnesses[w].0, &self.degs);
-                let vals: Vec<f64> = prep.indices[..nq].iter().map(|k| t.term(k)).collect();
+                let vals: Vec<f64> = prep.q_indices[..nq].iter().map(|k| t.term(k)).collect();
                 self.push_pole_values(&vals)
             }
-            Origin::NumFine(g) => self.push_num_values(&prep.pole_fine[g * k..(g + 1) * k]),
+            Origin::NumFine(g) => self.push_num_values(prep.fine_p(g)),
             Origin::NumWitness(w) => {
                 let t = Tables::new(prep.basis, &self.num_witnesses[w].0, &self.degs);
-                let vals: Vec<f64> = prep.indices[..np].iter().map(|k| t.term(k)).collect();
+                let vals: Vec<f64> = prep.p_indices[..np].iter().map(|k| t.term(k)).collect();
                 self.push_num_values(&vals)
             }
         };
@@ -805,7 +800,7 @@ impl<'a> ActiveSet<'a> {
             };
         }
         // Samples and grid pass: prove Q > 0 on the whole box.
-        let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: z[np..].to_vec() };
+        let q = Poly { indices: prep.q_indices[..nq].to_vec(), coeffs: z[np..].to_vec() };
         let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
         let witnesses = match &pos {
             Positivity::Proven { .. } => None,
@@ -816,7 +811,7 @@ impl<'a> ActiveSet<'a> {
         match witnesses {
             None if prep.nonneg => {
                 // `Q > 0` is proven: now `P >= 0`, so that `f >= 0` on the box.
-                let p = Poly { indices: prep.indices[..np].to_vec(), coeffs: z[..np].to_vec() };
+                let p = Poly { indices: prep.p_indices[..np].to_vec(), coeffs: z[..np].to_vec() };
                 let sign = certify(prep.basis, &p, prep.dim, qs.pole_cells);
                 let points = match &sign {
                     Positivity::Proven { .. } => None,
@@ -949,8 +944,7 @@ pub(crate) fn fit_split_until(
     warm: Option<&WarmStart>,
     cancelled: &(dyn Fn() -> bool + Sync),
 ) -> SplitResult {
-    let k = prep.k();
-    assert!(np <= k && nq <= k, "split exceeds the prepared basis");
+    assert!(np <= prep.kp() && nq <= prep.kq(), "split exceeds the prepared basis");
     if prep.max_outliers > 0 {
         return fit_with_budget(prep, np, nq, qs, deadline, warm, cancelled);
     }
@@ -1090,10 +1084,10 @@ fn select_outliers(
     }
     let mut limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false };
     // The scale: `Q` averages 1 over the coarse grid.
-    let k = prep.k();
-    let g = (prep.pole_coarse.len() / k).max(1);
+    let g = prep.coarse_len().max(1);
     let mut e = vec![0.0; np + nq];
-    for row in prep.pole_coarse.chunks(k) {
+    for gi in 0..prep.coarse_len() {
+        let row = prep.coarse_q(gi);
         for j in 0..nq {
             e[np + j] += row[j] / g as f64;
         }
@@ -1312,13 +1306,13 @@ fn damped(
         if !(c.eval_condition <= MAX_EVAL_CONDITION) {
             continue;
         }
-        let q = Poly { indices: prep.indices[..nq].to_vec(), coeffs: za[np..].to_vec() };
+        let q = Poly { indices: prep.q_indices[..nq].to_vec(), coeffs: za[np..].to_vec() };
         let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
         if !matches!(pos, Positivity::Proven { .. }) {
             continue;
         }
         let sign = prep.nonneg.then(|| {
-            let p = Poly { indices: prep.indices[..np].to_vec(), coeffs: za[..np].to_vec() };
+            let p = Poly { indices: prep.p_indices[..np].to_vec(), coeffs: za[..np].to_vec() };
             certify(prep.basis, &p, prep.dim, qs.pole_cells)
         });
         if sign.as_ref().is_none_or(|s| s.is_proven()) {
