@@ -372,3 +372,50 @@ fn cli_without_a_model_exits_1_and_still_reports() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("tolerance dt must be > 0"));
 }
+
+/// `report --frontier`: one CSV row per (family, size), the Markdown table
+/// and the SVG plot, every fitted row's max error within its tolerance and
+/// the tolerance not growing with the size; a bad size list is a usage
+/// error that writes nothing.
+#[test]
+fn cli_frontier_writes_its_tables_and_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = write(dir.path(), "small.dat", &small_data());
+    let out = dir.path().join("fr");
+    let st = bin()
+        .args(["report", data.to_str().unwrap(), "--params", "back", "--dt", "0.05", "-q", "-o"])
+        .arg(&out)
+        .args(["--frontier", "4:12:4", "--frontier-weights", "2,1,1"])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let rows = csv(&out.join("frontier-chebyshev-back.csv"));
+    assert_eq!(rows[0].join(","), "family,n,status,dt,linf,l2,np,nq,seconds");
+    assert_eq!(rows.len(), 1 + 2 * 3, "{rows:?}");
+    for fam in ["\"total degree\"", "\"weights 2,1,1\""] {
+        let mut prev = f64::INFINITY;
+        for r in rows.iter().filter(|r| r[0] == fam) {
+            if r[2] == "Fitted" {
+                let (dt, linf): (f64, f64) = (r[3].parse().unwrap(), r[4].parse().unwrap());
+                assert!(linf <= dt * (1.0 + 1e-6), "{r:?}");
+                assert!(dt <= prev, "{r:?}");
+                prev = dt;
+            }
+        }
+    }
+    assert!(rows.iter().any(|r| r[2] == "Fitted"), "{rows:?}");
+    let md = std::fs::read_to_string(out.join("frontier-chebyshev-back.md")).unwrap();
+    assert!(md.contains("| 8 |") && md.contains("weights 2,1,1: dt"), "{md}");
+    let svg = std::fs::read_to_string(out.join("frontier-chebyshev-back.svg")).unwrap();
+    assert!(svg.starts_with("<svg"), "{}", &svg[..80.min(svg.len())]);
+    let bad = dir.path().join("bad");
+    let st = bin()
+        .args(["report", data.to_str().unwrap(), "-q", "-o"])
+        .arg(&bad)
+        .args(["--frontier", "1:5"])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("2 <= FROM"), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(!bad.exists());
+}

@@ -13,12 +13,16 @@
 //!   selection as the rational fit, from several deterministic starts.
 //! * [`compare`]: every parametric model in both cosines and the rational
 //!   fit in both parametrizations, and the paper's published Table 1.
+//! * [`frontier`]: the error-size frontier, the smallest guaranteed max
+//!   error and its L2 per coefficient count and term family, against the
+//!   paper's Table 1 point.
 //!
 //! `docs/analysis.md` has the formulas, the interpolation and the
 //! quadrature. Like the rest of the library, nothing here prints: invalid
 //! input is an `Err`, numerical outcomes are statuses in the reports.
 
 pub mod compare;
+pub mod frontier;
 pub mod moments;
 pub mod nlfit;
 pub mod parametric;

@@ -7,7 +7,7 @@ use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
 use ratbrdf::report::{self, Config, ConfigRun, FitOptions, ReportProgress};
 use ratbrdf::ProgressEvent;
-use ratbrdf::{Basis, Parametrization};
+use ratbrdf::{Basis, FitSettings, Parametrization};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -67,9 +67,60 @@ pub struct Args {
     /// Incidence plots: samples with |tv sin dphi| up to this (radians) count as in the plane.
     #[arg(long, default_value_t = report::DEFAULT_PLANE_TOL)]
     plane_tol: f64,
+    /// Instead of the minimal-count searches: the error-size frontier of
+    /// each configuration, sizes FROM to TO in steps of STEP: per size the
+    /// smallest tolerance with a verified fit (bisection, from --dt) and its
+    /// L2, written as frontier-<config>.csv, .md, .json and .svg.
+    #[arg(long, value_name = "FROM:TO:STEP", value_parser = parse_sizes)]
+    frontier: Option<Sizes>,
+    /// With --frontier: also a term family with these degree weights per
+    /// coordinate (comma separated; repeat the option for several); total
+    /// degree always comes first.
+    #[arg(long, value_name = "W0,W1,W2", requires = "frontier", value_parser = parse_weights)]
+    frontier_weights: Vec<Weights>,
     /// No progress bar and no per-configuration lines.
     #[arg(short, long)]
     quiet: bool,
+}
+
+/// The sizes of `--frontier`.
+#[derive(Clone, Debug)]
+struct Sizes(Vec<usize>);
+
+/// The weights of one `--frontier-weights`.
+#[derive(Clone, Debug)]
+struct Weights(Vec<f64>);
+
+/// `FROM:TO:STEP` (or `FROM:TO`, step 1) as the list of sizes.
+fn parse_sizes(v: &str) -> Result<Sizes, String> {
+    let parts: Vec<&str> = v.split(':').collect();
+    let num = |t: &str| t.trim().parse::<usize>().map_err(|_| format!("'{t}' is not a whole number"));
+    let (from, to, step) = match parts.as_slice() {
+        [a, b] => (num(a)?, num(b)?, 1),
+        [a, b, c] => (num(a)?, num(b)?, num(c)?),
+        _ => return Err(format!("'{v}': expected FROM:TO:STEP, e.g. 16:100:4")),
+    };
+    if from < 2 || to < from || step == 0 || to > 1000 {
+        return Err(format!("'{v}': need 2 <= FROM <= TO <= 1000 and STEP >= 1"));
+    }
+    Ok(Sizes((from..=to).step_by(step).collect()))
+}
+
+/// `W0,W1,...` as a list of weights.
+fn parse_weights(v: &str) -> Result<Weights, String> {
+    v.split(',')
+        .map(|t| t.trim().parse::<f64>().map_err(|_| format!("'{t}' is not a number")))
+        .collect::<Result<_, _>>()
+        .map(Weights)
+}
+
+/// Fit progress of a frontier, on the bar.
+struct FrontierBar<'a>(&'a Bar);
+
+impl ratbrdf::Progress for FrontierBar<'_> {
+    fn event(&self, e: ProgressEvent) {
+        self.0.fit_event(e);
+    }
 }
 
 /// Progress bar plus one line per configuration.
@@ -179,6 +230,45 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
             .expect("static template"),
     );
     let progress = Bar { bar: bar.clone(), quiet: a.quiet };
+    if let Some(Sizes(sizes)) = &a.frontier {
+        let mut families = vec![ratbrdf::TermPair::default()];
+        families.extend(
+            a.frontier_weights
+                .iter()
+                .map(|w| ratbrdf::TermPair::shared(ratbrdf::TermFamily { weights: w.0.clone(), even: vec![] })),
+        );
+        let mut written = vec![];
+        for (i, c) in configs.iter().enumerate() {
+            progress.config_started(i, configs.len(), c);
+            let settings = FitSettings { term_search: vec![], ..c.settings(&base) };
+            for f in &families {
+                FitSettings { terms: f.clone(), ..settings.clone() }.validate()?;
+            }
+            let fr =
+                ratbrdf::analysis::frontier::frontier(&data, &settings, sizes, &families, &FrontierBar(&progress))?;
+            if !a.quiet {
+                for p in &fr.points {
+                    progress.say(match (p.dt, p.l2) {
+                        (Some(dt), Some(l2)) => {
+                            format!("  {}: N = {:3}, dt {dt:.4}, L2 {l2:.4}, {:.1} s", p.family, p.n, p.seconds)
+                        }
+                        _ => format!("  {}: N = {:3}, {:?}, {:.1} s", p.family, p.n, p.status, p.seconds),
+                    });
+                }
+            }
+            written.extend(ratbrdf::analysis::frontier::write_frontier(&fr, &a.output, &c.name())?);
+        }
+        bar.finish_and_clear();
+        if !a.quiet {
+            out!(
+                "frontier of {} configurations: {} files written to {}",
+                configs.len(),
+                written.len(),
+                a.output.display()
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let rep = report::run(&data, &base, &configs, &progress)?;
     bar.finish_and_clear();
     let written = report::write(&rep, &data, &a.output, a.plane_tol)?;

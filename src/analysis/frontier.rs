@@ -1,0 +1,350 @@
+//! The error-size frontier: for each coefficient count `N`, the smallest
+//! tolerance at which a verified fit exists (the `dt` bisection of
+//! [`SearchMode::MinDt`], so the guaranteed `Linf` at that size) and the L2
+//! of that fit, per term family.
+//!
+//! Each size's bisection starts from the previous size's answer (a larger
+//! `N` never needs a larger tolerance, so the first probe usually fits and
+//! the bracket closes in a few halvings). A size with no fit at any probe,
+//! or stopped by the time limit, is a row with its status and no figures.
+
+use super::compare::{paper_table1, PaperColumn};
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::fit::{ChannelStatus, FitSettings, Progress, SearchMode, TermPair};
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// One `(family, N)` point of the frontier.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrontierPoint {
+    /// The term family's label (`"total degree"`, `"weights 2,1,1"`, ...).
+    pub family: String,
+    /// Coefficient count.
+    pub n: usize,
+    /// How the size's search ended.
+    pub status: ChannelStatus,
+    /// The smallest feasible tolerance found (the guaranteed max error of
+    /// an absolute tolerance), if any.
+    pub dt: Option<f64>,
+    /// Max error of that fit over the samples.
+    pub linf: Option<f64>,
+    /// L2 (RMS) error of that fit over the samples.
+    pub l2: Option<f64>,
+    /// Its split `(np, nq)`.
+    pub split: Option<(usize, usize)>,
+    /// Wall time of the size's bisection, seconds.
+    pub seconds: f64,
+}
+
+/// The frontier of one data file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Frontier {
+    /// The data file.
+    pub source: String,
+    /// The settings of the fits (mode and terms replaced per point).
+    pub settings: FitSettings,
+    /// Points, family by family, sizes ascending.
+    pub points: Vec<FrontierPoint>,
+    /// The paper's Table 1 column of the material, when the file name
+    /// names one (`analysis::compare::paper_table1`).
+    pub paper: Option<PaperColumn>,
+}
+
+/// Runs the frontier of `data` for `sizes` (each at least 2) and each of
+/// `families` (total degree if empty), with `base`'s settings otherwise
+/// (its `dt` is the first size's starting tolerance; its time limit applies
+/// to each size). Single-channel data only: a frontier of several channels
+/// would need one table per channel.
+pub fn frontier(
+    data: &Dataset,
+    base: &FitSettings,
+    sizes: &[usize],
+    families: &[TermPair],
+    progress: &dyn Progress,
+) -> Result<Frontier> {
+    if data.nout != 1 {
+        return Err(Error::Settings(format!(
+            "{}: the frontier covers one channel; this file has {} (pick one with `convert`)",
+            data.source.display(),
+            data.nout
+        )));
+    }
+    if sizes.is_empty() || sizes.iter().any(|&n| n < 2) {
+        return Err(Error::Settings("frontier sizes must be at least 2 coefficients, and at least one size".into()));
+    }
+    let default_family = [TermPair::default()];
+    let families = if families.is_empty() { &default_family[..] } else { families };
+    let names = base.parametrization.coord_names();
+    let mut points = vec![];
+    for fam in families {
+        let mut dt = base.tolerance.dt;
+        for &n in sizes {
+            let mut s = FitSettings {
+                mode: SearchMode::MinDt(n),
+                terms: fam.clone(),
+                term_search: vec![],
+                prune: crate::fit::Pruning::Off,
+                ..base.clone()
+            };
+            s.tolerance.dt = dt;
+            s.max_coeffs = s.max_coeffs.max(n);
+            s.min_coeffs = s.min_coeffs.min(n);
+            let rep = crate::fit::fit(data, &s, progress)?;
+            let ch = &rep.channels[0];
+            let best = ch.best.as_ref().filter(|_| rep.model.is_some());
+            if best.is_some() {
+                dt = ch.dt;
+            }
+            points.push(FrontierPoint {
+                family: fam.label(names),
+                n,
+                status: if best.is_some() { ChannelStatus::Fitted } else { ch.status },
+                dt: best.map(|_| ch.dt),
+                linf: best.map(|b| b.linf),
+                l2: best.map(|b| b.l2),
+                split: best.map(|b| (b.np, b.nq)),
+                seconds: ch.seconds,
+            });
+        }
+    }
+    let source = data.source.display().to_string();
+    let paper = paper_table1(&source);
+    Ok(Frontier { source, settings: base.clone(), points, paper })
+}
+
+/// The frontier as CSV: `family,n,status,dt,linf,l2,np,nq,seconds`
+/// (empty fields where a size has no fit).
+pub fn frontier_csv(f: &Frontier) -> String {
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
+    let mut s = String::from("family,n,status,dt,linf,l2,np,nq,seconds\n");
+    for p in &f.points {
+        let (np, nq) = p.split.map_or((String::new(), String::new()), |(a, b)| (a.to_string(), b.to_string()));
+        s += &format!(
+            "\"{}\",{},{:?},{},{},{},{np},{nq},{:.2}\n",
+            p.family,
+            p.n,
+            p.status,
+            opt(p.dt),
+            opt(p.linf),
+            opt(p.l2),
+            p.seconds
+        );
+    }
+    s
+}
+
+/// The frontier as a Markdown table, one row per size and one column pair
+/// (guaranteed Linf, L2) per family, and the paper's point below it.
+pub fn frontier_markdown(f: &Frontier) -> String {
+    let mut fams: Vec<&str> = vec![];
+    for p in &f.points {
+        if !fams.contains(&p.family.as_str()) {
+            fams.push(&p.family);
+        }
+    }
+    let mut sizes: Vec<usize> = f.points.iter().map(|p| p.n).collect();
+    sizes.sort_unstable();
+    sizes.dedup();
+    let mut s = format!("# Error-size frontier: {}\n\n", f.source);
+    s += &format!(
+        "Per coefficient count N: the smallest tolerance dt with a verified fit (every sample inside its segment, \
+         Q > 0 proven; for an absolute tolerance, the guaranteed max error), found by bisection to a relative \
+         precision of {}, and the L2 of that fit over every selected sample. Split: np/nq of that fit.\n\n",
+        f.settings.dt_precision
+    );
+    s += "| N |";
+    for fam in &fams {
+        s += &format!(" {fam}: dt | L2 | split |");
+    }
+    s += "\n|---|";
+    for _ in &fams {
+        s += "---|---|---|";
+    }
+    s += "\n";
+    for n in sizes {
+        s += &format!("| {n} |");
+        for fam in &fams {
+            match f.points.iter().find(|p| p.n == n && p.family == *fam) {
+                Some(p) => match (p.dt, p.l2, p.split) {
+                    (Some(dt), Some(l2), Some((np, nq))) => s += &format!(" {dt:.4} | {l2:.4} | {np}/{nq} |"),
+                    _ => s += &format!(" {:?} | | |", p.status),
+                },
+                None => s += " | | |",
+            }
+        }
+        s += "\n";
+    }
+    if let Some(p) = &f.paper {
+        let param = f.settings.parametrization;
+        let l2 = if param == ratbrdf_eval::Parametrization::LightView { p.rational[1] } else { p.rational[0] };
+        s += &format!(
+            "\nPaper (Belcour et al. 2014, Table 1, {}; fitted on the densified file): N = {}, max error {}, L2 {l2:.3}.\n",
+            p.material,
+            p.coeffs,
+            paper_max_error(p)
+        );
+    }
+    s
+}
+
+/// The max error of the paper's rational fit of a material (its Table 1
+/// caption: 0.5, and 1.0 for the orange tape).
+pub fn paper_max_error(p: &PaperColumn) -> f64 {
+    if p.material == "orange" {
+        1.0
+    } else {
+        0.5
+    }
+}
+
+/// `frontier.svg`: per term family, the guaranteed max error (the smallest
+/// feasible `dt`, solid) and the L2 of that fit (dashed) against the
+/// coefficient count, with the paper's Table 1 fit marked (a cross at its
+/// max error and a triangle at its L2) when the file names its material.
+pub fn plot_frontier(f: &Frontier) -> Result<String> {
+    let mut fams: Vec<&str> = vec![];
+    for p in &f.points {
+        if !fams.contains(&p.family.as_str()) {
+            fams.push(&p.family);
+        }
+    }
+    let paper = f.paper.as_ref().map(|p| {
+        let l2 = if f.settings.parametrization == ratbrdf_eval::Parametrization::LightView {
+            p.rational[1]
+        } else {
+            p.rational[0]
+        };
+        (p.coeffs as f64, paper_max_error(p), l2)
+    });
+    let xs = f.points.iter().map(|p| p.n as f64).chain(paper.map(|p| p.0));
+    let ys = f.points.iter().flat_map(|p| [p.dt, p.l2]).flatten().chain(paper.into_iter().flat_map(|p| [p.1, p.2]));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let y1 = ys.filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    let (x0, x1) = if x0.is_finite() { (x0 - 2.0, x1 + 2.0) } else { (0.0, 1.0) };
+    // Room above the data for the legend box.
+    let y1 = if y1 > 0.0 { 1.6 * y1 } else { 1.0 };
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, (960, 640)).into_drawing_area();
+        let drawn = (|| -> std::result::Result<(), Box<dyn std::error::Error + '_>> {
+            root.fill(&WHITE)?;
+            let mut chart = ChartBuilder::on(&root)
+                .caption("Error-size frontier: guaranteed max error (smallest dt) and L2", ("sans-serif", 20))
+                .margin(18)
+                .x_label_area_size(50)
+                .y_label_area_size(80)
+                .build_cartesian_2d(x0..x1, 0.0..y1)?;
+            chart
+                .configure_mesh()
+                .x_desc("coefficients N = np + nq")
+                .y_desc("error")
+                .label_style(("sans-serif", 14))
+                .draw()?;
+            for (k, fam) in fams.iter().enumerate() {
+                let color = Palette99::pick(k).to_rgba();
+                let pts = |get: fn(&FrontierPoint) -> Option<f64>| -> Vec<(f64, f64)> {
+                    f.points
+                        .iter()
+                        .filter(|p| p.family == *fam)
+                        .filter_map(|p| get(p).map(|v| (p.n as f64, v)))
+                        .collect()
+                };
+                let linf = pts(|p| p.dt);
+                chart
+                    .draw_series(LineSeries::new(linf.clone(), color.stroke_width(2)))?
+                    .label(format!("{fam}: guaranteed max error"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                chart.draw_series(linf.into_iter().map(|p| Circle::new(p, 3, color.filled())))?;
+                let l2 = pts(|p| p.l2);
+                chart
+                    .draw_series(DashedLineSeries::new(l2.clone(), 6, 4, color.stroke_width(2)))?
+                    .label(format!("{fam}: L2"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2)));
+                chart.draw_series(l2.into_iter().map(|p| Circle::new(p, 3, color.stroke_width(1))))?;
+            }
+            if let Some((n, linf, l2)) = paper {
+                chart
+                    .draw_series(std::iter::once(Cross::new((n, linf), 7, BLACK.stroke_width(2))))?
+                    .label("paper Table 1: max error")
+                    .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+                chart
+                    .draw_series(std::iter::once(TriangleMarker::new((n, l2), 7, BLACK.filled())))?
+                    .label("paper Table 1: L2")
+                    .legend(|(x, y)| TriangleMarker::new((x + 10, y), 5, BLACK.filled()));
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()?;
+            root.present()?;
+            Ok(())
+        })();
+        drawn.map_err(|e| Error::Encode { path: "frontier.svg".into(), msg: e.to_string() })?;
+    }
+    Ok(buf)
+}
+
+/// Writes `frontier-<stem>.csv`, `.md`, `.json` and `.svg` into `dir`
+/// (created if missing), each atomically; returns the paths written.
+pub fn write_frontier(f: &Frontier, dir: &std::path::Path, stem: &str) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let json = serde_json::to_string_pretty(f).map_err(|e| Error::Settings(format!("frontier JSON: {e}")))?;
+    let files = [
+        (format!("frontier-{stem}.csv"), frontier_csv(f)),
+        (format!("frontier-{stem}.md"), frontier_markdown(f)),
+        (format!("frontier-{stem}.json"), json),
+        (format!("frontier-{stem}.svg"), plot_frontier(f)?),
+    ];
+    let mut written = vec![];
+    for (name, text) in files {
+        let p = dir.join(name);
+        crate::io::write_bytes_atomic(&p, text.as_bytes())?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::NoProgress;
+
+    /// The bundled sparse yellow retro half: every point is a verified fit
+    /// whose max error stays within its tolerance, the tolerance does not
+    /// grow with N (each bisection starts from the previous answer), and
+    /// the tables and the plot have one entry per point.
+    #[test]
+    fn bundled_frontier_is_verified_and_monotone() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat");
+        let data = crate::data::read_alta(&path).unwrap();
+        let mut s = FitSettings::default();
+        s.selection.retro_half = true;
+        s.tolerance.dt = 1.5;
+        let f = frontier(&data, &s, &[8, 12, 16], &[], &NoProgress).unwrap();
+        assert_eq!(f.points.len(), 3);
+        let mut prev = f64::INFINITY;
+        for p in &f.points {
+            assert_eq!(p.status, ChannelStatus::Fitted, "{p:?}");
+            let (dt, linf) = (p.dt.unwrap(), p.linf.unwrap());
+            assert!(linf <= dt * (1.0 + 1e-9), "{p:?}");
+            assert!(dt <= prev, "{p:?} after dt {prev}");
+            prev = dt;
+            assert_eq!(p.split.map(|(a, b)| a + b), Some(p.n));
+        }
+        assert_eq!(frontier_csv(&f).lines().count(), 4);
+        let md = frontier_markdown(&f);
+        assert!(md.contains("| 12 |") && md.contains("N = 48, max error 0.5, L2 0.092"), "{md}");
+        let svg = plot_frontier(&f).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("paper Table 1"), "{}", &svg[..200.min(svg.len())]);
+        // Several channels are refused with the file's name.
+        let mut two = data.clone();
+        two.y = data.y.iter().flat_map(|&v| [v, v]).collect();
+        two.nout = 2;
+        let e = frontier(&two, &s, &[8], &[], &NoProgress).unwrap_err().to_string();
+        assert!(e.contains("retro-3M-jaune.dat") && e.contains("one channel"), "{e}");
+    }
+}
