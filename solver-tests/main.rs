@@ -948,8 +948,8 @@ fn term_family_search_keeps_the_smallest_family() {
     let m = one.model.as_ref().unwrap();
     let caps = &ch.degree_caps;
     let best = ch.best.as_ref().unwrap();
-    assert_eq!(m.channels[0].p.indices, ch.terms.p.indices(3, caps, false)[..best.np]);
-    assert_eq!(m.channels[0].q.indices, ch.terms.q_family().indices(3, caps, false)[..best.nq]);
+    assert_eq!(m.channels[0].p.indices, ch.terms.p.indices(3, caps, false, best.np));
+    assert_eq!(m.channels[0].q.indices, ch.terms.q_family().indices(3, caps, false, best.nq));
 }
 
 /// The bundled default job with pruning: terms are dropped from the N = 14

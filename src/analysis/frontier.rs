@@ -3,10 +3,13 @@
 //! [`SearchMode::MinDt`], so the guaranteed `Linf` at that size) and the L2
 //! of that fit, per term family.
 //!
-//! Each size's bisection starts from the previous size's answer (a larger
-//! `N` never needs a larger tolerance, so the first probe usually fits and
-//! the bracket closes in a few halvings). A size with no fit at any probe,
-//! or stopped by the time limit, is a row with its status and no figures.
+//! Each size's bisection starts from the previous size's answer. The
+//! function spaces of one family are nested in `N`, so that tolerance stays
+//! feasible, the first probe usually fits and the bracket closes in a few
+//! halvings; the tolerance then never grows with `N`. (If the engine cannot
+//! show it at the larger size, by a time limit or an ill-conditioned fit,
+//! the bisection doubles `dt` as usual.) A size with no fit at any probe, or
+//! stopped by the time limit, is a row with its status and no figures.
 
 use super::compare::{paper_table1, PaperColumn};
 use crate::data::Dataset;

@@ -232,11 +232,13 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let progress = Bar { bar: bar.clone(), quiet: a.quiet };
     if let Some(Sizes(sizes)) = &a.frontier {
         let mut families = vec![ratbrdf::TermPair::default()];
-        families.extend(
-            a.frontier_weights
-                .iter()
-                .map(|w| ratbrdf::TermPair::shared(ratbrdf::TermFamily { weights: w.0.clone(), even: vec![] })),
-        );
+        for w in &a.frontier_weights {
+            let f = ratbrdf::TermPair::shared(ratbrdf::TermFamily { weights: w.0.clone(), even: vec![] });
+            // One row per family: a repeat (or all weights 1) is the same family.
+            if !families.iter().any(|g| g.p.label(&[]) == f.p.label(&[])) {
+                families.push(f);
+            }
+        }
         let mut written = vec![];
         for (i, c) in configs.iter().enumerate() {
             progress.config_started(i, configs.len(), c);

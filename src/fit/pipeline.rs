@@ -250,11 +250,7 @@ fn prepare_channel(sel: &Selected, c: usize, s: &FitSettings, notes: &mut Vec<St
     let dim = s.parametrization.dim();
     let caps = caps_for(&sel.data, s, notes);
     let max_n = max_size(&s.mode, s.max_coeffs);
-    let take = |f: &TermFamily| {
-        let mut all = f.indices(dim, &caps, s.separable);
-        all.truncate(max_n.saturating_sub(1).max(1));
-        all
-    };
+    let take = |f: &TermFamily| f.indices(dim, &caps, s.separable, max_n.saturating_sub(1).max(1));
     let (p, q) = (take(&s.terms.p), take(s.terms.q_family()));
     let avail = p.len() + q.len();
     if avail < max_n {
@@ -304,9 +300,8 @@ fn search_families(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Resul
         let mut sf = FitSettings { terms: terms.clone(), term_search: vec![], ..s.clone() };
         let best_n = kept.as_ref().and_then(|(_, k)| k.report.best.as_ref()).map(|b| b.np + b.nq);
         if let (SearchMode::MinCoeffs, Some(n)) = (&s.mode, best_n) {
-            if n < sf.min_coeffs {
-                break;
-            }
+            // (A pruned answer may lie below min_coeffs.)
+            sf.min_coeffs = sf.min_coeffs.min(n);
             sf.max_coeffs = n;
         }
         let ch = fit_channel(
@@ -322,7 +317,7 @@ fn search_families(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Resul
             terms: terms.clone(),
             label: terms.label(names),
             status: ch.report.status,
-            max_coeffs: sf.max_coeffs,
+            max_coeffs: max_size(&sf.mode, sf.max_coeffs),
             split: b.map(|b| (b.np, b.nq)),
             l2: b.map(|b| b.l2),
             chosen: false,
@@ -394,6 +389,14 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     }
     notes.extend(noise_note(&prep, s));
     let mut warnings = degenerate_warnings(data, sel, &prep.y, &prep.lo, &prep.hi, s);
+    if s.mode == SearchMode::MinCoeffs && prep.kp() + prep.kq() < s.min_coeffs {
+        notes.push(format!(
+            "no size tried: the term families give {} + {} terms, fewer than min-coeffs {}",
+            prep.kp(),
+            prep.kq(),
+            s.min_coeffs
+        ));
+    }
     let searched = match s.mode {
         SearchMode::Split(np, nq) => {
             if np > prep.kp() || nq > prep.kq() {
@@ -418,6 +421,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     notes.extend(ill_conditioned_note(&sizes, s.basis));
     notes.extend(best.as_ref().and_then(|b| minimality_note(&sizes, b)));
     let mut pruned = vec![];
+    let mut prune_qps = 0;
     if let (true, SearchMode::MinCoeffs, Some(b)) = (s.prune != Pruning::Off, &s.mode, best.clone()) {
         let n0 = b.np + b.nq;
         let (p2, b2, steps) = super::prune::prune(ctx, prep, b);
@@ -435,6 +439,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         prep = p2;
         best = Some(b2);
         pruned = steps.removed;
+        prune_qps = steps.qps;
     }
     if ctx.deadline.passed() {
         notes.push(time_limit_note(best.as_ref()));
@@ -468,7 +473,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         }
     });
     let (p_coeffs, q_coeffs) = best.as_ref().and_then(|b| b.coeffs.clone()).unwrap_or_default();
-    let qps = sizes.iter().flat_map(|s| &s.splits).map(|s| s.qps).sum();
+    let qps = sizes.iter().flat_map(|s| &s.splits).map(|s| s.qps).sum::<usize>() + prune_qps;
     let report = ChannelReport {
         name: channel_name(data, c),
         status,

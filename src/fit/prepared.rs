@@ -171,7 +171,31 @@ impl Prepared {
     /// This channel with other term lists: the same samples, segments,
     /// domain box (`terms.centred` is not applied again) and grids.
     pub fn with_term_lists(&self, terms: TermLists) -> Prepared {
-        let mut prep = Prepared { design: vec![], pole_coarse: vec![], pole_fine: vec![], ..self.clone() };
+        // Field by field: the tables are rebuilt, not cloned and dropped.
+        let mut prep = Prepared {
+            param: self.param,
+            basis: self.basis,
+            prefactor: self.prefactor,
+            dim: self.dim,
+            domain: self.domain.clone(),
+            caps: self.caps.clone(),
+            p_indices: vec![],
+            q_indices: vec![],
+            stride: 0,
+            q_off: 0,
+            y: self.y.clone(),
+            lo: self.lo.clone(),
+            hi: self.hi.clone(),
+            c: vec![],
+            x: self.x.clone(),
+            design: vec![],
+            pole_coarse: vec![],
+            pole_fine: vec![],
+            pole_fine_u: vec![],
+            grids: self.grids,
+            nonneg: self.nonneg,
+            max_outliers: self.max_outliers,
+        };
         prep.tabulate(terms.p, terms.q);
         prep
     }

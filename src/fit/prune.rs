@@ -47,6 +47,8 @@ pub const PRUNE_MAX_STEPS: usize = 32;
 pub(crate) struct Pruned {
     pub removed: Vec<PrunedTerm>,
     pub refits: usize,
+    /// QPs of all refits.
+    pub qps: usize,
     pub seconds: f64,
 }
 
@@ -111,6 +113,7 @@ pub(crate) fn prune(ctx: &Ctx, prep: Prepared, best: SplitResult) -> (Prepared, 
             let tries: Vec<(Prepared, SplitResult)> =
                 ctx.pool.install(|| batch.par_iter().map(|&(side, k, _)| refit(ctx, &prep, &best, side, k)).collect());
             out.refits += tries.len();
+            out.qps += tries.iter().map(|(_, r)| r.qps).sum::<usize>();
             if let Some((j, (reduced, r))) =
                 tries.into_iter().enumerate().find(|(_, (_, r))| r.status == SplitStatus::Feasible)
             {

@@ -570,19 +570,34 @@ impl FitSettings {
                 if let Err(e) = f.validate(dim) {
                     return bad(format!("term family: {e}"));
                 }
-                if !f.even.is_empty() && self.parametrization.is_raw() {
-                    return bad(
-                        "even term families need a mirror symmetry of the coordinates; raw coordinates have none"
-                            .into(),
-                    );
+                // The mirror dphi -> -dphi of an isotropic BRDF flips the third
+                // coordinate of these parametrizations and nothing else.
+                let mirror = matches!(
+                    self.parametrization,
+                    Parametrization::Native
+                        | Parametrization::LightView
+                        | Parametrization::Back
+                        | Parametrization::Rusinkiewicz
+                );
+                if let Some(&j) = f.even.iter().find(|&&j| !(mirror && j == 2)) {
+                    return bad(format!(
+                        "even degrees in coordinate {j}: only the mirror coordinate (2: '{}') of the native, light-view, back and rusinkiewicz parametrizations is even for an isotropic BRDF",
+                        self.parametrization.coord_names().get(2).unwrap_or(&"none")
+                    ));
                 }
             }
         }
         if self.prune == Pruning::Smallest(0) {
             return bad("pruning with 0 candidate terms per step: use Off, or at least 1".into());
         }
-        if !self.term_search.is_empty() && matches!(self.mode, SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _)) {
-            return bad("a term-family search (--terms auto) runs with the minimal-count search or --coeffs; the smallest-tolerance search takes one family".into());
+        if self.term_search.iter().any(|t| !t.p.even.is_empty() || t.q.as_ref().is_some_and(|q| !q.even.is_empty())) {
+            return bad("a term-family search takes no even families (they change the domain box, which all channels share); give an even family as the terms".into());
+        }
+        if !self.term_search.is_empty() && !matches!(self.mode, SearchMode::MinCoeffs | SearchMode::Fixed(_)) {
+            return bad("a term-family search (--terms auto) runs with the minimal-count search or --coeffs N; one split or the smallest-tolerance search takes one family".into());
+        }
+        if self.prune != Pruning::Off && self.mode != SearchMode::MinCoeffs {
+            return bad("pruning (--prune) follows a minimal-count search; it does not run with --coeffs".into());
         }
         if let DegreeCaps::Manual(c) = &self.degree_caps {
             if c.len() != dim {
@@ -638,6 +653,30 @@ mod tests {
         let t = Tolerance { kind: ToleranceKind::Relative, dt: 0.1, dt_max: Some(0.5), ..Tolerance::default() };
         assert_eq!(t.segment(10.0), [9.5, 10.5]);
         assert!((t.segment(1.0)[0] - 0.9).abs() < 1e-15);
+    }
+
+    #[test]
+    fn validate_rejects_bad_term_settings() {
+        let even = |j: usize| TermFamily { weights: vec![], even: vec![j] };
+        let s = FitSettings { terms: TermPair::shared(even(2)), ..FitSettings::default() };
+        assert!(s.validate().is_ok());
+        let s = FitSettings { terms: TermPair::shared(even(0)), ..FitSettings::default() };
+        assert!(s.validate().unwrap_err().to_string().contains("only the mirror coordinate (2: 'tb sin pb')"));
+        let s = FitSettings { term_search: vec![TermPair::shared(even(2))], ..FitSettings::default() };
+        assert!(s.validate().unwrap_err().to_string().contains("no even families"));
+        let s = FitSettings {
+            term_search: TermPair::auto_candidates(3),
+            mode: SearchMode::MinDt(20),
+            ..FitSettings::default()
+        };
+        assert!(s.validate().unwrap_err().to_string().contains("one family"));
+        let s = FitSettings { prune: Pruning::All, mode: SearchMode::Fixed(20), ..FitSettings::default() };
+        assert!(s.validate().unwrap_err().to_string().contains("follows a minimal-count search"));
+        let s = FitSettings { prune: Pruning::Smallest(0), ..FitSettings::default() };
+        assert!(s.validate().is_err());
+        let w = TermFamily { weights: vec![1.0, -1.0, 1.0], even: vec![] };
+        let s = FitSettings { terms: TermPair { p: TermFamily::default(), q: Some(w) }, ..FitSettings::default() };
+        assert!(s.validate().unwrap_err().to_string().contains("term weight -1"));
     }
 
     #[test]

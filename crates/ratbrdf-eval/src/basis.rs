@@ -179,7 +179,8 @@ pub fn multi_indices(dim: usize, caps: &[usize], separable: bool, count: usize) 
 /// ```
 /// use ratbrdf_eval::basis::TermFamily;
 /// let f = TermFamily { weights: vec![2.0, 1.0, 1.0], even: vec![2] };
-/// let k = f.indices(3, &[2, 8, 8], false);
+/// let k = f.indices(3, &[2, 8, 8], false, 20);
+/// assert_eq!(k.len(), 20);
 /// // (1, 0, 0) has weighted degree 2, as (0, 0, 2), and the lower total degree.
 /// assert_eq!(&k[..5], &[vec![0, 0, 0], vec![0, 1, 0], vec![1, 0, 0], vec![0, 0, 2], vec![0, 2, 0]]);
 /// assert!(k.iter().all(|k| k[2] % 2 == 0));
@@ -246,23 +247,50 @@ impl TermFamily {
         self.weights.get(j).copied().unwrap_or(1.0)
     }
 
-    /// Every multi-index of the family under the caps (and without cross
-    /// terms if `separable`), in the family's order. The family must have
-    /// passed [`TermFamily::validate`] for `dim`.
-    pub fn indices(&self, dim: usize, caps: &[usize], separable: bool) -> Vec<Vec<u32>> {
-        let n = count_available(dim, caps, separable);
-        let all = multi_indices(dim, caps, separable, n).unwrap_or_default();
-        let mut kept: Vec<(i64, Vec<u32>)> = all
-            .into_iter()
-            .filter(|k| self.even.iter().all(|&j| k.get(j).is_none_or(|d| d % 2 == 0)))
-            .map(|k| {
-                let w: f64 = k.iter().enumerate().map(|(j, &d)| self.weight(j) * d as f64).sum();
-                ((w / WEIGHT_RESOLUTION).round() as i64, k)
-            })
-            .collect();
-        // Stable: within a weighted degree, the total-degree order.
-        kept.sort_by_key(|(w, _)| *w);
-        kept.into_iter().map(|(_, k)| k).collect()
+    /// The first `count` multi-indices of the family under the caps (and
+    /// without cross terms if `separable`), in the family's order; fewer
+    /// when fewer exist. The family must have passed
+    /// [`TermFamily::validate`] for `dim`.
+    ///
+    /// Work and memory are of the order of the terms it must look at, not
+    /// of all terms under the caps (32^6 of them in 6-D without caps): it
+    /// takes growing prefixes of the total-degree order until the
+    /// `count`-th term's weighted degree is below `w_min` times the prefix's
+    /// last total degree, where no term outside the prefix can precede it.
+    pub fn indices(&self, dim: usize, caps: &[usize], separable: bool, count: usize) -> Vec<Vec<u32>> {
+        let avail = count_available(dim, caps, separable);
+        if count == 0 {
+            return vec![];
+        }
+        if self.is_total_degree() {
+            return multi_indices(dim, caps, separable, count.min(avail)).unwrap_or_default();
+        }
+        let w_min = (0..dim).map(|j| self.weight(j)).fold(f64::INFINITY, f64::min);
+        let key = |k: &[u32]| {
+            let w: f64 = k.iter().enumerate().map(|(j, &d)| self.weight(j) * d as f64).sum();
+            (w / WEIGHT_RESOLUTION).round() as i64
+        };
+        let mut m = count.max(1).min(avail);
+        loop {
+            let prefix = multi_indices(dim, caps, separable, m).unwrap_or_default();
+            let last_total: u32 = prefix.last().map_or(0, |k| k.iter().sum());
+            let mut kept: Vec<(i64, Vec<u32>)> = prefix
+                .into_iter()
+                .filter(|k| self.even.iter().all(|&j| k.get(j).is_none_or(|d| d % 2 == 0)))
+                .map(|k| (key(&k), k))
+                .collect();
+            // Stable: within a weighted degree, the total-degree order.
+            kept.sort_by_key(|(w, _)| *w);
+            // Terms outside the prefix have total degree >= last_total, so
+            // weighted degree >= w_min * last_total.
+            let bound = ((w_min * last_total as f64) / WEIGHT_RESOLUTION).round() as i64;
+            let done = m == avail || (kept.len() >= count && kept[count - 1].0 < bound);
+            if done {
+                kept.truncate(count);
+                return kept.into_iter().map(|(_, k)| k).collect();
+            }
+            m = m.saturating_mul(2).min(avail);
+        }
     }
 }
 
@@ -441,10 +469,14 @@ mod tests {
             let caps = [c0, c1, c2];
             let n = count_available(3, &caps, sep);
             // All weights 1 and no even dimension: the total-degree order.
-            prop_assert_eq!(TermFamily::total_degree().indices(3, &caps, sep), multi_indices(3, &caps, sep, n).unwrap());
+            prop_assert_eq!(TermFamily::total_degree().indices(3, &caps, sep, n), multi_indices(3, &caps, sep, n).unwrap());
             let f = TermFamily { weights: w.clone(), even: even.into_iter().collect() };
             prop_assert!(f.validate(3).is_ok());
-            let k = f.indices(3, &caps, sep);
+            let k = f.indices(3, &caps, sep, n);
+            // A shorter request is the prefix of the full order.
+            for m in [0, 1, n / 3, n / 2] {
+                prop_assert_eq!(&f.indices(3, &caps, sep, m)[..], &k[..m.min(k.len())]);
+            }
             let wd = |k: &[u32]| k.iter().zip(&w).map(|(&d, w)| d as f64 * w).sum::<f64>();
             for p in k.windows(2) {
                 prop_assert!(wd(&p[0]) <= wd(&p[1]) + 1e-8, "{:?} before {:?}", p[0], p[1]);
@@ -469,6 +501,12 @@ mod tests {
             TermFamily { weights: vec![2.0, 1.0, 1.0], even: vec![2] }.label(&["tl", "x", "y"]),
             "weights 2,1,1, even in 'y'"
         );
+        // 6-D without caps: 32^6 terms exist; only a prefix is looked at.
+        let f = TermFamily { weights: vec![2.0, 1.0, 1.0, 1.0, 1.0, 3.0], even: vec![] };
+        let k = f.indices(6, &[31; 6], false, 50);
+        assert_eq!(k.len(), 50);
+        assert_eq!(k[0], vec![0; 6]);
+        assert!(f.indices(6, &[31; 6], false, 0).is_empty());
     }
 
     #[test]
