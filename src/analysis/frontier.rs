@@ -59,12 +59,16 @@ pub struct Frontier {
 /// (its `dt` is the first size's starting tolerance; its time limit applies
 /// to each size). Single-channel data only: a frontier of several channels
 /// would need one table per channel.
+///
+/// `on_point` sees the frontier so far after every point: a long run can
+/// show and save what it has (the command line rewrites its files).
 pub fn frontier(
     data: &Dataset,
     base: &FitSettings,
     sizes: &[usize],
     families: &[TermPair],
     progress: &dyn Progress,
+    on_point: &mut dyn FnMut(&Frontier) -> Result<()>,
 ) -> Result<Frontier> {
     if data.nout != 1 {
         return Err(Error::Settings(format!(
@@ -79,7 +83,9 @@ pub fn frontier(
     let default_family = [TermPair::default()];
     let families = if families.is_empty() { &default_family[..] } else { families };
     let names = base.parametrization.coord_names();
-    let mut points = vec![];
+    let source = data.source.display().to_string();
+    let paper = paper_table1(&source);
+    let mut f = Frontier { source, settings: base.clone(), points: vec![], paper };
     for fam in families {
         let mut dt = base.tolerance.dt;
         for &n in sizes {
@@ -99,7 +105,7 @@ pub fn frontier(
             if best.is_some() {
                 dt = ch.dt;
             }
-            points.push(FrontierPoint {
+            f.points.push(FrontierPoint {
                 family: fam.label(names),
                 n,
                 status: if best.is_some() { ChannelStatus::Fitted } else { ch.status },
@@ -109,11 +115,10 @@ pub fn frontier(
                 split: best.map(|b| (b.np, b.nq)),
                 seconds: ch.seconds,
             });
+            on_point(&f)?;
         }
     }
-    let source = data.source.display().to_string();
-    let paper = paper_table1(&source);
-    Ok(Frontier { source, settings: base.clone(), points, paper })
+    Ok(f)
 }
 
 /// The frontier as CSV: `family,n,status,dt,linf,l2,np,nq,seconds`
@@ -327,7 +332,14 @@ mod tests {
         let mut s = FitSettings::default();
         s.selection.retro_half = true;
         s.tolerance.dt = 1.5;
-        let f = frontier(&data, &s, &[8, 12, 16], &[], &NoProgress).unwrap();
+        let mut seen = 0;
+        let f = frontier(&data, &s, &[8, 12, 16], &[], &NoProgress, &mut |f| {
+            seen += 1;
+            assert_eq!(f.points.len(), seen);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(seen, 3);
         assert_eq!(f.points.len(), 3);
         let mut prev = f64::INFINITY;
         for p in &f.points {
@@ -347,7 +359,7 @@ mod tests {
         let mut two = data.clone();
         two.y = data.y.iter().flat_map(|&v| [v, v]).collect();
         two.nout = 2;
-        let e = frontier(&two, &s, &[8], &[], &NoProgress).unwrap_err().to_string();
+        let e = frontier(&two, &s, &[8], &[], &NoProgress, &mut |_| Ok(())).unwrap_err().to_string();
         assert!(e.contains("retro-3M-jaune.dat") && e.contains("one channel"), "{e}");
     }
 }

@@ -78,6 +78,9 @@ pub struct Args {
     /// degree always comes first.
     #[arg(long, value_name = "W0,W1,W2", requires = "frontier", value_parser = parse_weights)]
     frontier_weights: Vec<Weights>,
+    /// With --frontier: relative precision of each size's dt bisection.
+    #[arg(long, default_value_t = 0.01, requires = "frontier")]
+    frontier_precision: f64,
     /// No progress bar and no per-configuration lines.
     #[arg(short, long)]
     quiet: bool,
@@ -219,6 +222,9 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         SeparableArg::Yes => &[true],
         SeparableArg::Both => &[false, true],
     };
+    if a.frontier.is_some() {
+        base.dt_precision = a.frontier_precision;
+    }
     let configs = report::configurations(&bases, &params, separable);
     for c in &configs {
         c.settings(&base).validate()?;
@@ -246,19 +252,30 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
             for f in &families {
                 FitSettings { terms: f.clone(), ..settings.clone() }.validate()?;
             }
-            let fr =
-                ratbrdf::analysis::frontier::frontier(&data, &settings, sizes, &families, &FrontierBar(&progress))?;
-            if !a.quiet {
-                for p in &fr.points {
-                    progress.say(match (p.dt, p.l2) {
-                        (Some(dt), Some(l2)) => {
-                            format!("  {}: N = {:3}, dt {dt:.4}, L2 {l2:.4}, {:.1} s", p.family, p.n, p.seconds)
-                        }
+            let mut files = vec![];
+            let mut save = |fr: &ratbrdf::analysis::frontier::Frontier| {
+                if let (Some(p), false) = (fr.points.last(), a.quiet) {
+                    progress.say(match (p.dt, p.l2, p.split) {
+                        (Some(dt), Some(l2), Some((np, nq))) => format!(
+                            "  {}: N = {:3} ({np}/{nq}), dt {dt:.4}, L2 {l2:.4}, {:.1} s",
+                            p.family, p.n, p.seconds
+                        ),
                         _ => format!("  {}: N = {:3}, {:?}, {:.1} s", p.family, p.n, p.status, p.seconds),
                     });
                 }
-            }
-            written.extend(ratbrdf::analysis::frontier::write_frontier(&fr, &a.output, &c.name())?);
+                // Rewritten after every point: an interrupted run keeps what it has.
+                files = ratbrdf::analysis::frontier::write_frontier(fr, &a.output, &c.name())?;
+                Ok(())
+            };
+            ratbrdf::analysis::frontier::frontier(
+                &data,
+                &settings,
+                sizes,
+                &families,
+                &FrontierBar(&progress),
+                &mut save,
+            )?;
+            written.extend(files);
         }
         bar.finish_and_clear();
         if !a.quiet {

@@ -523,7 +523,8 @@ fn enum_arg<T: Copy>(name: &str, value: &str, all: &[(&str, T)]) -> PyResult<T> 
     min = None, max = None, basis = "chebyshev", prefactor = None, separable = false, degree_caps = None,
     min_coeffs = 2, max_coeffs = 100, coeffs = None, np = None, min_dt = false, threads = 0, time_limit = 0.0,
     objective = "l2", ignore_file_intervals = false, input_param = None, nonneg_proof = true,
-    noise_aware = false, noise_neighbours = 8, noise_factor = 1.0, max_outliers = None, progress = None
+    noise_aware = false, noise_neighbours = 8, noise_factor = 1.0, max_outliers = None, progress = None,
+    term_weights = None, even = None, q_weights = None, q_even = None, terms = "given", prune = None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn fit(
@@ -557,6 +558,12 @@ fn fit(
     noise_factor: f64,
     max_outliers: Option<&Bound<'_, PyAny>>,
     progress: Option<Py<PyAny>>,
+    term_weights: Option<Vec<f64>>,
+    even: Option<Vec<usize>>,
+    q_weights: Option<Vec<f64>>,
+    q_even: Option<Vec<usize>>,
+    terms: &str,
+    prune: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<FitReport> {
     let ds = match data.downcast::<Dataset>() {
         Ok(d) => d.get().inner.clone(),
@@ -642,6 +649,35 @@ fn fit(
     if let Some(c) = degree_caps {
         s.degree_caps = ratbrdf::DegreeCaps::Manual(c);
     }
+    // `--term-weights`, `--even`, `--q-weights`, `--q-even`, `--terms`, `--prune [K|all]`.
+    let family = |w: &Option<Vec<f64>>, e: &Option<Vec<usize>>| ratbrdf::TermFamily {
+        weights: w.clone().unwrap_or_default(),
+        even: e.clone().unwrap_or_default(),
+    };
+    s.terms.p = family(&term_weights, &even);
+    if q_weights.is_some() || q_even.is_some() {
+        s.terms.q = Some(family(
+            if q_weights.is_some() { &q_weights } else { &term_weights },
+            if q_even.is_some() { &q_even } else { &even },
+        ));
+    }
+    match enum_arg("terms", terms, &[("given", false), ("auto", true)])? {
+        true if term_weights.is_some() || even.is_some() || q_weights.is_some() || q_even.is_some() => {
+            return Err(value_err("terms='auto' searches its own families: no term_weights, even, q_weights, q_even"))
+        }
+        true => s.term_search = ratbrdf::TermPair::auto_candidates(s.parametrization.dim()),
+        false => {}
+    }
+    s.prune = match prune {
+        None => ratbrdf::Pruning::Off,
+        Some(v) => match v.extract::<usize>() {
+            Ok(k) => ratbrdf::Pruning::Smallest(k),
+            Err(_) => match v.extract::<String>().as_deref() {
+                Ok("all") => ratbrdf::Pruning::All,
+                _ => return Err(value_err("prune: a number of terms per step, or 'all'")),
+            },
+        },
+    };
     if np.is_some() && coeffs.is_none() {
         return Err(value_err("np needs coeffs"));
     }

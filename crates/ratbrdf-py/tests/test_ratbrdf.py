@@ -99,6 +99,21 @@ def test_fit_outlier_budget_matches_the_cli(tmp_path):
         ratbrdf.fit(DATA, retro_half=True, dt=1.5, coeffs=14, np=4, max_outliers="100%")
 
 
+def test_fit_term_families_and_pruning_match_the_cli(tmp_path):
+    rep = ratbrdf.fit(DATA, retro_half=True, dt=1.5, terms="auto", prune=4)
+    assert rep.statuses == ["Fitted"]
+    py_json = tmp_path / "py.json"
+    rep.model.save(py_json)
+    cli_json = tmp_path / "cli.json"
+    out = cli("fit", DATA, "--retro-half", "--dt", "1.5", "--terms", "auto", "--prune", "4", "-q", "-o", cli_json)
+    assert out.returncode == 0, out.stderr
+    assert py_json.read_bytes() == cli_json.read_bytes()
+    with pytest.raises(ValueError):
+        ratbrdf.fit(DATA, retro_half=True, dt=1.5, prune="some")
+    with pytest.raises(ValueError):
+        ratbrdf.fit(DATA, retro_half=True, dt=1.5, term_weights=[1.0, 2.0])
+
+
 def test_eval_matches_the_cli_values_and_batches(fitted, tmp_path):
     m = fitted.model
     path = tmp_path / "m.rbrdf"
