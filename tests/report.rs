@@ -390,7 +390,7 @@ fn cli_frontier_writes_its_tables_and_plot() {
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let rows = csv(&out.join("frontier-chebyshev-back.csv"));
-    assert_eq!(rows[0].join(","), "family,n,status,dt,linf,l2,np,nq,seconds");
+    assert_eq!(rows[0].join(","), "family,n,status,dt,linf,l2,np,nq,seconds,complete");
     assert_eq!(rows.len(), 1 + 2 * 3, "{rows:?}");
     for fam in ["\"total degree\"", "\"weights 2,1,1\""] {
         let mut prev = f64::INFINITY;

@@ -38,6 +38,14 @@ pub struct FrontierPoint {
     pub split: Option<(usize, usize)>,
     /// Wall time of the size's bisection, seconds.
     pub seconds: f64,
+    /// False when the time limit ended the bisection: `dt` is then a
+    /// feasible tolerance, not the smallest one within the precision.
+    #[serde(default = "yes")]
+    pub complete: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The frontier of one data file.
@@ -114,6 +122,7 @@ pub fn frontier(
                 l2: best.map(|b| b.l2),
                 split: best.map(|b| (b.np, b.nq)),
                 seconds: ch.seconds,
+                complete: !(s.time_limit > 0.0 && ch.seconds >= s.time_limit),
             });
             on_point(&f)?;
         }
@@ -121,22 +130,23 @@ pub fn frontier(
     Ok(f)
 }
 
-/// The frontier as CSV: `family,n,status,dt,linf,l2,np,nq,seconds`
+/// The frontier as CSV: `family,n,status,dt,linf,l2,np,nq,seconds,complete`
 /// (empty fields where a size has no fit).
 pub fn frontier_csv(f: &Frontier) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
-    let mut s = String::from("family,n,status,dt,linf,l2,np,nq,seconds\n");
+    let mut s = String::from("family,n,status,dt,linf,l2,np,nq,seconds,complete\n");
     for p in &f.points {
         let (np, nq) = p.split.map_or((String::new(), String::new()), |(a, b)| (a.to_string(), b.to_string()));
         s += &format!(
-            "\"{}\",{},{:?},{},{},{},{np},{nq},{:.2}\n",
+            "\"{}\",{},{:?},{},{},{},{np},{nq},{:.2},{}\n",
             p.family,
             p.n,
             p.status,
             opt(p.dt),
             opt(p.linf),
             opt(p.l2),
-            p.seconds
+            p.seconds,
+            p.complete
         );
     }
     s
@@ -175,7 +185,10 @@ pub fn frontier_markdown(f: &Frontier) -> String {
         for fam in &fams {
             match f.points.iter().find(|p| p.n == n && p.family == *fam) {
                 Some(p) => match (p.dt, p.l2, p.split) {
-                    (Some(dt), Some(l2), Some((np, nq))) => s += &format!(" {dt:.4} | {l2:.4} | {np}/{nq} |"),
+                    (Some(dt), Some(l2), Some((np, nq))) => {
+                        let mark = if p.complete { "" } else { " (time limit)" };
+                        s += &format!(" {dt:.4}{mark} | {l2:.4} | {np}/{nq} |")
+                    }
                     _ => s += &format!(" {:?} | | |", p.status),
                 },
                 None => s += " | | |",
