@@ -260,6 +260,7 @@ pub fn plot_frontier(f: &Frontier) -> Result<String> {
                 .configure_mesh()
                 .x_desc("coefficients N = np + nq")
                 .y_desc("error")
+                .x_label_formatter(&|v| format!("{v:.0}"))
                 .label_style(("sans-serif", 14))
                 .draw()?;
             for (k, fam) in fams.iter().enumerate() {
