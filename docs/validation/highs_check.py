@@ -1,6 +1,9 @@
 # Independent feasibility check of the vertical-segment problem with HiGHS
-# (no ratbrdf code): back parametrization, Chebyshev tensor basis, no
-# prefactor, no pole rows (a relaxation of ratbrdf's problem).
+# (no ratbrdf code): back parametrization, Chebyshev tensor basis, no pole
+# rows (a relaxation of ratbrdf's problem). The prefactor (6th argument,
+# default cos-l-cos-v as ratbrdf's default fits; or none): c P / Q lies in
+# [lo, hi] exactly when P / Q lies in [lo / c, hi / c] for c > 0, so the
+# segment ends are divided by c = cos tl cos tv.
 import sys, math, numpy as np
 from scipy.optimize import linprog
 f, N, dt = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
@@ -28,6 +31,13 @@ for tot in range(0, 70):
 def cheb(u, k): return np.cos(k*np.arccos(np.clip(u, -1, 1)))
 B = np.stack([cheb(U[:,0],a)*cheb(U[:,1],bb)*cheb(U[:,2],c) for a,bb,c in idxs[:N]], 1)
 lo = np.maximum(val - dt, 0); hi = val + dt
+prefactor = sys.argv[6] if len(sys.argv) > 6 else "cos-l-cos-v"
+if prefactor == "cos-l-cos-v":
+    cfac = np.cos(tl) * np.cos(tv)
+    assert (cfac > 0).all(), "every retro-half sample has tl, tv < 90 degrees"
+    lo, hi = lo / cfac, hi / cfac
+elif prefactor != "none":
+    sys.exit(f"prefactor {prefactor}: cos-l-cos-v or none")
 w = np.clip((hi - lo)/(np.abs(hi) + np.abs(lo)), 1e-12, 1)
 for np_ in [int(s) for s in sys.argv[5].split(',')]:
     nq = N - np_
@@ -37,4 +47,5 @@ for np_ in [int(s) for s in sys.argv[5].split(',')]:
     Aub = np.hstack([-R, W[:,None]]); bub = np.zeros(len(R))
     c = np.zeros(N + 1); c[-1] = -1
     res = linprog(c, A_ub=Aub, b_ub=bub, bounds=[(-1,1)]*N + [(None, 1)], method='highs')
-    print(f"N={N} np={np_} nq={nq} samples={len(A)} status={res.status} t*={-res.fun:.3e}")
+    t = -res.fun if res.fun is not None else float("nan")  # no optimum: HiGHS's message says why
+    print(f"N={N} np={np_} nq={nq} samples={len(A)} prefactor={prefactor} status={res.status} t*={t:.3e} ({res.message})")
