@@ -155,12 +155,7 @@ pub fn frontier_csv(f: &Frontier) -> String {
 /// The frontier as a Markdown table, one row per size and one column pair
 /// (guaranteed Linf, L2) per family, and the paper's point below it.
 pub fn frontier_markdown(f: &Frontier) -> String {
-    let mut fams: Vec<&str> = vec![];
-    for p in &f.points {
-        if !fams.contains(&p.family.as_str()) {
-            fams.push(&p.family);
-        }
-    }
+    let fams = family_labels(f);
     let mut sizes: Vec<usize> = f.points.iter().map(|p| p.n).collect();
     sizes.sort_unstable();
     sizes.dedup();
@@ -196,9 +191,7 @@ pub fn frontier_markdown(f: &Frontier) -> String {
         }
         s += "\n";
     }
-    if let Some(p) = &f.paper {
-        let param = f.settings.parametrization;
-        let l2 = if param == ratbrdf_eval::Parametrization::LightView { p.rational[1] } else { p.rational[0] };
+    if let (Some(p), Some((_, _, l2))) = (&f.paper, paper_point(f)) {
         s += &format!(
             "\nPaper (Belcour et al. 2014, Table 1, {}; fitted on the densified file): N = {}, max error {}, L2 {l2:.3}.\n",
             p.material,
@@ -207,6 +200,30 @@ pub fn frontier_markdown(f: &Frontier) -> String {
         );
     }
     s
+}
+
+/// The families' labels in the order of their first point.
+fn family_labels(f: &Frontier) -> Vec<&str> {
+    let mut fams: Vec<&str> = vec![];
+    for p in &f.points {
+        if !fams.contains(&p.family.as_str()) {
+            fams.push(&p.family);
+        }
+    }
+    fams
+}
+
+/// The paper's fit of the material in the frontier's parametrization:
+/// `(N, max error, L2)`; light-view has its own L2 column, every other
+/// parametrization is compared with the back-vector one.
+fn paper_point(f: &Frontier) -> Option<(usize, f64, f64)> {
+    let p = f.paper.as_ref()?;
+    let l2 = if f.settings.parametrization == ratbrdf_eval::Parametrization::LightView {
+        p.rational[1]
+    } else {
+        p.rational[0]
+    };
+    Some((p.coeffs, paper_max_error(p), l2))
 }
 
 /// The max error of the paper's rational fit of a material (its Table 1
@@ -224,20 +241,8 @@ pub fn paper_max_error(p: &PaperColumn) -> f64 {
 /// coefficient count, with the paper's Table 1 fit marked (a cross at its
 /// max error and a triangle at its L2) when the file names its material.
 pub fn plot_frontier(f: &Frontier) -> Result<String> {
-    let mut fams: Vec<&str> = vec![];
-    for p in &f.points {
-        if !fams.contains(&p.family.as_str()) {
-            fams.push(&p.family);
-        }
-    }
-    let paper = f.paper.as_ref().map(|p| {
-        let l2 = if f.settings.parametrization == ratbrdf_eval::Parametrization::LightView {
-            p.rational[1]
-        } else {
-            p.rational[0]
-        };
-        (p.coeffs as f64, paper_max_error(p), l2)
-    });
+    let fams = family_labels(f);
+    let paper = paper_point(f).map(|(n, linf, l2)| (n as f64, linf, l2));
     let xs = f.points.iter().map(|p| p.n as f64).chain(paper.map(|p| p.0));
     let ys = f.points.iter().flat_map(|p| [p.dt, p.l2]).flatten().chain(paper.into_iter().flat_map(|p| [p.1, p.2]));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
