@@ -15,6 +15,7 @@
 //! | [`output`] | model files, shaders, scene packs |
 //! | [`report`] | comparison reports: tables and plots over configurations |
 //! | [`analysis`] | the paper's analysis: lobe moments, parametric models, Table 1 |
+//! | [`batch`] | material databases: manifests, content-addressed jobs, shards for Slurm and Kubernetes |
 //! | [`io`] | atomic file writes |
 //!
 //! ```no_run
@@ -34,9 +35,10 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 // Layers, each importing only from the ones below it (checked by
-// tests/layout.rs): report and analysis -> output -> fit -> data -> io, error
+// tests/layout.rs): batch, report and analysis -> output -> fit -> data -> io, error
 // -> the evaluator crate. The command line (src/cli, the binary) sits on top.
 pub mod analysis;
+pub mod batch;
 pub mod data;
 mod error;
 pub mod fit;

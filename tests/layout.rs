@@ -3,7 +3,7 @@
 //! of one folder import each other without cycles.
 //!
 //! Layers, bottom to top: `error` -> `io` -> `data` -> `fit` -> `output` ->
-//! `report`, `analysis` -> `cli` (the binary, which reaches the library
+//! `report`, `analysis`, `batch` -> `cli` (the binary, which reaches the library
 //! only as `ratbrdf::`). The evaluator crate sits below all of them (Cargo
 //! enforces that: it does not depend on `ratbrdf`).
 
@@ -19,7 +19,7 @@ fn rank(module: &str) -> Option<u32> {
         "data" => 2,
         "fit" => 3,
         "output" => 4,
-        "report" | "analysis" => 5,
+        "report" | "analysis" | "batch" => 5,
         "cli" => 6,
         _ => return None,
     })

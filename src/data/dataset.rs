@@ -77,6 +77,28 @@ impl Dataset {
         out
     }
 
+    /// Name of output channel `c`: `r`, `g`, `b` for three channels, else
+    /// the index as text. Models and reports label channels with it.
+    pub fn channel_name(&self, c: usize) -> String {
+        if self.nout == 3 {
+            ["r", "g", "b"][c.min(2)].to_string()
+        } else {
+            c.to_string()
+        }
+    }
+
+    /// The same samples with only output channel `c` (`c < nout`), as
+    /// `ratbrdf batch` fits one channel per job.
+    pub fn channel(&self, c: usize) -> Dataset {
+        let n = self.nout;
+        Dataset {
+            nout: 1,
+            y: (0..self.len()).map(|i| self.y[i * n + c]).collect(),
+            bounds: self.bounds.as_ref().map(|b| (0..self.len()).map(|i| b[i * n + c]).collect()),
+            ..self.clone()
+        }
+    }
+
     /// The same samples expressed in another parametrization (3-D maps only
     /// between each other; Cartesian is 6-D).
     /// An error naming the file when its samples are raw coordinates, for

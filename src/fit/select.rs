@@ -125,11 +125,7 @@ pub fn segments(sel: &Dataset, c: usize, s: &FitSettings, dt: f64) -> (Vec<f64>,
 }
 
 pub(crate) fn channel_name(data: &Dataset, c: usize) -> String {
-    if data.nout == 3 {
-        ["r", "g", "b"][c].to_string()
-    } else {
-        c.to_string()
-    }
+    data.channel_name(c)
 }
 
 /// Per sample of channel `c`, `factor * |y_i - L_i|` with `L_i` the value at
