@@ -66,6 +66,9 @@ enum Cmd {
     Compare(cli::compare::Args),
     /// Moment analysis of the lobe per incidence (Figure 6 of the paper).
     Moments(cli::moments::Args),
+    /// Fit a material database from a manifest, in shards (Slurm arrays, Kubernetes Indexed Jobs);
+    /// `batch status` and `batch merge` tabulate the results.
+    Batch(cli::batch::Args),
 }
 
 fn main() -> ExitCode {
@@ -89,6 +92,7 @@ fn main() -> ExitCode {
         Some(Cmd::Convert(a)) => cli::convert::run(&a),
         Some(Cmd::Compare(a)) => cli::compare::run(&a),
         Some(Cmd::Moments(a)) => cli::moments::run(&a),
+        Some(Cmd::Batch(a)) => cli::batch::run(&a),
         None => run_default(),
     };
     match result {

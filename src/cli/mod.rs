@@ -2,6 +2,7 @@
 //! into the library), the value enums the verbs share, and the progress
 //! display. The library never prints; everything printed is printed here.
 
+pub mod batch;
 pub mod compare;
 pub mod convert;
 pub mod eval;
