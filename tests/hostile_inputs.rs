@@ -1,5 +1,5 @@
 //! Issue 13: every decoder and reader of untrusted bytes (model files in
-//! both encodings, packs, every data format, the scene manifest), fed random
+//! both encodings, packs, every data format, the scene and batch manifests), fed random
 //! byte edits of valid files and arbitrary bytes, returns a value or an
 //! error (naming the file, for the readers that know it); a decoded model
 //! passes its check and round-trips. A panic or abort fails the test. The
@@ -48,6 +48,10 @@ fn mutate(mut b: Vec<u8>, edits: &[(u8, usize, u8)]) -> Vec<u8> {
 }
 
 /// An error must name the file it is about.
+const BATCH_MANIFEST: &str = "[defaults]\ndt = [0.5, 1.0]\nretro-half = true\n\n[[material]]\nname = \"tape\"\n\
+                              data = \"d.dat\"\nchannels = [\"r\", 1]\nparam = [\"back\", \"light-view\"]\n\
+                              prune = { smallest = 4 }\n\n[[material]]\nname = \"merl\"\ndata = \"m.binary\"\n";
+
 fn names_the_file<T>(r: ratbrdf::Result<T>) -> Result<(), TestCaseError> {
     if let Err(e) = r {
         let m = e.to_string();
@@ -95,6 +99,12 @@ proptest! {
     fn mutated_manifest(e in edits()) {
         let b = mutate(MANIFEST.as_bytes().to_vec(), &e);
         names_the_file(ratbrdf::output::scene::parse_manifest(&String::from_utf8_lossy(&b), path()))?;
+    }
+
+    #[test]
+    fn mutated_batch_manifest(e in edits()) {
+        let b = mutate(BATCH_MANIFEST.as_bytes().to_vec(), &e);
+        names_the_file(ratbrdf::batch::parse_manifest(&String::from_utf8_lossy(&b), path()))?;
     }
 
     #[test]

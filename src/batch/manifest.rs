@@ -38,6 +38,10 @@ pub const MAX_MATERIALS: usize = 100_000;
 /// Largest number of values in one `param` or `dt` list.
 pub const MAX_LIST: usize = 64;
 
+/// Largest number of entries in a `channels` list (a spectral file may have
+/// a few hundred channels).
+pub const MAX_CHANNELS: usize = 4096;
+
 /// A value or a list of values (`dt = 0.5` or `dt = [0.5, 1.0]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -277,6 +281,9 @@ pub fn parse_manifest(text: &str, path: &Path) -> Result<BatchManifest> {
         if let Some(ch) = &o.channels {
             if ch.is_empty() {
                 return Err(at(k, format!("material '{name}': channels is an empty list")));
+            }
+            if ch.len() > MAX_CHANNELS {
+                return Err(at(k, format!("material '{name}': channels lists {}, at most {MAX_CHANNELS}", ch.len())));
             }
         }
     }

@@ -31,8 +31,8 @@ mod store;
 mod table;
 
 pub use manifest::{
-    parse_manifest, read_manifest, BatchManifest, ChannelPick, JobOptions, OneOrMany, TermsChoice, MAX_LIST,
-    MAX_MATERIALS,
+    parse_manifest, read_manifest, BatchManifest, ChannelPick, JobOptions, OneOrMany, TermsChoice, MAX_CHANNELS,
+    MAX_LIST, MAX_MATERIALS,
 };
 pub use plan::{
     assign, file_sha256, job_key, plan, Job, Plan, Shard, KEY_HEX, KEY_VERSION, MAX_JOBS, MAX_SHARDS, SHARD_COUNT_VAR,

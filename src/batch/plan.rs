@@ -152,14 +152,21 @@ pub fn plan(manifest_path: &Path) -> Result<Plan> {
         _ => PathBuf::from("."),
     };
     let mut jobs: Vec<Job> = vec![];
+    let too_many = || Error::Data {
+        path: manifest_path.into(),
+        msg: format!("the manifest expands into more than {MAX_JOBS} jobs"),
+    };
     for mat in &m.materials {
         let o = mat.over(&m.defaults);
+        // Channels are bounded by the list or by the data file: bound the
+        // product before building it.
+        let lists = o.param.as_ref().map_or(1, |p| p.to_vec().len()) * o.dt.as_ref().map_or(1, |d| d.to_vec().len());
+        if jobs.len() + lists * o.channels.as_ref().map_or(1, Vec::len) > MAX_JOBS {
+            return Err(too_many());
+        }
         expand(&o, &base, &mut jobs);
         if jobs.len() > MAX_JOBS {
-            return Err(Error::Data {
-                path: manifest_path.into(),
-                msg: format!("the manifest expands into more than {MAX_JOBS} jobs"),
-            });
+            return Err(too_many());
         }
     }
     let mut h = Sha256::new();

@@ -118,7 +118,7 @@ impl BatchRunReport {
 }
 
 /// Runs `settings.shard` of `plan` into `out`: writes the shard's plan
-/// file, then each of its jobs not already done (see [`super::store`]).
+/// file, then each of its jobs not already done ([`check_done`](super::check_done); the folder layout is in `docs/cluster.md`).
 /// Errors: the output folder cannot be written. A job's own failure (its
 /// data, its settings) is a [`JobOutcome::Failed`] and the run goes on.
 pub fn run_batch(
