@@ -172,6 +172,27 @@ fn one_run_and_three_shards_agree_and_reruns_do_no_work() {
     assert_eq!(m1.len(), 6);
     assert_eq!(m1, m3, "models differ between the single run and the shards");
 
+    // The documented Slurm script (docs/cluster/batch.sbatch), run as the
+    // three tasks of `sbatch --array=0-2` would run it.
+    let slurm = dir.path().join("slurm");
+    for task in 0..3 {
+        let mut c = Command::new("bash");
+        c.arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/cluster/batch.sbatch"))
+            .arg(&manifest)
+            .arg(&slurm)
+            .env("RATBRDF", env!("CARGO_BIN_EXE_ratbrdf"))
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .env("SLURM_ARRAY_TASK_MIN", "0")
+            .env("SLURM_ARRAY_TASK_MAX", "2")
+            .env("SLURM_ARRAY_TASK_COUNT", "3")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .env_remove("JOB_COMPLETION_INDEX");
+        let err = ok(c.output().unwrap());
+        assert_eq!(counts(&err), (2, 0), "task {task}: {err}");
+    }
+    assert_eq!(merge(&slurm, &["--no-times"]), t1);
+    assert_eq!(models(&slurm), m1);
+
     // With times, only the seconds column differs.
     let timed = merge(&one, &[]);
     assert!(timed.lines().next().unwrap().contains(",seconds,"));
@@ -300,4 +321,36 @@ fn failures_are_rows_with_the_message_and_the_exit_status() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("m.toml:4:") && err.contains("dtt"), "{err}");
     assert!(!dir.path().join("out2").join("jobs").exists());
+}
+
+/// The documented Kubernetes Job runs every index with `--shard auto` and a
+/// shard count equal to its completions.
+#[test]
+fn the_documented_indexed_job_sets_the_shard_count_to_its_completions() {
+    let y = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/cluster/batch-indexed-job.yaml"))
+        .unwrap();
+    let value = |key: &str| -> String {
+        let l = y.lines().find(|l| l.trim_start().starts_with(key)).unwrap_or_else(|| panic!("no {key}"));
+        l.split_once(':').unwrap().1.trim().trim_matches('"').to_string()
+    };
+    assert_eq!(value("completionMode:"), "Indexed");
+    let completions = value("completions:");
+    let i = y.find(&format!("name: {}", ratbrdf::batch::SHARD_COUNT_VAR)).expect("the shard count variable");
+    let after = &y[i..];
+    let v = after.lines().nth(1).unwrap().trim();
+    assert_eq!(v, format!("value: \"{completions}\""));
+    assert!(y.contains(r#""batch","#) && y.contains(r#""--shard", "auto""#));
+}
+
+/// The example manifest of docs/cluster.md plans six jobs over the
+/// repository's files, none failed.
+#[test]
+fn the_documented_example_manifest_plans_six_jobs() {
+    let p = ratbrdf::batch::plan(&Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/cluster/example.toml")).unwrap();
+    assert_eq!(p.jobs.len(), 6);
+    assert!(p.jobs.iter().all(|j| j.failure.is_none()), "{:?}", p.jobs.iter().map(|j| &j.failure).collect::<Vec<_>>());
+    let shards = ratbrdf::batch::assign(&p, 3);
+    for s in 0..3 {
+        assert_eq!(shards.iter().filter(|x| **x == Some(s)).count(), 2, "{shards:?}");
+    }
 }
