@@ -31,6 +31,10 @@
 //! Every point is checked like any other (every sample, the fine grid, the
 //! positivity certificate); a point that fails adds rows and is solved
 //! again, and only a verified point with a smaller L2 replaces the fit.
+//!
+//! After the Sanathanan-Koerner steps stop gaining, Gauss-Newton steps
+//! ([`Whitening::gauss_newton`]) minimise the L2 error of `c P / Q`
+//! linearised at the last fit, in the same band (docs/method.md section 5).
 use super::prepared::Prepared;
 use super::qp::Rows;
 use nalgebra::{Cholesky, DMatrix, DVector};
@@ -55,6 +59,10 @@ pub(crate) struct Whitening {
     e_white: Vec<f64>,
     /// `e` in the original variables (for the scale of a point).
     e: Vec<f64>,
+    /// The whitened least-squares target `g = L^{-1} J^T r` of a
+    /// Gauss-Newton step (empty for a Sanathanan-Koerner step, whose target
+    /// is the origin).
+    g: Vec<f64>,
 }
 
 impl Whitening {
@@ -96,7 +104,71 @@ impl Whitening {
         }
         let l = Cholesky::new(h)?.unpack();
         let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
-        Some(Whitening { l, e_white, e })
+        Some(Whitening { l, e_white, e, g: vec![] })
+    }
+
+    /// The Gauss-Newton step around the verified fit `z0` (at the normalised
+    /// scale): with `f_0 = c P_0 / Q_0` and the Jacobian rows
+    /// `J_i = (c_i B_p(x_i), -f_0(x_i) B_q(x_i)) / Q_0(x_i)` of `f` at `z0`,
+    /// it minimises `|J z - (y - f_0)|^2`, the true L2 error to first order
+    /// (`f` is homogeneous of degree 0 in `z`, so `J z0 = 0` and `J z` is
+    /// the change of `f` from `z0` to `z`). `J` is singular along `z0`; the
+    /// term `mu (e . z)^2`, constant on the normalised points the step
+    /// ranges over, is added to `H = J^T J` so it can be whitened.
+    /// `None` as for [`Whitening::new`].
+    pub fn gauss_newton(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
+        let n = prep.len();
+        let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
+        let nv = np + nq;
+        let (a0, b0) = z0.split_at(np);
+        let mut j = DMatrix::<f64>::zeros(n, nv);
+        let mut r = DVector::<f64>::zeros(n);
+        let mut e = vec![0.0; nv];
+        for i in 0..n {
+            if skip.get(i).copied().unwrap_or(false) {
+                continue;
+            }
+            let (p, q) = prep.parts(i, a0, b0);
+            if !(q > 0.0) || !q.is_finite() || !p.is_finite() {
+                return None;
+            }
+            let f0 = prep.c[i] * p / q;
+            r[i] = prep.y[i] - f0;
+            let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
+            for k in 0..np {
+                j[(i, k)] = prep.c[i] * prow[k] / q;
+            }
+            for k in 0..nq {
+                j[(i, np + k)] = -f0 * qrow[k] / q;
+                e[np + k] += qrow[k] / q / kept as f64;
+            }
+        }
+        let mut h = j.tr_mul(&j);
+        let top = (0..nv).map(|k| h[(k, k)]).fold(0.0, f64::max);
+        let ee: f64 = e.iter().map(|v| v * v).sum();
+        if !(top > 0.0) || !top.is_finite() || !(ee > 0.0) {
+            return None;
+        }
+        let mu = top / ee;
+        for a in 0..nv {
+            for b in 0..nv {
+                h[(a, b)] += mu * e[a] * e[b];
+            }
+            h[(a, a)] += L2_RIDGE * top;
+        }
+        let l = Cholesky::new(h)?.unpack();
+        let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
+        let g = l.solve_lower_triangular(&j.tr_mul(&r))?.as_slice().to_vec();
+        if !g.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(Whitening { l, e_white, e, g })
+    }
+
+    /// The whitened target of the step: `None` for Sanathanan-Koerner (the
+    /// origin), `g` for Gauss-Newton.
+    pub fn target(&self) -> Option<&[f64]> {
+        (!self.g.is_empty()).then_some(self.g.as_slice())
     }
 
     /// `e . z`: the scale of a point (1 for a normalised one).
@@ -144,7 +216,7 @@ mod tests {
     #[test]
     fn whitened_rows_and_points_agree_with_the_original_rows() {
         let l = DMatrix::from_row_slice(3, 3, &[2.0, 0.0, 0.0, 0.5, 1.0, 0.0, -0.3, 0.2, 3.0]);
-        let w = Whitening { l, e_white: vec![], e: vec![] };
+        let w = Whitening { l, e_white: vec![], e: vec![], g: vec![] };
         let mut rows = Rows::new(3);
         rows.push_normalised(&[1.0, -2.0, 0.5], 0.7);
         rows.push_normalised(&[0.0, 1.0, 1.0], 0.2);

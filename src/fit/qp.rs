@@ -340,16 +340,28 @@ pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option
         .then(|| s.solution.x.clone())
 }
 
-/// The minimum-norm point of rows with one normalising equality:
-/// `min 1/2 |w|^2  s.t.  e . w = 1,  r_i . w >= m_i`. The L2 objective
-/// ([`super::l2`]) hands in rows already whitened, so that `|w|^2` is its
-/// weighted residual. `AlmostSolved` points are returned too: the caller
-/// checks every point exactly, and adds the rows it misses.
-pub(crate) fn min_norm_normalised(rows: &Rows, e: &[f64], limits: Limits, stats: &mut Stats) -> Option<Vec<f64>> {
+/// The point nearest to `g` (the origin when `None`: the minimum-norm
+/// point) of rows with one normalising equality: `min 1/2 |w|^2 - g . w
+/// s.t.  e . w = 1,  r_i . w >= m_i`. The L2 objective ([`super::l2`])
+/// hands in rows already whitened, so that `|w - g|^2` is its weighted
+/// residual: `g` is `None` for a Sanathanan-Koerner step and the whitened
+/// least-squares target for a Gauss-Newton one. `AlmostSolved` points are
+/// returned too: the caller checks every point exactly, and adds the rows
+/// it misses.
+pub(crate) fn nearest_normalised(
+    rows: &Rows,
+    e: &[f64],
+    g: Option<&[f64]>,
+    limits: Limits,
+    stats: &mut Stats,
+) -> Option<Vec<f64>> {
     let n = rows.n;
     let m0 = rows.len();
     let p = identity_upper(n, |_| 1.0);
-    let q = vec![0.0; n];
+    let q: Vec<f64> = match g {
+        Some(g) => g.iter().map(|v| -v).collect(),
+        None => vec![0.0; n],
+    };
     // Row 0: e . w + s = 1, s in {0}; rows 1..: -r_i . w + s = -m_i, s >= 0.
     let mut tri = sprs::TriMat::with_capacity((m0 + 1, n), rows.a.len() + n);
     for (j, &v) in e.iter().enumerate() {

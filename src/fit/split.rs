@@ -1267,6 +1267,13 @@ enum Seed {
 /// steps on the shared data, and a step is not guaranteed to descend.
 const L2_STEPS: usize = 8;
 
+/// Gauss-Newton steps of [`polish_l2`] at most, after the
+/// Sanathanan-Koerner ones stop gaining. SK minimises the residual
+/// `c P - y Q` weighted by the last denominator, which is not a descent
+/// method for the L2 error of `c P / Q`; GN steps linearise `c P / Q`
+/// itself.
+const GN_STEPS: usize = 8;
+
 /// Active-set rounds per step of [`polish_l2`] (solve, check every sample,
 /// the grid and the certificate, add what fails).
 const L2_ROUNDS: usize = 20;
@@ -1346,8 +1353,21 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
     let mut z: Vec<f64> = a0.iter().chain(&b0).copied().collect();
     let mut rounds = 0;
     let mut first_margin: Option<[f64; 2]> = None;
-    'steps: for _ in 0..L2_STEPS {
-        let Some(white) = Whitening::new(prep, &z, np, nq, &skip) else { break };
+    // Sanathanan-Koerner steps until one stops gaining, then Gauss-Newton
+    // steps on the true L2 (docs/method.md section 5).
+    let mut gauss_newton = false;
+    let mut steps = 0;
+    'steps: loop {
+        steps += 1;
+        if steps > L2_STEPS + GN_STEPS {
+            break;
+        }
+        let white = if gauss_newton {
+            Whitening::gauss_newton(prep, &z, np, nq, &skip)
+        } else {
+            Whitening::new(prep, &z, np, nq, &skip)
+        };
+        let Some(white) = white else { break };
         // The last fit at the normalised scale, and its smallest margin.
         let scale = white.scale(&z);
         if !(scale > 0.0) {
@@ -1380,16 +1400,24 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
             let kinds: Vec<usize> =
                 set.origins.iter().map(|o| usize::from(!matches!(o, Origin::Sample { .. }))).collect();
             let Some(rows) = white.rows(&set.rows, |i| scale_of[kinds[i]]) else { break 'steps };
-            let mut w = qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats);
+            let mut w = qp::nearest_normalised(&rows, white.e_white(), white.target(), limits, &mut stats);
             if w.is_none() && !limits.refine {
                 limits.refine = true;
-                w = qp::min_norm_normalised(&rows, white.e_white(), limits, &mut stats);
+                w = qp::nearest_normalised(&rows, white.e_white(), white.target(), limits, &mut stats);
             }
             let Some(w) = w else { break 'steps };
             let Some(zc) = white.point(&w) else { break 'steps };
             let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
             let end = set.check_and_grow(&zc, qs, &mut scratch);
             match end {
+                // A Gauss-Newton step can overshoot (the model is linear in
+                // `z` only to first order): between `z` and a verified
+                // candidate every point is verified too but for `Q`'s
+                // certificate, so the damped points are tried.
+                RoundEnd::Verified(c) if gauss_newton && !(c.l2 < r.l2) => {
+                    found = damped(prep, &z, &zc, np, nq, qs, r.l2, &skip);
+                    break;
+                }
                 RoundEnd::Verified(c) => {
                     found = Some((zc, c, scratch.positivity, scratch.nonnegativity));
                     break;
@@ -1411,17 +1439,24 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
                 RoundEnd::Stop(_) => break 'steps,
             }
         }
-        let Some((zc, c, positivity, nonnegativity)) = found else { break };
-        if !(c.eval_condition <= MAX_EVAL_CONDITION) || !(c.l2 < r.l2) {
-            break;
-        }
+        let better = found.filter(|(_, c, _, _)| c.eval_condition <= MAX_EVAL_CONDITION && c.l2 < r.l2);
+        let Some((zc, c, positivity, nonnegativity)) = better else {
+            if gauss_newton {
+                break;
+            }
+            gauss_newton = true;
+            continue;
+        };
         let gain = (r.l2 - c.l2) / r.l2;
         r.positivity = positivity;
         r.nonnegativity = nonnegativity;
         accept(r, c, &zc, np);
         z = zc;
         if gain < L2_MIN_GAIN {
-            break;
+            if gauss_newton {
+                break;
+            }
+            gauss_newton = true;
         }
     }
     r.qps += stats.solves;
@@ -1454,6 +1489,68 @@ mod tests {
         let c = check_point(&p, &[1.0, 0.0, 1.0], 2, &[]);
         assert!(c.violations.is_empty());
         assert!(c.eval_condition <= 2.0 + 1e-12, "{}", c.eval_condition);
+    }
+
+    /// The Gauss-Newton step's whitened objective `1/2 |w|^2 - g . w` is
+    /// `1/2 |J z - (y - f_0)|^2` up to a constant on the normalised points.
+    #[test]
+    fn gauss_newton_whitening_is_the_linearised_l2() {
+        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
+        let y: Vec<f64> = (0..20).map(|i| 1.0 + 0.3 * (i as f64 / 7.0).sin()).collect();
+        let lo: Vec<f64> = y.iter().map(|v| v - 0.5).collect();
+        let hi: Vec<f64> = y.iter().map(|v| v + 0.5).collect();
+        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
+        let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
+        let p = Prepared::new(
+            Parametrization::Native,
+            Basis::Monomial,
+            Prefactor::None,
+            x,
+            y,
+            lo,
+            hi,
+            vec![0, 4, 0],
+            idx,
+            &qs,
+        );
+        let (np, nq) = (2, 2);
+        let raw = [1.0, 0.1, 1.0, 0.05];
+        let s0 = Whitening::gauss_newton(&p, &raw, np, nq, &[]).unwrap().scale(&raw);
+        let z0: Vec<f64> = raw.iter().map(|v| v / s0).collect();
+        let white = Whitening::gauss_newton(&p, &z0, np, nq, &[]).unwrap();
+        assert!((white.scale(&z0) - 1.0).abs() < 1e-12);
+        let g = white.target().expect("a Gauss-Newton target");
+        // The true linearised objective, from its definition.
+        let lin = |z: &[f64]| -> f64 {
+            (0..p.len())
+                .map(|i| {
+                    let (p0, q0) = p.parts(i, &z0[..np], &z0[np..]);
+                    let f0 = p.c[i] * p0 / q0;
+                    let jz: f64 = (0..np).map(|k| p.c[i] * p.p_row(i)[k] / q0 * z[k]).sum::<f64>()
+                        - (0..nq).map(|k| f0 * p.q_row(i)[k] / q0 * z[np + k]).sum::<f64>();
+                    0.5 * (jz - (p.y[i] - f0)).powi(2)
+                })
+                .sum()
+        };
+        // J z0 = 0: at z0 the linearised residual is y - f0 itself.
+        let at_z0: f64 = (0..p.len())
+            .map(|i| {
+                let (p0, q0) = p.parts(i, &z0[..np], &z0[np..]);
+                0.5 * (p.y[i] - p.c[i] * p0 / q0).powi(2)
+            })
+            .sum();
+        assert!((lin(&z0) - at_z0).abs() <= 1e-12 * at_z0.max(1e-300), "{} {at_z0}", lin(&z0));
+        let whitened = |w: &[f64]| -> (f64, Vec<f64>) {
+            let z = white.point(w).unwrap();
+            let s = white.scale(&z);
+            let wn: Vec<f64> = w.iter().map(|v| v / s).collect();
+            let zn: Vec<f64> = z.iter().map(|v| v / s).collect();
+            (0.5 * wn.iter().map(|v| v * v).sum::<f64>() - wn.iter().zip(g).map(|(a, b)| a * b).sum::<f64>(), zn)
+        };
+        let (o1, z1) = whitened(&[0.3, -0.2, 1.5, 0.7]);
+        let (o2, z2) = whitened(&[-0.1, 0.4, 0.9, -0.3]);
+        let (t1, t2) = (lin(&z1), lin(&z2));
+        assert!(((o1 - o2) - (t1 - t2)).abs() <= 1e-6 * (t1.abs() + t2.abs()), "{o1} {o2} {t1} {t2}");
     }
 
     #[test]
