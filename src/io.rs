@@ -167,11 +167,19 @@ fn process_alive(pid: u32) -> Option<bool> {
     Some(Path::new("/proc").join(pid.to_string()).exists())
 }
 
+/// Age (seconds since the last modification) below which a temporary file
+/// is never swept. A write renames its temporary within seconds; processes
+/// in other PID namespaces on the same host (containers sharing a folder)
+/// have process ids this process cannot see, so "the process no longer
+/// runs" alone could remove the temporary of a live write.
+pub const STALE_TEMP_AGE: f64 = 600.0;
+
 /// Removes, from `dir`, temporary files that [`write_atomic`] left when its
 /// process was killed before it could clean up: those named for this host
-/// and a process that no longer runs. Files of live processes, of other
-/// hosts, or of unknown form are left alone; errors are ignored (the sweep
-/// is tidying, not part of the write).
+/// and a process that no longer runs, last modified more than
+/// [`STALE_TEMP_AGE`] ago. Files of live processes, of other hosts, recent
+/// ones, or of unknown form are left alone; errors are ignored (the sweep is
+/// tidying, not part of the write).
 pub fn sweep_stale_temp_files(dir: &Path) {
     let Some(true) = process_alive(std::process::id()) else { return };
     let Ok(entries) = std::fs::read_dir(dir) else { return };
@@ -181,7 +189,13 @@ pub fn sweep_stale_temp_files(dir: &Path) {
         let Some(name) = name.to_str() else { continue };
         let Some(rest) = name.strip_prefix(&ours).filter(|_| name.ends_with(TEMP_SUFFIX)) else { continue };
         let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
-        if process_alive(pid) == Some(false) && e.file_type().is_ok_and(|t| t.is_file()) {
+        let old = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age.as_secs_f64() > STALE_TEMP_AGE);
+        if old && process_alive(pid) == Some(false) && e.file_type().is_ok_and(|t| t.is_file()) {
             let _ = std::fs::remove_file(e.path());
         }
     }
@@ -343,12 +357,19 @@ mod tests {
         let live = d.path().join(format!("{}def456{TEMP_SUFFIX}", temp_prefix(std::process::id())));
         let other_host = d.path().join(format!(".ratbrdf-elsewhere-{dead}-x{TEMP_SUFFIX}"));
         let user = d.path().join(format!(".ratbrdf-{}-notes.txt", host_name()));
-        for p in [&stale, &live, &other_host, &user] {
+        // A dead pid's temporary written just now: perhaps a live writer in
+        // another PID namespace, so it stays.
+        let recent = d.path().join(format!("{}ghi789{TEMP_SUFFIX}", temp_prefix(dead)));
+        let an_hour_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+        for p in [&stale, &live, &other_host, &user, &recent] {
             std::fs::write(p, "partial").unwrap();
+            if p != &recent {
+                std::fs::File::options().write(true).open(p).unwrap().set_modified(an_hour_ago).unwrap();
+            }
         }
         write_bytes_atomic(&d.path().join("m.json"), b"{}").unwrap();
-        assert!(!stale.exists(), "a dead writer's temporary is removed");
-        assert!(live.exists() && other_host.exists() && user.exists());
+        assert!(!stale.exists(), "a dead writer's old temporary is removed");
+        assert!(live.exists() && other_host.exists() && user.exists() && recent.exists());
         assert_eq!(std::fs::read_to_string(d.path().join("m.json")).unwrap(), "{}");
     }
 

@@ -76,10 +76,11 @@ fn main() -> ExitCode {
     // shell would (exit 130), after removing the temporary files of any
     // write in progress: a target is either complete or untouched, and no
     // `.ratbrdf-*.tmp` is left beside it. (`kill -9` cannot be caught: the
-    // next write into that folder sweeps what it left, `ratbrdf::io`.)
+    // next write into that folder sweeps what it left once it is 10 minutes
+    // old, `ratbrdf::io`.)
     let _ = ctrlc::set_handler(|| {
         ratbrdf::io::remove_pending_temp_files();
-        note!("interrupted: no output written");
+        note!("interrupted: the file being written (if any) was removed; files already complete stay");
         std::process::exit(130);
     });
     let cli = Cli::parse();
