@@ -289,6 +289,24 @@ fn a_job_killed_mid_fit_is_redone() {
         let n = e.unwrap().file_name().to_string_lossy().to_string();
         assert!(["done.json", "report.json"].contains(&n.as_str()), "left over: {n}");
     }
+
+    // Killed while being redone (--force): its earlier done.json must not
+    // make it count as done.
+    let mut child = batch(&manifest, &out, &["--force"]).stderr(Stdio::null()).spawn().unwrap();
+    let start = Instant::now();
+    while slow_dir.join("done.json").exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "the slow job was never restarted");
+        assert!(child.try_wait().unwrap().is_none(), "the batch ended before the slow job restarted");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(child.try_wait().unwrap().is_none(), "the slow job ended within 1 s");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(ratbrdf::batch::check_done(&out, &slow_key).is_none());
+    assert_eq!(ratbrdf::batch::status(&out).unwrap().rows[1].state, ratbrdf::batch::JobState::Pending);
+    let err = ok(batch(&manifest, &out, &[]).output().unwrap());
+    assert_eq!(counts(&err), (1, 1), "{err}");
 }
 
 #[test]
@@ -306,6 +324,9 @@ fn failures_are_rows_with_the_message_and_the_exit_status() {
     let out = dir.path().join("out");
     let o = batch(&manifest, &out, &[]).output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    // Planning failures count against shard 0 only: one bad file fails one task.
+    let o = batch(&manifest, &dir.path().join("out-s1"), &["--shard", "1/2"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let t = merge(&out, &["--no-times"]);
     let rows: Vec<&str> = t.lines().skip(1).collect();
     assert_eq!(rows.len(), 4, "{t}");
@@ -353,4 +374,68 @@ fn the_documented_example_manifest_plans_six_jobs() {
     for s in 0..3 {
         assert_eq!(shards.iter().filter(|x| **x == Some(s)).count(), 2, "{shards:?}");
     }
+}
+
+/// A data file replaced after planning is not fitted under the old file's
+/// key; a channel listed twice is one job; relative tolerances print as
+/// written.
+#[test]
+fn a_changed_file_fails_its_job_and_duplicates_are_refused() {
+    use ratbrdf::batch::{plan, run_batch, BatchSettings, JobOutcome, NoBatchProgress};
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture("lobe.dat"), dir.path().join("lobe.dat")).unwrap();
+    let manifest = dir.path().join("m.toml");
+    std::fs::write(
+        &manifest,
+        "[[material]]\nname = \"l\"\ndata = \"lobe.dat\"\nchannels = [0, \"0\"]\nrelative = true\ndt = 0.07\n",
+    )
+    .unwrap();
+    let p = plan(&manifest).unwrap();
+    assert_eq!(p.jobs.len(), 2);
+    assert_eq!(p.jobs[0].label, "back dt 7%");
+    assert!(p.jobs[0].failure.is_none());
+    assert!(p.jobs[1].failure.as_deref().unwrap().contains("listed twice"), "{:?}", p.jobs[1].failure);
+    // The file changes between the plan and the run.
+    let text = std::fs::read_to_string(dir.path().join("lobe.dat")).unwrap();
+    let cut: Vec<&str> = text.lines().take(200).collect();
+    std::fs::write(dir.path().join("lobe.dat"), cut.join("\n") + "\n").unwrap();
+    let out = dir.path().join("out");
+    let r = run_batch(&p, &out, &BatchSettings::default(), &NoBatchProgress, &ratbrdf::NoProgress).unwrap();
+    match &r.jobs[..] {
+        [(0, JobOutcome::Failed(m))] => assert!(m.contains("changed since the batch was planned"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(ratbrdf::batch::check_done(&out, &p.jobs[0].key).is_none());
+    // Planned again, the job has the new file's key and runs.
+    let p2 = plan(&manifest).unwrap();
+    assert_ne!(p2.jobs[0].key, p.jobs[0].key);
+    let r = run_batch(&p2, &out, &BatchSettings::default(), &NoBatchProgress, &ratbrdf::NoProgress).unwrap();
+    assert_eq!(r.ran(), 1);
+}
+
+/// Shards that planned different jobs (here: the manifest edited between
+/// two shards) are reported, by the run and by `status`.
+#[test]
+fn shards_with_different_plans_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture("lobe.dat"), dir.path().join("lobe.dat")).unwrap();
+    let manifest = dir.path().join("m.toml");
+    std::fs::write(&manifest, "[[material]]\nname = \"l\"\ndata = \"lobe.dat\"\ndt = [0.4, 0.5]\n").unwrap();
+    let out = dir.path().join("out");
+    let err = ok(batch(&manifest, &out, &["--shard", "0/2"]).output().unwrap());
+    assert!(!err.contains("warning"), "{err}");
+    std::fs::write(&manifest, "[[material]]\nname = \"l\"\ndata = \"lobe.dat\"\ndt = [0.4, 0.6]\n").unwrap();
+    let err = ok(batch(&manifest, &out, &["--shard", "1/2"]).output().unwrap());
+    assert!(err.contains("warning: plans/ holds 1 plan file(s) of another plan for 2 shards"), "{err}");
+    let o = exe().args(["batch", "status"]).arg(&out).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("planned other jobs"), "{e}");
+    // `ratbrdf batch` alone prints its help, naming the subcommands.
+    let o = exe().arg("batch").output().unwrap();
+    let help = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    assert!(help.contains("status") && help.contains("merge"), "{help}");
+    // `status` of a folder that is not a batch output says so.
+    let o = exe().args(["batch", "status"]).arg(dir.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not the output folder of `ratbrdf batch`"));
 }

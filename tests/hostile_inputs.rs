@@ -28,6 +28,10 @@ const CSV: &str = "tl,tv_cos_dphi,tv_sin_dphi,r,g,b,lo_r,hi_r,lo_g,hi_g,lo_b,hi_
 const MANIFEST: &str = "[[material]]\nname = \"tape\"\nmodel = \"m.rbrdf\"\nchannels = [\"0\", 1]\n\
                         max_error = 0.01\ndata = \"d.dat\"\n\n[[material]]\nname = \"paint\"\nmodel = \"p.json\"\n";
 
+const BATCH_MANIFEST: &str = "[defaults]\ndt = [0.5, 1.0]\nretro-half = true\n\n[[material]]\nname = \"tape\"\n\
+                              data = \"d.dat\"\nchannels = [\"r\", 1]\nparam = [\"back\", \"light-view\"]\n\
+                              prune = { smallest = 4 }\n\n[[material]]\nname = \"merl\"\ndata = \"m.binary\"\n";
+
 /// Up to 8 edits: overwrite a byte, insert one, delete one, or cut the tail.
 fn mutate(mut b: Vec<u8>, edits: &[(u8, usize, u8)]) -> Vec<u8> {
     for &(kind, at, v) in edits {
@@ -48,10 +52,6 @@ fn mutate(mut b: Vec<u8>, edits: &[(u8, usize, u8)]) -> Vec<u8> {
 }
 
 /// An error must name the file it is about.
-const BATCH_MANIFEST: &str = "[defaults]\ndt = [0.5, 1.0]\nretro-half = true\n\n[[material]]\nname = \"tape\"\n\
-                              data = \"d.dat\"\nchannels = [\"r\", 1]\nparam = [\"back\", \"light-view\"]\n\
-                              prune = { smallest = 4 }\n\n[[material]]\nname = \"merl\"\ndata = \"m.binary\"\n";
-
 fn names_the_file<T>(r: ratbrdf::Result<T>) -> Result<(), TestCaseError> {
     if let Err(e) = r {
         let m = e.to_string();

@@ -6,8 +6,8 @@
 # JOB_COMPLETION_INDEX (set by Kubernetes) and RATBRDF_SHARD_COUNT (set
 # below: keep it equal to `completions`). The manifest and data come from the
 # `materials` volume; the outputs go to the `results` volume, which every pod
-# must see (a ReadWriteMany claim). A pod that fails is retried with the same
-# index and redoes only its unfinished jobs. When the Job completes:
+# must see (a ReadWriteMany claim). When no pod is left running (the Job
+# is Complete, or Failed when an index had failed jobs):
 #
 #   kubectl run ratbrdf-merge --rm -i --restart=Never --image=... -- \
 #     ratbrdf batch merge /results --pack /results/materials.rbpack
@@ -21,7 +21,19 @@ spec:
   completionMode: Indexed
   completions: 3
   parallelism: 3
-  backoffLimit: 6
+  # A pod killed or evicted is retried with its index (up to 3 times), and
+  # redoes only the jobs it had not finished. Exit status 1 means that some
+  # of its jobs failed (bad data, settings a file cannot take: `batch status`
+  # has the messages): a retry would fail the same way, so that index is
+  # marked failed and the other indexes go on (Kubernetes 1.29 or later).
+  backoffLimitPerIndex: 3
+  podFailurePolicy:
+    rules:
+      - action: FailIndex
+        onExitCodes:
+          containerName: ratbrdf
+          operator: In
+          values: [1]
   template:
     spec:
       restartPolicy: Never

@@ -220,14 +220,23 @@ fn line_of(text: &str, at: usize) -> usize {
     text[..at.min(text.len())].matches('\n').count() + 1
 }
 
-/// Line of the `k`-th (0-based) `[[material]]` header, or 0.
-fn material_line(text: &str, k: usize) -> usize {
-    text.lines()
+/// Line of the `k`-th (0-based) of `count` materials: its `[[material]]`
+/// header (spaces inside the brackets allowed) when every material has
+/// one, else the first line that gives `name` its value (inline tables),
+/// else 0.
+fn material_line(text: &str, k: usize, count: usize, name: Option<&str>) -> usize {
+    let headers: Vec<usize> = text
+        .lines()
         .enumerate()
-        .filter(|(_, l)| l.trim_start().starts_with("[[material]]"))
-        .nth(k)
+        .filter(|(_, l)| l.split_whitespace().collect::<String>().starts_with("[[material]]"))
         .map(|(i, _)| i + 1)
-        .unwrap_or(0)
+        .collect();
+    if headers.len() == count {
+        return headers[k];
+    }
+    let Some(name) = name else { return 0 };
+    let quoted = [format!("\"{name}\""), format!("'{name}'")];
+    text.lines().position(|l| l.contains("name") && quoted.iter().any(|q| l.contains(q.as_str()))).map_or(0, |i| i + 1)
 }
 
 /// Parses a manifest; errors name the file and the line.
@@ -237,7 +246,12 @@ pub fn parse_manifest(text: &str, path: &Path) -> Result<BatchManifest> {
         line: e.span().map(|s| line_of(text, s.start)).unwrap_or(0),
         msg: e.message().trim().to_string(),
     })?;
-    let at = |k: usize, msg: String| Error::Parse { path: path.into(), line: material_line(text, k), msg };
+    let count = m.materials.len();
+    let at = |k: usize, msg: String| Error::Parse {
+        path: path.into(),
+        line: material_line(text, k, count, m.materials[k].name.as_deref()),
+        msg,
+    };
     if m.materials.is_empty() {
         return Err(Error::Data { path: path.into(), msg: "no [[material]] entry".into() });
     }
@@ -343,6 +357,10 @@ param = ["back", "light-view"]
             }
             other => panic!("{other:?}"),
         }
+        let spaced = TEXT.replace("[[material]]", "[[ material ]]").replace("name = \"b\"", "name = \"a\"");
+        assert!(matches!(parse_manifest(&spaced, Path::new("m")), Err(Error::Parse { line: 10, .. })));
+        let inline = "material = [{ name = \"a\", data = \"a.dat\" },\n  { name = \"a\", data = \"b.dat\" }]\n";
+        assert!(matches!(parse_manifest(inline, Path::new("m")), Err(Error::Parse { line: 1, .. })));
         let twice = TEXT.replace("name = \"b\"", "name = \"a\"");
         match parse_manifest(&twice, Path::new("m.toml")) {
             Err(Error::Parse { line: 10, msg, .. }) => assert!(msg.contains("twice"), "{msg}"),

@@ -39,8 +39,10 @@ pub const KEY_VERSION: u32 = 1;
 /// Hex digits of a key: 128 bits, far from any collision in a database.
 pub const KEY_HEX: usize = 32;
 
-/// Largest number of jobs a manifest may expand into.
-pub const MAX_JOBS: usize = 1_000_000;
+/// Largest number of jobs a manifest may expand into: MERL's 100 materials
+/// x 3 channels x 64 tolerances is 19,200; the plan files stay under
+/// about 50 MB.
+pub const MAX_JOBS: usize = 200_000;
 
 /// One fit: a channel of a material's data, with one parametrization and
 /// tolerance.
@@ -69,6 +71,9 @@ pub struct Job {
     pub key: String,
     /// Cost estimate: samples in the data file.
     pub cost: u64,
+    /// SHA-256 of the data file when planned (empty if unreadable); the run
+    /// checks the file still has it.
+    pub data_sha256: String,
     /// Why the job cannot run (data unreadable, channel missing, invalid
     /// settings), found while planning; such a job has no shard.
     pub failure: Option<String>,
@@ -88,6 +93,11 @@ pub struct Plan {
 
 /// Hex SHA-256 of a file's bytes, streamed (no allocation of the file).
 pub fn file_sha256(path: &Path) -> Result<String> {
+    // A FIFO or a device (`/dev/zero`) would block or never end.
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(Error::Data { path: path.into(), msg: "not a regular file".into() });
+    }
     let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
@@ -127,7 +137,13 @@ pub fn job_key(data_sha: &str, input_param: Option<Parametrization>, channel: us
 /// `light-view dt 10%` (relative).
 fn label(param: Parametrization, dt: f64, relative: bool) -> String {
     if relative {
-        format!("{} dt {}%", param.cli_name(), dt * 100.0)
+        // 0.07 * 100 is 7.000000000000001: the percentage to 12 significant
+        // digits, without trailing zeros.
+        let pc = dt * 100.0;
+        let decimals = 12usize.saturating_sub(pc.abs().log10().ceil().max(0.0) as usize);
+        let text = format!("{pc:.decimals$}");
+        let text = if text.contains('.') { text.trim_end_matches('0').trim_end_matches('.').to_string() } else { text };
+        format!("{} dt {text}%", param.cli_name())
     } else {
         format!("{} dt {dt}", param.cli_name())
     }
@@ -164,10 +180,7 @@ pub fn plan(manifest_path: &Path) -> Result<Plan> {
         if jobs.len() + lists * o.channels.as_ref().map_or(1, Vec::len) > MAX_JOBS {
             return Err(too_many());
         }
-        expand(&o, &base, &mut jobs);
-        if jobs.len() > MAX_JOBS {
-            return Err(too_many());
-        }
+        expand(&o, &base, &mut jobs).map_err(|()| too_many())?;
     }
     let mut h = Sha256::new();
     for j in &jobs {
@@ -177,53 +190,79 @@ pub fn plan(manifest_path: &Path) -> Result<Plan> {
     Ok(Plan { manifest: manifest_path.into(), jobs, hash })
 }
 
-/// The jobs of one material (validated options), appended to `jobs`.
-fn expand(o: &JobOptions, base: &Path, jobs: &mut Vec<Job>) {
+/// What varies between the jobs of one material.
+struct JobSpec {
+    input_param: Option<Parametrization>,
+    data_sha256: String,
+    channel: usize,
+    channel_name: String,
+    param: Parametrization,
+    dt: f64,
+    key: String,
+    cost: u64,
+    failure: Option<String>,
+}
+
+/// The jobs of one material (validated options), appended to `jobs`;
+/// `Err` when they would pass [`MAX_JOBS`] (checked before they are built).
+fn expand(o: &JobOptions, base: &Path, jobs: &mut Vec<Job>) -> std::result::Result<(), ()> {
     let name = o.name.clone().unwrap_or_default();
     let data_rel = o.data.clone().unwrap_or_default();
     let data = resolve(base, &data_rel);
     let dts = o.dt.as_ref().map_or(vec![FitSettings::default().tolerance.dt], |d| d.to_vec());
     let relative = o.relative.unwrap_or(false);
-    let mut push = |ip: Option<Parametrization>,
-                    channel: usize,
-                    channel_name: String,
-                    param: Parametrization,
-                    dt: f64,
-                    key: String,
-                    cost: u64,
-                    failure: Option<String>| {
+    let push = |jobs: &mut Vec<Job>, j: JobSpec| {
         jobs.push(Job {
             index: jobs.len(),
             material: name.clone(),
             data_label: data_rel.display().to_string(),
             data: data.clone(),
-            input_param: ip,
-            channel,
-            channel_name,
-            label: label(param, dt, relative),
-            settings: o.settings(param, dt),
-            key,
-            cost,
-            failure,
+            input_param: j.input_param,
+            channel: j.channel,
+            channel_name: j.channel_name,
+            label: label(j.param, j.dt, relative),
+            settings: o.settings(j.param, j.dt),
+            key: j.key,
+            cost: j.cost,
+            data_sha256: j.data_sha256,
+            failure: j.failure,
         })
     };
+    // A failure of the whole material: one job per tolerance, channel "?".
+    let fail_all = |jobs: &mut Vec<Job>, msg: String| {
+        for &dt in &dts {
+            push(
+                jobs,
+                JobSpec {
+                    input_param: None,
+                    data_sha256: String::new(),
+                    channel: 0,
+                    channel_name: "?".into(),
+                    param: Parametrization::Back,
+                    dt,
+                    key: String::new(),
+                    cost: 0,
+                    failure: Some(msg.clone()),
+                },
+            );
+        }
+    };
+    if jobs.len() + dts.len() > MAX_JOBS {
+        return Err(());
+    }
     let input_param = match o.input_param.as_deref().map(input_param_by_name).transpose() {
         Ok(p) => p,
         Err(e) => {
-            for dt in &dts {
-                push(None, 0, "?".into(), Parametrization::Back, *dt, String::new(), 0, Some(e.to_string()));
-            }
-            return;
+            fail_all(jobs, e.to_string());
+            return Ok(());
         }
     };
     let read = file_sha256(&data).and_then(|sha| read_data_with(&data, input_param).map(|d| (sha, d)));
     let (sha, d) = match read {
         Ok(x) => x,
         Err(e) => {
-            for dt in &dts {
-                push(None, 0, "?".into(), Parametrization::Back, *dt, String::new(), 0, Some(e.to_string()));
-            }
-            return;
+            fail_all(jobs, e.to_string());
+            return Ok(());
         }
     };
     let params = o.param.as_ref().map_or_else(
@@ -231,7 +270,7 @@ fn expand(o: &JobOptions, base: &Path, jobs: &mut Vec<Job>) {
         |p| p.to_vec().into_iter().map(|p| if p.is_raw() { d.param } else { p }).collect(),
     );
     let names: Vec<String> = (0..d.nout).map(|c| d.channel_name(c)).collect();
-    let picks: Vec<Result<usize, String>> = match &o.channels {
+    let picks: Vec<std::result::Result<usize, String>> = match &o.channels {
         None => (0..d.nout).map(Ok).collect(),
         Some(sel) => sel
             .iter()
@@ -242,34 +281,62 @@ fn expand(o: &JobOptions, base: &Path, jobs: &mut Vec<Job>) {
             })
             .collect(),
     };
-    for pick in picks {
+    // Bounded before anything is built: a file may have many channels.
+    if jobs.len() + picks.len() * params.len() * dts.len() > MAX_JOBS {
+        return Err(());
+    }
+    for pick in 0..picks.len() {
         for &param in &params {
             for &dt in &dts {
-                match &pick {
-                    Err(n) => push(
+                let spec = match &picks[pick] {
+                    Err(n) => JobSpec {
                         input_param,
-                        0,
-                        n.clone(),
+                        data_sha256: String::new(),
+                        channel: 0,
+                        channel_name: n.clone(),
                         param,
                         dt,
-                        String::new(),
-                        0,
-                        Some(format!(
+                        key: String::new(),
+                        cost: 0,
+                        failure: Some(format!(
                             "{}: no channel '{n}' (the file's channels: {})",
                             data.display(),
                             names.join(", ")
                         )),
-                    ),
+                    },
+                    // The same channel picked twice (by name and by index):
+                    // the second pick is not a job of its own.
+                    Ok(c) if picks[..pick].contains(&Ok(*c)) => JobSpec {
+                        input_param,
+                        data_sha256: String::new(),
+                        channel: *c,
+                        channel_name: names[*c].clone(),
+                        param,
+                        dt,
+                        key: String::new(),
+                        cost: 0,
+                        failure: Some(format!("channel '{}' is listed twice", names[*c])),
+                    },
                     Ok(c) => {
                         let s = o.settings(param, dt);
-                        let failure = s.validate().err().map(|e| e.to_string());
-                        let key = job_key(&sha, input_param, *c, &s);
-                        push(input_param, *c, names[*c].clone(), param, dt, key, d.len() as u64, failure);
+                        JobSpec {
+                            input_param,
+                            data_sha256: sha.clone(),
+                            channel: *c,
+                            channel_name: names[*c].clone(),
+                            param,
+                            dt,
+                            key: job_key(&sha, input_param, *c, &s),
+                            cost: d.len() as u64,
+                            failure: s.validate().err().map(|e| e.to_string()),
+                        }
                     }
-                }
+                };
+                push(jobs, spec);
             }
         }
     }
+    Ok(())
 }
 
 /// The shard of each job (`None` for failed jobs) when the plan is split
@@ -285,12 +352,15 @@ pub fn assign(plan: &Plan, count: usize) -> Vec<Option<usize>> {
         }
     }
     owners.sort_by(|a, b| b.cost.cmp(&a.cost).then(a.index.cmp(&b.index)));
-    let mut load = vec![0u64; count];
+    // The least loaded shard, ties to the lowest index: a min-heap of
+    // (load, index), with only the shards that can receive a key.
+    let mut heap: std::collections::BinaryHeap<std::cmp::Reverse<(u64, usize)>> =
+        (0..count.min(owners.len().max(1))).map(|s| std::cmp::Reverse((0, s))).collect();
     let mut shard_of = std::collections::HashMap::new();
     for j in owners {
-        let s = (0..count).min_by_key(|&s| (load[s], s)).expect("count >= 1");
-        load[s] += j.cost.max(1);
+        let std::cmp::Reverse((load, s)) = heap.pop().expect("at least one shard");
         shard_of.insert(j.key.as_str(), s);
+        heap.push(std::cmp::Reverse((load + j.cost.max(1), s)));
     }
     plan.jobs.iter().map(|j| if j.failure.is_some() { None } else { shard_of.get(j.key.as_str()).copied() }).collect()
 }
@@ -363,7 +433,7 @@ impl Shard {
                         .and_then(|v| num(&v, "SLURM_ARRAY_TASK_COUNT"))?;
                     if let Some(max) = var("SLURM_ARRAY_TASK_MAX") {
                         let max = num(&max, "SLURM_ARRAY_TASK_MAX")?;
-                        if max < min || max - min + 1 != count {
+                        if max < min || (max - min).checked_add(1) != Some(count) {
                             return Err(bad(format!(
                                 "the Slurm array {min}-{max} has {count} tasks: give a contiguous range such as --array=0-{}",
                                 count.saturating_sub(1)
@@ -424,6 +494,7 @@ mod tests {
             settings: FitSettings::default(),
             key: key.into(),
             cost,
+            data_sha256: String::new(),
             failure: None,
         }
     }

@@ -2,8 +2,10 @@
 //! order, one fit at a time (each fit uses the thread pool), skipping the
 //! jobs already done.
 
-use super::plan::{assign, Job, Plan, Shard};
-use super::store::{begin_job, check_done, fail_job, finish_job, write_plan, DoneRecord, DONE_FORMAT, DONE_VERSION};
+use super::plan::{assign, file_sha256, Job, Plan, Shard, MAX_SHARDS};
+use super::store::{
+    begin_job, check_done, conflicting_plans, fail_job, finish_job, write_plan, DoneRecord, DONE_FORMAT, DONE_VERSION,
+};
 use crate::data::{read_data_with, Dataset};
 use crate::error::{Error, Result};
 use crate::fit::{fit, ChannelStatus, FitReport, Progress};
@@ -17,16 +19,19 @@ pub struct BatchSettings {
     pub shard: Shard,
     /// Worker threads of each fit (0 = all cores). Default: 0.
     pub threads: usize,
-    /// Run the jobs that are done again. Default: false.
+    /// Run again the jobs that are already done. Default: false.
     pub force: bool,
+    /// Run again the jobs that ended undecided or at their time limit
+    /// (outcomes that depend on the machine's speed). Default: false.
+    pub redo_unfinished: bool,
 }
 
 impl BatchSettings {
     /// Checks the shard.
     pub fn validate(&self) -> Result<()> {
-        if self.shard.count == 0 || self.shard.index >= self.shard.count {
+        if self.shard.count == 0 || self.shard.count > MAX_SHARDS || self.shard.index >= self.shard.count {
             return Err(Error::Settings(format!(
-                "shard {}/{}: the index must be below the count",
+                "shard {}/{}: the count must be 1 to {MAX_SHARDS} and the index below it",
                 self.shard.index, self.shard.count
             )));
         }
@@ -98,8 +103,15 @@ pub struct BatchRunReport {
     /// The shard's jobs (first job of each key it owns) and their outcomes,
     /// in plan order.
     pub jobs: Vec<(usize, JobOutcome)>,
-    /// Jobs of the plan that failed while planning (run by no shard).
+    /// Jobs of the plan that failed while planning (run by no shard;
+    /// counted by shard 0 only, so that one bad file fails one task).
     pub plan_failures: usize,
+    /// Plan files in the folder for the same shard count as this run but
+    /// another plan, found before or after it: other shards planned other
+    /// jobs (an edited manifest, or data files that changed or that another
+    /// node could not read), so some jobs may run twice or not at all until
+    /// every shard has run with the same manifest and files.
+    pub conflicts: Vec<PathBuf>,
 }
 
 impl BatchRunReport {
@@ -130,6 +142,7 @@ pub fn run_batch(
 ) -> Result<BatchRunReport> {
     settings.validate()?;
     let assignment = assign(plan, settings.shard.count);
+    let mut conflicts = conflicting_plans(out, &plan.hash, settings.shard);
     write_plan(out, plan, settings.shard, &assignment)?;
     let mut seen = std::collections::HashSet::new();
     let mine: Vec<&Job> = plan
@@ -143,13 +156,23 @@ pub fn run_batch(
     let mut report = BatchRunReport {
         shard: settings.shard,
         jobs: vec![],
-        plan_failures: plan.jobs.iter().filter(|j| j.failure.is_some()).count(),
+        plan_failures: if settings.shard.index == 0 {
+            plan.jobs.iter().filter(|j| j.failure.is_some()).count()
+        } else {
+            0
+        },
+        conflicts: vec![],
     };
     // The data of the last job: consecutive jobs of a material share it.
     let mut cache: Option<(PathBuf, Dataset)> = None;
     let of = mine.len();
     for (k, job) in mine.into_iter().enumerate() {
-        let outcome = match (!settings.force).then(|| check_done(out, &job.key)).flatten() {
+        let unfinished = |r: &DoneRecord| matches!(r.status, ChannelStatus::Undecided | ChannelStatus::TimeLimit);
+        let done = (!settings.force)
+            .then(|| check_done(out, &job.key))
+            .flatten()
+            .filter(|r| !(settings.redo_unfinished && unfinished(r)));
+        let outcome = match done {
             Some(rec) => JobOutcome::Skipped(rec),
             None => {
                 progress.event(BatchEvent::Started { job, done: k, of });
@@ -167,6 +190,13 @@ pub fn run_batch(
         progress.event(BatchEvent::Finished { job, outcome: &outcome, done: k + 1, of });
         report.jobs.push((job.index, outcome));
     }
+    for c in conflicting_plans(out, &plan.hash, settings.shard) {
+        if !conflicts.contains(&c) {
+            conflicts.push(c);
+        }
+    }
+    conflicts.sort();
+    report.conflicts = conflicts;
     Ok(report)
 }
 
@@ -178,9 +208,23 @@ fn run_job(
     cache: &mut Option<(PathBuf, Dataset)>,
     fit_progress: &dyn Progress,
 ) -> Result<(DoneRecord, Option<Vec<u8>>, Vec<u8>)> {
+    // The file must still be the one the key was made from, before and
+    // after it is read (a file replaced during the run would otherwise be
+    // fitted and filed under the old file's key).
+    let unchanged = || -> Result<()> {
+        if file_sha256(&job.data)? != job.data_sha256 {
+            return Err(Error::Data {
+                path: job.data.clone(),
+                msg: "the file changed since the batch was planned: run the batch again".into(),
+            });
+        }
+        Ok(())
+    };
     if cache.as_ref().is_none_or(|(p, _)| p != &job.data) {
         *cache = None;
+        unchanged()?;
         let mut d = read_data_with(&job.data, job.input_param)?;
+        unchanged()?;
         // Models name their source as the manifest does, whatever the folder the batch ran from.
         d.source = PathBuf::from(&job.data_label);
         *cache = Some((job.data.clone(), d));

@@ -92,7 +92,30 @@ pub struct FailedRecord {
     pub message: String,
 }
 
-/// A plan file: the whole plan as one shard saw it, with the assignment.
+/// One job as a plan file records it: what `batch status` shows (the
+/// settings are in the job's `report.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannedJob {
+    /// Position in the plan.
+    pub index: usize,
+    /// Material name.
+    pub material: String,
+    /// Data file as the manifest names it.
+    pub data_label: String,
+    /// Channel name.
+    pub channel_name: String,
+    /// Short description of the settings.
+    pub label: String,
+    /// The job's key (empty for a job that failed while planning).
+    pub key: String,
+    /// Why the job cannot run, found while planning.
+    pub failure: Option<String>,
+    /// Its shard (`None`: failed while planning).
+    pub shard: Option<usize>,
+}
+
+/// A plan file: the whole plan as one shard saw it, with the assignment
+/// (compact JSON, a few hundred bytes per job).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlanFile {
     /// [`PLAN_FORMAT`].
@@ -101,10 +124,12 @@ pub struct PlanFile {
     pub version: u32,
     /// The shard that wrote it.
     pub shard: Shard,
-    /// Per job, its shard.
-    pub assignment: Vec<Option<usize>>,
-    /// The plan.
-    pub plan: Plan,
+    /// The plan's hash ([`Plan::hash`]).
+    pub plan_hash: String,
+    /// The manifest.
+    pub manifest: PathBuf,
+    /// The jobs in plan order.
+    pub jobs: Vec<PlannedJob>,
 }
 
 /// Folder of a job's files.
@@ -138,12 +163,51 @@ pub fn write_plan(out: &Path, plan: &Plan, shard: Shard, assignment: &[Option<us
         format: PLAN_FORMAT.into(),
         version: PLAN_VERSION,
         shard,
-        assignment: assignment.to_vec(),
-        plan: plan.clone(),
+        plan_hash: plan.hash.clone(),
+        manifest: plan.manifest.clone(),
+        jobs: plan
+            .jobs
+            .iter()
+            .zip(assignment)
+            .map(|(j, s)| PlannedJob {
+                index: j.index,
+                material: j.material.clone(),
+                data_label: j.data_label.clone(),
+                channel_name: j.channel_name.clone(),
+                label: j.label.clone(),
+                key: j.key.clone(),
+                failure: j.failure.clone(),
+                shard: *s,
+            })
+            .collect(),
     };
     let path = plan_path(out, &plan.hash, shard);
-    let json = serde_json::to_vec_pretty(&f).map_err(|e| Error::Encode { path: path.clone(), msg: e.to_string() })?;
+    let json = serde_json::to_vec(&f).map_err(|e| Error::Encode { path: path.clone(), msg: e.to_string() })?;
     write_bytes_atomic(&path, &json)
+}
+
+/// The `(hash, shard)` a plan file's name holds (`<hash>-shard-<i>-of-<n>.json`).
+fn parse_plan_name(name: &str) -> Option<(String, Shard)> {
+    let stem = name.strip_suffix(".json")?;
+    let (hash, rest) = stem.split_once("-shard-")?;
+    let (i, n) = rest.split_once("-of-")?;
+    Some((hash.to_string(), Shard { index: i.parse().ok()?, count: n.parse().ok()? }))
+}
+
+/// Plan files in `out` for the same shard count as `shard` but another plan
+/// than `hash`: shards that planned other jobs (see
+/// [`super::BatchRunReport::conflicts`]). From the file names only.
+pub fn conflicting_plans(out: &Path, hash: &str, shard: Shard) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(out.join("plans")) else { return vec![] };
+    let mut v: Vec<PathBuf> = entries
+        .flatten()
+        .filter(|e| {
+            e.file_name().to_str().and_then(parse_plan_name).is_some_and(|(h, s)| h != hash && s.count == shard.count)
+        })
+        .map(|e| e.path())
+        .collect();
+    v.sort();
+    v
 }
 
 /// A plan file and its modification time.
@@ -153,6 +217,12 @@ pub type DatedPlan = (PlanFile, std::time::SystemTime);
 /// not decode are skipped (named in the second list).
 pub fn read_plans(out: &Path) -> Result<(Vec<DatedPlan>, Vec<PathBuf>)> {
     let dir = out.join("plans");
+    if !dir.is_dir() {
+        return Err(Error::Data {
+            path: out.into(),
+            msg: "not the output folder of `ratbrdf batch` (no plans/ folder in it)".into(),
+        });
+    }
     let entries = std::fs::read_dir(&dir).map_err(|e| Error::io(&dir, e))?;
     let (mut good, mut bad) = (vec![], vec![]);
     let mut paths: Vec<PathBuf> =

@@ -1,8 +1,10 @@
 //! The state of a batch from its output folder: one row per job of the
 //! newest plan, as CSV and Markdown, and a scene pack of the fitted models.
 
-use super::plan::{Job, Shard};
-use super::store::{check_done, check_failed, job_dir, read_plans, MODEL_FILE};
+use super::plan::Shard;
+use super::store::{
+    check_done, check_failed, conflicting_plans as conflicting, job_dir, read_plans, PlannedJob, MODEL_FILE,
+};
 use crate::error::{Error, Result};
 use crate::fit::ChannelStatus;
 use crate::io::write_bytes_atomic;
@@ -45,10 +47,8 @@ impl JobState {
 /// One row of the table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StatusRow {
-    /// The job.
-    pub job: Job,
-    /// Its shard in the plan file read (`None`: failed while planning).
-    pub shard: Option<usize>,
+    /// The job, as the plan file records it (with its shard).
+    pub job: PlannedJob,
     /// Its state.
     pub state: JobState,
     /// `np + nq`, `np`, `nq` of a fit.
@@ -76,6 +76,10 @@ pub struct BatchStatus {
     pub shards_seen: Vec<Shard>,
     /// Plan files of other (older) plans, not shown.
     pub older_plans: usize,
+    /// Of those, the ones for a shard count of the plan shown: shards that
+    /// planned other jobs (an edited manifest, or a node that saw other
+    /// files); some jobs may have run twice or not at all.
+    pub conflicting_plans: Vec<PathBuf>,
     /// Plan files that did not decode.
     pub unreadable_plans: Vec<PathBuf>,
     /// One row per job, in plan order.
@@ -94,38 +98,46 @@ impl BatchStatus {
 /// not shown).
 pub fn status(out: &Path) -> Result<BatchStatus> {
     let (plans, unreadable) = read_plans(out)?;
-    let newest =
-        plans.iter().max_by(|a, b| a.1.cmp(&b.1).then_with(|| a.0.plan.hash.cmp(&b.0.plan.hash))).ok_or_else(|| {
-            Error::Data { path: out.join("plans"), msg: "no plan file: run `ratbrdf batch` first".into() }
-        })?;
-    let hash = newest.0.plan.hash.clone();
-    let same: Vec<_> = plans.iter().filter(|p| p.0.plan.hash == hash).collect();
+    let newest = plans.iter().max_by(|a, b| a.1.cmp(&b.1).then_with(|| a.0.plan_hash.cmp(&b.0.plan_hash)));
+    let Some(newest) = newest else {
+        let msg = if unreadable.is_empty() {
+            "no plan file: run `ratbrdf batch` first".to_string()
+        } else {
+            format!(
+                "no plan file of this version could be read ({})",
+                unreadable.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            )
+        };
+        return Err(Error::Data { path: out.join("plans"), msg });
+    };
+    let hash = newest.0.plan_hash.clone();
+    let same: Vec<_> = plans.iter().filter(|p| p.0.plan_hash == hash).collect();
     let mut shards_seen: Vec<Shard> = same.iter().map(|p| p.0.shard).collect();
     shards_seen.sort_by_key(|s| (s.count, s.index));
     shards_seen.dedup();
-    let file = &newest.0;
-    let rows = file
-        .plan
-        .jobs
+    let conflicting_plans = shards_seen
         .iter()
-        .enumerate()
-        .map(|(i, job)| row(out, job, file.assignment.get(i).copied().flatten()))
+        .flat_map(|s| conflicting(out, &hash, *s))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
         .collect();
+    let file = &newest.0;
+    let rows = file.jobs.iter().map(|job| row(out, job)).collect();
     Ok(BatchStatus {
         out: out.into(),
         plan_hash: hash,
-        manifest: file.plan.manifest.clone(),
+        manifest: file.manifest.clone(),
         shards_seen,
         older_plans: plans.len() - same.len(),
+        conflicting_plans,
         unreadable_plans: unreadable,
         rows,
     })
 }
 
-fn row(out: &Path, job: &Job, shard: Option<usize>) -> StatusRow {
+fn row(out: &Path, job: &PlannedJob) -> StatusRow {
     let mut r = StatusRow {
         job: job.clone(),
-        shard,
         state: JobState::Pending,
         coeffs: None,
         l2: None,
@@ -295,6 +307,9 @@ pub struct MergeReport {
 pub fn merge(out: &Path, pack: Option<&Path>, times: bool) -> Result<MergeReport> {
     let status = status(out)?;
     let tables = [out.join("table.csv"), out.join("table.md")];
+    // The tables first: a pack that cannot be built (two names alike) leaves them written.
+    write_bytes_atomic(&tables[0], status_csv(&status, times).as_bytes())?;
+    write_bytes_atomic(&tables[1], status_markdown(&status, times).as_bytes())?;
     let packed = match pack {
         Some(p) => {
             let (pk, entries) = build_pack(&status)?;
@@ -305,7 +320,5 @@ pub fn merge(out: &Path, pack: Option<&Path>, times: bool) -> Result<MergeReport
         }
         None => None,
     };
-    write_bytes_atomic(&tables[0], status_csv(&status, times).as_bytes())?;
-    write_bytes_atomic(&tables[1], status_markdown(&status, times).as_bytes())?;
     Ok(MergeReport { status, tables, pack: packed })
 }

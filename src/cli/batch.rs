@@ -15,7 +15,7 @@ use std::time::Instant;
 
 /// Arguments of `ratbrdf batch`.
 #[derive(clap::Args)]
-#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true, arg_required_else_help = true)]
 pub struct Args {
     #[command(subcommand)]
     sub: Option<Sub>,
@@ -36,6 +36,10 @@ pub struct Args {
     /// Run again the jobs that are already done.
     #[arg(long)]
     force: bool,
+    /// Run again the jobs that ended undecided or at their time limit (outcomes that depend on
+    /// the machine's speed; by default they are results, and a rerun keeps them).
+    #[arg(long)]
+    redo_unfinished: bool,
     /// No progress output.
     #[arg(short, long)]
     quiet: bool,
@@ -118,7 +122,14 @@ fn summary(s: &BatchStatus) {
         s.shards_seen.iter().map(|x| format!("{}/{}", x.index, x.count)).collect::<Vec<_>>().join(" "),
     );
     if s.older_plans > 0 {
-        note!("note: {} plan file(s) of older manifests not shown", s.older_plans);
+        note!("note: {} plan file(s) of other (older) plans not shown", s.older_plans);
+    }
+    if !s.conflicting_plans.is_empty() {
+        note!(
+            "warning: {} shard plan file(s) for the same shard count planned other jobs: some jobs may have run twice \
+             or not at all; run every shard again with the same manifest and files",
+            s.conflicting_plans.len()
+        );
     }
     for p in &s.unreadable_plans {
         note!("warning: {}: not a plan file of this version; skipped", p.display());
@@ -130,7 +141,7 @@ fn run_jobs(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
         return Err(ratbrdf::Error::Settings("batch: give a MANIFEST and -o OUTDIR".into()));
     };
     let shard = Shard::parse(&a.shard, &|k| std::env::var(k).ok())?;
-    let settings = BatchSettings { shard, threads: a.threads, force: a.force };
+    let settings = BatchSettings { shard, threads: a.threads, force: a.force, redo_unfinished: a.redo_unfinished };
     settings.validate()?;
     if out.exists() && !out.is_dir() {
         return Err(ratbrdf::Error::Settings(format!("{}: the output is not a folder", out.display())));
@@ -146,6 +157,16 @@ fn run_jobs(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let show = Show { bar: bar.clone(), lines, quiet: a.quiet, shard, start: Instant::now() };
     let report = run_batch(&p, out, &settings, &show, &FitMessage(bar.clone()))?;
     bar.finish_and_clear();
+    if !report.conflicts.is_empty() {
+        note!(
+            "warning: plans/ holds {} plan file(s) of another plan for {} shards ({}): the shards planned different jobs \
+             (an edited manifest, or data files that changed or that a node could not read), so some jobs may have run \
+             twice or not at all; run every shard again with the same manifest and files",
+            report.conflicts.len(),
+            shard.count,
+            report.conflicts.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        );
+    }
     if !a.quiet {
         note!(
             "shard {}/{}: {} jobs: {} run, {} skipped (done), {} failed; {} of the plan's {} jobs failed while planning",
