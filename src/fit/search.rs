@@ -28,7 +28,9 @@ use super::prepared::Prepared;
 use super::progress::{Progress, ProgressEvent};
 use super::settings::FitSettings;
 use super::settings::Objective;
-use super::split::{fit_split, fit_split_until, polish_l2, Deadline, SplitResult, SplitStatus, WarmStart};
+use super::split::{
+    fit_split, fit_split_until, polish_l2_steps, Deadline, L2Steps, SplitResult, SplitStatus, WarmStart,
+};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -77,6 +79,14 @@ fn pruned(r: &SplitResult) -> bool {
 /// run, and so every result, is the same with 1 thread and with N. 8 keeps
 /// 2-8 cores busy; more would solve splits an early stop then discards.
 const SPLIT_BATCH: usize = 8;
+
+/// Feasible splits of a size that get Gauss-Newton steps after every
+/// feasible split had its Sanathanan-Koerner steps: those with the lowest
+/// L2. GN steps on all 38 feasible splits of `--coeffs 48` at dt 1.0 on
+/// the yellow dense retro half took the run from 58 s to 96 s (L2 0.1104 ->
+/// 0.1079); the answer is one split, and the SK ranking is a good guess of
+/// which.
+pub(crate) const GN_CANDIDATES: usize = 2;
 
 /// Largest step of the gallop. A size costs more the larger it is, and each
 /// size seeds the next one's splits: on the yellow dense retro half at
@@ -236,16 +246,29 @@ impl Ctx<'_> {
 
     /// With [`Objective::L2`]: the least-squares fit inside the band for
     /// every feasible split of `splits` (in parallel; each is independent,
-    /// so the result does not depend on the thread count).
+    /// so the result does not depend on the thread count): Sanathanan-
+    /// Koerner steps for all, then Gauss-Newton steps for the
+    /// [`GN_CANDIDATES`] with the lowest L2 after them (ties by `np`).
     pub fn polish(&self, prep: &Prepared, splits: &mut [SplitResult]) {
         if self.s.qp.objective != Objective::L2 {
             return;
         }
+        let (qs, deadline) = (&self.s.qp, self.deadline);
         self.pool.install(|| {
             splits
                 .par_iter_mut()
                 .filter(|r| r.status == SplitStatus::Feasible)
-                .for_each(|r| polish_l2(prep, r, &self.s.qp, self.deadline));
+                .for_each(|r| polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoerner));
+        });
+        let mut best: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status == SplitStatus::Feasible).collect();
+        best.sort_by(|&a, &b| splits[a].l2.total_cmp(&splits[b].l2).then(splits[a].np.cmp(&splits[b].np)));
+        best.truncate(GN_CANDIDATES);
+        self.pool.install(|| {
+            splits
+                .par_iter_mut()
+                .enumerate()
+                .filter(|(i, _)| best.contains(i))
+                .for_each(|(_, r)| polish_l2_steps(prep, r, qs, deadline, L2Steps::GaussNewton));
         });
     }
 

@@ -1337,6 +1337,26 @@ fn damped(
 /// smaller L2 error replaces the fit; anything else leaves it as it was.
 /// Solver counts and time are added to `r`'s.
 pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline: Deadline) {
+    polish_l2_steps(prep, r, qs, deadline, L2Steps::Both)
+}
+
+/// Which steps of the L2 polish run ([`polish_l2_steps`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum L2Steps {
+    /// Sanathanan-Koerner steps, then Gauss-Newton steps.
+    Both,
+    /// Sanathanan-Koerner steps only.
+    SanathanKoerner,
+    /// Gauss-Newton steps only (on a fit the SK steps already polished).
+    GaussNewton,
+}
+
+/// [`polish_l2`] with a choice of steps: the search polishes every feasible
+/// split with SK steps and only the best few with GN steps
+/// (`search::GN_CANDIDATES`). Each kind of step keeps a share of the
+/// margins of the fit it starts from, so SK then GN in one call and in two
+/// calls give the same fit.
+pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline: Deadline, steps_run: L2Steps) {
     let Some((a0, b0)) = r.coeffs.clone() else { return };
     if r.status != SplitStatus::Feasible {
         return;
@@ -1355,8 +1375,8 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
     let mut first_margin: Option<[f64; 2]> = None;
     // Sanathanan-Koerner steps until one stops gaining, then Gauss-Newton
     // steps on the true L2 (docs/method.md section 5).
-    let mut gauss_newton = false;
-    let mut steps = 0;
+    let mut gauss_newton = steps_run == L2Steps::GaussNewton;
+    let mut steps = if gauss_newton { L2_STEPS } else { 0 };
     'steps: loop {
         steps += 1;
         if steps > L2_STEPS + GN_STEPS {
@@ -1441,10 +1461,12 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
         }
         let better = found.filter(|(_, c, _, _)| c.eval_condition <= MAX_EVAL_CONDITION && c.l2 < r.l2);
         let Some((zc, c, positivity, nonnegativity)) = better else {
-            if gauss_newton {
+            if gauss_newton || steps_run == L2Steps::SanathanKoerner {
                 break;
             }
             gauss_newton = true;
+            first_margin = None;
+            steps = steps.max(L2_STEPS);
             continue;
         };
         let gain = (r.l2 - c.l2) / r.l2;
@@ -1453,10 +1475,12 @@ pub fn polish_l2(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline
         accept(r, c, &zc, np);
         z = zc;
         if gain < L2_MIN_GAIN {
-            if gauss_newton {
+            if gauss_newton || steps_run == L2Steps::SanathanKoerner {
                 break;
             }
             gauss_newton = true;
+            first_margin = None;
+            steps = steps.max(L2_STEPS);
         }
     }
     r.qps += stats.solves;
