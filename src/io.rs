@@ -243,6 +243,16 @@ fn remove_pending(which: impl Fn(&Path) -> bool) {
     }
 }
 
+/// The folder a manifest's relative paths are relative to: the manifest's
+/// own folder (`.` for a bare file name). Join paths to it with
+/// [`Path::join`], which keeps absolute paths as they are.
+pub fn manifest_dir(manifest: &Path) -> PathBuf {
+    match manifest.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
 /// Writes bytes atomically.
 pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| w.write_all(bytes))

@@ -149,24 +149,13 @@ fn label(param: Parametrization, dt: f64, relative: bool) -> String {
     }
 }
 
-fn resolve(base: &Path, p: &Path) -> PathBuf {
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        base.join(p)
-    }
-}
-
 /// Expands a manifest into its plan. Reads every data file once (its hash,
 /// sample and channel counts); a file that cannot be read, a channel it
 /// lacks, or settings it cannot take make failed jobs, not an error, so that
 /// one bad file does not stop a database. Errors: the manifest itself.
 pub fn plan(manifest_path: &Path) -> Result<Plan> {
     let m = read_manifest(manifest_path)?;
-    let base = match manifest_path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let base = crate::io::manifest_dir(manifest_path);
     let mut jobs: Vec<Job> = vec![];
     let too_many = || Error::Data {
         path: manifest_path.into(),
@@ -208,7 +197,7 @@ struct JobSpec {
 fn expand(o: &JobOptions, base: &Path, jobs: &mut Vec<Job>) -> std::result::Result<(), ()> {
     let name = o.name.clone().unwrap_or_default();
     let data_rel = o.data.clone().unwrap_or_default();
-    let data = resolve(base, &data_rel);
+    let data = base.join(&data_rel);
     let dts = o.dt.as_ref().map_or(vec![FitSettings::default().tolerance.dt], |d| d.to_vec());
     let relative = o.relative.unwrap_or(false);
     let push = |jobs: &mut Vec<Job>, j: JobSpec| {

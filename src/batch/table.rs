@@ -29,6 +29,17 @@ pub enum JobState {
     Pending,
 }
 
+impl From<ChannelStatus> for JobState {
+    fn from(s: ChannelStatus) -> JobState {
+        match s {
+            ChannelStatus::Fitted => JobState::Fitted,
+            ChannelStatus::NoFit => JobState::NoFit,
+            ChannelStatus::Undecided => JobState::Undecided,
+            ChannelStatus::TimeLimit => JobState::TimeLimit,
+        }
+    }
+}
+
 impl JobState {
     /// The word of the status column: `fitted`, `no fit`, `undecided`,
     /// `time limit`, `failed`, `pending`.
@@ -148,12 +159,7 @@ fn row(out: &Path, job: &PlannedJob) -> StatusRow {
     if let Some(f) = &job.failure {
         r.state = JobState::Failed(f.clone());
     } else if let Some(d) = check_done(out, &job.key) {
-        r.state = match d.status {
-            ChannelStatus::Fitted => JobState::Fitted,
-            ChannelStatus::NoFit => JobState::NoFit,
-            ChannelStatus::Undecided => JobState::Undecided,
-            ChannelStatus::TimeLimit => JobState::TimeLimit,
-        };
+        r.state = d.status.into();
         r.coeffs = match (d.coeffs, d.np, d.nq) {
             (Some(n), Some(p), Some(q)) => Some((n, p, q)),
             _ => None,

@@ -5,7 +5,7 @@
 use indicatif::{ProgressBar, ProgressStyle};
 use ratbrdf::batch::{
     merge, plan, run_batch, status, status_csv, status_markdown, BatchEvent, BatchProgress, BatchSettings, BatchStatus,
-    JobOutcome, Shard,
+    JobOutcome, JobState, Shard,
 };
 use ratbrdf::{ChannelStatus, Progress, ProgressEvent};
 use std::io::IsTerminal;
@@ -243,13 +243,12 @@ impl BatchProgress for Show {
     }
 }
 
+/// The status column's word, with N for a fit.
 fn word(s: ChannelStatus, n: Option<usize>) -> String {
-    match (s, n) {
-        (ChannelStatus::Fitted, Some(n)) => format!("fitted N = {n}"),
-        (ChannelStatus::Fitted, None) => "fitted".into(),
-        (ChannelStatus::NoFit, _) => "no fit".into(),
-        (ChannelStatus::Undecided, _) => "undecided".into(),
-        (ChannelStatus::TimeLimit, _) => "time limit".into(),
+    let w = JobState::from(s).word();
+    match n {
+        Some(n) if s == ChannelStatus::Fitted => format!("{w} N = {n}"),
+        _ => w.to_string(),
     }
 }
 

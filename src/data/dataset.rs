@@ -92,10 +92,15 @@ impl Dataset {
     pub fn channel(&self, c: usize) -> Dataset {
         let n = self.nout;
         Dataset {
+            source: self.source.clone(),
+            param: self.param,
             nout: 1,
-            y: (0..self.len()).map(|i| self.y[i * n + c]).collect(),
-            bounds: self.bounds.as_ref().map(|b| (0..self.len()).map(|i| b[i * n + c]).collect()),
-            ..self.clone()
+            x: self.x.clone(),
+            y: self.y.iter().skip(c).step_by(n).copied().collect(),
+            bounds: self.bounds.as_ref().map(|b| b.iter().skip(c).step_by(n).copied().collect()),
+            lines: self.lines.clone(),
+            param_out: self.param_out.clone(),
+            meta: self.meta.clone(),
         }
     }
 

@@ -71,40 +71,7 @@ impl Whitening {
     /// Cholesky factor. Samples with `skip[i]` (the outliers of a budget;
     /// `skip` may be empty) are left out of the objective.
     pub fn new(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
-        let n = prep.len();
-        let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
-        let nv = np + nq;
-        let (a0, b0) = z0.split_at(np);
-        let mut a = DMatrix::<f64>::zeros(n, nv);
-        let mut e = vec![0.0; nv];
-        for i in 0..n {
-            if skip.get(i).copied().unwrap_or(false) {
-                continue;
-            }
-            let (_, q) = prep.parts(i, a0, b0);
-            if !(q > 0.0) || !q.is_finite() {
-                return None;
-            }
-            let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
-            for j in 0..np {
-                a[(i, j)] = prep.c[i] * prow[j] / q;
-            }
-            for j in 0..nq {
-                a[(i, np + j)] = -prep.y[i] * qrow[j] / q;
-                e[np + j] += qrow[j] / q / kept as f64;
-            }
-        }
-        let mut h = a.tr_mul(&a);
-        let top = (0..nv).map(|j| h[(j, j)]).fold(0.0, f64::max);
-        if !(top > 0.0) || !top.is_finite() {
-            return None;
-        }
-        for j in 0..nv {
-            h[(j, j)] += L2_RIDGE * top;
-        }
-        let l = Cholesky::new(h)?.unpack();
-        let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
-        Some(Whitening { l, e_white, e, g: vec![] })
+        Self::build(prep, z0, np, nq, skip, false)
     }
 
     /// The Gauss-Newton step around the verified fit `z0` (at the normalised
@@ -117,11 +84,25 @@ impl Whitening {
     /// ranges over, is added to `H = J^T J` so it can be whitened.
     /// `None` as for [`Whitening::new`].
     pub fn gauss_newton(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
+        Self::build(prep, z0, np, nq, skip, true)
+    }
+
+    /// Both steps: the rows `a_i` (`(c_i B_p, -y_i B_q) / Q_0` for SK,
+    /// the Jacobian rows for GN), `H = A^T A` (plus `mu e e^T` for GN) with
+    /// its ridge, the factor `L`, and for GN the target `L^{-1} A^T r`.
+    fn build(
+        prep: &Prepared,
+        z0: &[f64],
+        np: usize,
+        nq: usize,
+        skip: &[bool],
+        gauss_newton: bool,
+    ) -> Option<Whitening> {
         let n = prep.len();
         let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
         let nv = np + nq;
         let (a0, b0) = z0.split_at(np);
-        let mut j = DMatrix::<f64>::zeros(n, nv);
+        let mut a = DMatrix::<f64>::zeros(n, nv);
         let mut r = DVector::<f64>::zeros(n);
         let mut e = vec![0.0; nv];
         for i in 0..n {
@@ -132,36 +113,50 @@ impl Whitening {
             if !(q > 0.0) || !q.is_finite() || !p.is_finite() {
                 return None;
             }
+            // SK weighs the denominator's terms by the data, GN by the fit.
             let f0 = prep.c[i] * p / q;
+            let q_weight = if gauss_newton { f0 } else { prep.y[i] };
             r[i] = prep.y[i] - f0;
             let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
             for k in 0..np {
-                j[(i, k)] = prep.c[i] * prow[k] / q;
+                a[(i, k)] = prep.c[i] * prow[k] / q;
             }
             for k in 0..nq {
-                j[(i, np + k)] = -f0 * qrow[k] / q;
+                a[(i, np + k)] = -q_weight * qrow[k] / q;
                 e[np + k] += qrow[k] / q / kept as f64;
             }
         }
-        let mut h = j.tr_mul(&j);
+        let mut h = a.tr_mul(&a);
         let top = (0..nv).map(|k| h[(k, k)]).fold(0.0, f64::max);
-        let ee: f64 = e.iter().map(|v| v * v).sum();
-        if !(top > 0.0) || !top.is_finite() || !(ee > 0.0) {
+        if !(top > 0.0) || !top.is_finite() {
             return None;
         }
-        let mu = top / ee;
-        for a in 0..nv {
-            for b in 0..nv {
-                h[(a, b)] += mu * e[a] * e[b];
+        if gauss_newton {
+            let ee: f64 = e.iter().map(|v| v * v).sum();
+            if !(ee > 0.0) {
+                return None;
             }
-            h[(a, a)] += L2_RIDGE * top;
+            let mu = top / ee;
+            for j in 0..nv {
+                for k in 0..nv {
+                    h[(j, k)] += mu * e[j] * e[k];
+                }
+            }
+        }
+        for j in 0..nv {
+            h[(j, j)] += L2_RIDGE * top;
         }
         let l = Cholesky::new(h)?.unpack();
         let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
-        let g = l.solve_lower_triangular(&j.tr_mul(&r))?.as_slice().to_vec();
-        if !g.iter().all(|v| v.is_finite()) {
-            return None;
-        }
+        let g = if gauss_newton {
+            let g = l.solve_lower_triangular(&a.tr_mul(&r))?.as_slice().to_vec();
+            if !g.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            g
+        } else {
+            vec![]
+        };
         Some(Whitening { l, e_white, e, g })
     }
 

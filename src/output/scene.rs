@@ -241,14 +241,6 @@ pub fn read_manifest(path: &Path) -> Result<Manifest> {
     parse_manifest(&text, path)
 }
 
-fn resolve(base: &Path, p: &Path) -> PathBuf {
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        base.join(p)
-    }
-}
-
 /// Resolves manifest channel selectors against a model (names first, then
 /// indices); duplicates are errors.
 pub fn select_channels(model: &Model, sel: Option<&[ChannelSel]>, model_path: &Path) -> Result<Vec<usize>> {
@@ -462,12 +454,12 @@ fn poly_at(check: &Check<'_>, i: usize, p: &Poly) -> f64 {
 /// Builds one material: loads the model, selects channels, prunes under the
 /// budget when one is given.
 pub fn build_material(spec: &MaterialSpec, base: &Path) -> Result<(Model, MaterialPackReport)> {
-    let model_path = resolve(base, &spec.model);
+    let model_path = base.join(&spec.model);
     let model = models::load(&model_path)?;
     let chans = select_channels(&model, spec.channels.as_deref(), &model_path)?;
     let mut out = Model { channels: vec![], ..model.clone() };
     let mut reports = vec![];
-    let data_path = spec.data.as_ref().map(|d| resolve(base, d));
+    let data_path = spec.data.as_ref().map(|d| base.join(d));
     let checked = match (spec.max_error, &data_path) {
         (Some(budget), Some(dp)) => {
             let data = read_data(dp)?;
@@ -536,10 +528,7 @@ pub fn build_material(spec: &MaterialSpec, base: &Path) -> Result<(Model, Materi
 /// Builds the pack a manifest describes (paths relative to the manifest).
 pub fn build_pack(manifest_path: &Path) -> Result<(Pack, PackReport)> {
     let manifest = read_manifest(manifest_path)?;
-    let base = match manifest_path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let base = crate::io::manifest_dir(manifest_path);
     let mut materials = vec![];
     let mut reports = vec![];
     for spec in &manifest.materials {
