@@ -189,9 +189,86 @@ pub(crate) struct Limits {
     /// active-set loop turns it on for the rest of a split when a solve
     /// stalls or is inaccurate (`fit::split`).
     pub refine: bool,
+    /// Termination tolerances: [`Precision::Full`] (Clarabel's defaults) or
+    /// the looser [`Precision::Screen`] of the active-set rounds that only
+    /// need a point to check.
+    pub precision: Precision,
 }
 
+/// How tightly a solve must converge before Clarabel stops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Precision {
+    /// Gap (absolute and relative) and feasibility tolerance `tol`
+    /// ([`TOL_SCREEN`]): for a round whose point is only a
+    /// candidate, checked exactly against every sample, the grid and the
+    /// certificate afterwards. Its outcomes other than a point are not
+    /// trusted: the caller solves the same rows again at `Full`.
+    Screen(f64),
+    /// Clarabel's default tolerances ([`TOL_FULL`]).
+    Full,
+}
+
+impl Precision {
+    /// The precision for a solve after round 0 of a split whose last
+    /// max-margin optimum on fewer rows was `t_prev` (an upper bound on this
+    /// one's): the tolerance `min(TOL_SCREEN, t_prev / 10)` when `t_prev` is
+    /// at least [`SCREEN_MIN_MARGIN`], so that the point still meets its
+    /// rows to about a tenth of their margin; `Full` otherwise.
+    pub fn screen(t_prev: f64) -> Precision {
+        if t_prev >= SCREEN_MIN_MARGIN {
+            Precision::Screen(TOL_SCREEN.min(t_prev / 10.0))
+        } else {
+            Precision::Full
+        }
+    }
+}
+
+/// Smallest last max-margin optimum `t` at which a round is screened
+/// ([`Precision::screen`]). Clarabel stops once the gap is below the
+/// absolute tolerance, so a tolerance near `t` itself would let it stop
+/// with a point that misses its rows by their margin: the tolerance is at
+/// most a tenth of `t`. At dt 0.5 on the yellow dense file the splits near
+/// the minimal size start at `t` of about 1e-5 and end at 1e-8 to 2e-7;
+/// screening them too (no floor) changed which of those thin splits were
+/// found feasible, in both directions, and saved no time (`N = 73`: 52.1 s
+/// of split time before, 47.7 s after; `N = 81`: 111.7 s and 114.0 s).
+/// With this floor the search there gives every split of every size it
+/// visits the same verdict as without screening (2026-12-18), while the 47
+/// splits of `N = 48` at dt 1.0, whose final margins are 5e-6 to 1.5e-4,
+/// are still screened for most of their rounds: min-norm 28.6 s against
+/// 36.2 s with a floor of 1e-4, and 37.3 s without screening.
+const SCREEN_MIN_MARGIN: f64 = 2e-5;
+
+/// Clarabel's default gap (absolute and relative) and feasibility
+/// tolerances, used for every solve whose outcome decides something.
+const TOL_FULL: f64 = 1e-8;
+
+/// Loosest gap and feasibility tolerance of a [`Precision::Screen`] solve.
+/// On the yellow dense split 19/29 of N = 48 at dt 1.0 (decision loop,
+/// 1 thread, 2026-12-18), with one fixed tolerance for every solve after
+/// round 0: 1e-8 took 20 rounds and 683 interior-point iterations (1.61 s),
+/// 1e-6 13 rounds and 367 (0.90 s), 1e-5 10 rounds and 277 (0.67 s), 1e-4
+/// 15 rounds and 547 (0.87 s). A looser solve stops inside the optimal face
+/// rather than at its most degenerate corner, so its `Q` dips less between
+/// the rows and fewer certificate rounds follow; at 1e-4 the points miss
+/// more samples. With the rule of [`Precision::screen`] (this split's
+/// optimum stays above 1.4e-4, so every round after the first ran at 1e-5) it took 5 rounds and 181 iterations
+/// (0.50 s), none of them certificate rounds.
+const TOL_SCREEN: f64 = 1e-5;
+
+/// Clarabel's default `tol_ktratio`, at [`Precision::Full`].
+const KTRATIO_FULL: f64 = 1e-6;
+
+/// Clarabel's `tol_ktratio` for a [`Precision::Screen`] solve (default
+/// 1e-6 at `Full`), loosened with the gap so that it does not hold the
+/// solve back on its own.
+const KTRATIO_SCREEN: f64 = 1e-4;
+
 fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
+    let (tol, kt) = match l.precision {
+        Precision::Screen(tol) => (tol, KTRATIO_SCREEN),
+        Precision::Full => (TOL_FULL, KTRATIO_FULL),
+    };
     DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(l.max_iter)
@@ -199,6 +276,10 @@ fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
         .tol_infeas_abs(TOL_INFEAS)
         .tol_infeas_rel(TOL_INFEAS)
         .iterative_refinement_enable(l.refine)
+        .tol_gap_abs(tol)
+        .tol_gap_rel(tol)
+        .tol_feas(tol)
+        .tol_ktratio(kt)
         .build()
         .expect("static settings are valid")
 }
@@ -562,7 +643,7 @@ mod tests {
         assert!(farkas_bound(&r, &[1.0, 0.5, 0.0]).is_finite());
     }
 
-    const L: Limits = Limits { max_iter: 200, time_limit: 0.0, refine: true };
+    const L: Limits = Limits { max_iter: 200, time_limit: 0.0, refine: true, precision: Precision::Full };
 
     #[test]
     fn min_norm_point() {

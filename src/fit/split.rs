@@ -29,7 +29,7 @@
 use super::l2::{Whitening, L2_MARGIN_FRACTION};
 use super::poles::{certify, Positivity};
 use super::prepared::Prepared;
-use super::qp::{self, Limits, Outcome, Rows, Stall, ELASTIC_NOISE};
+use super::qp::{self, Limits, Outcome, Precision, Rows, Stall, ELASTIC_NOISE};
 use super::settings::{Objective, QpSettings};
 use super::tolerances::{MAX_EVAL_CONDITION, NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 use ratbrdf_eval::basis::Tables;
@@ -1082,7 +1082,8 @@ fn select_outliers(
     if let Some(w) = warm {
         set.add_warm(w);
     }
-    let mut limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false };
+    let mut limits =
+        Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false, precision: Precision::Full };
     // The scale: `Q` averages 1 over the coarse grid.
     let g = prep.coarse_len().max(1);
     let mut e = vec![0.0; np + nq];
@@ -1162,7 +1163,16 @@ fn exact_fit(
         set.add_warm(w);
     }
     let mut stats = qp::Stats::default();
-    let mut limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false };
+    let mut limits =
+        Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false, precision: Precision::Full };
+    // Round 0, where most infeasible splits end, is solved at full
+    // precision; later rounds screen (`qp::Precision::Screen`) until a
+    // screened solve gives anything but a point, or a point that misses its
+    // own rows: from then on every solve is at full precision.
+    let mut full = false;
+    // The last max-margin optimum, an upper bound on later rounds' (which
+    // have more rows): what screening scales its tolerance by.
+    let mut last_margin: Option<f64> = None;
     let mut result = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
     let mut qp_converges = true;
     let mut last: Option<Optimum> = None;
@@ -1173,13 +1183,26 @@ fn exact_fit(
             result.status = SplitStatus::TimeLimit;
             break;
         }
+        limits.precision = match last_margin {
+            Some(t) if !full => Precision::screen(t),
+            _ => Precision::Full,
+        };
+        let screened = limits.precision != Precision::Full;
         let (z, objective) = match solve(&set.rows, qs.objective, round, &mut qp_converges, limits, &mut stats) {
             Outcome::Point(z, t) => {
+                last_margin = t.or(last_margin);
                 let o = match t {
                     Some(t) => Optimum::Margin(t),
                     None => Optimum::Norm2(z.iter().map(|v| v * v).sum()),
                 };
                 (z, o)
+            }
+            // A screened solve's verdicts are not kept: the same rows are
+            // solved again at full precision, so a certificate is as strong
+            // as without screening.
+            Outcome::Infeasible { .. } | Outcome::Undecided(_) if screened => {
+                full = true;
+                continue;
             }
             // Accepted from an unrefined solve too: the Farkas vector is
             // checked with rounding bounds, so the solver's accuracy
@@ -1221,6 +1244,13 @@ fn exact_fit(
                     set.prune(&z);
                 }
                 last = Some(objective);
+            }
+            RoundEnd::Stop(SplitStatus::Inaccurate | SplitStatus::PoleUnproven | SplitStatus::SignUnproven)
+                if screened =>
+            {
+                // The screened point missed its own rows (a sample, the
+                // grid, or a witness already a row): full precision.
+                full = true;
             }
             RoundEnd::Stop(SplitStatus::Inaccurate) if !limits.refine => {
                 // The point missed its own rows: solve again, refined.
@@ -1369,7 +1399,8 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
     let mut stats = qp::Stats::default();
     // Unrefined first, as in the decision loop (`Limits::refine`); refined
     // from the first solve that fails.
-    let mut limits = Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false };
+    let mut limits =
+        Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false, precision: Precision::Full };
     let mut z: Vec<f64> = a0.iter().chain(&b0).copied().collect();
     let mut rounds = 0;
     let mut first_margin: Option<[f64; 2]> = None;
