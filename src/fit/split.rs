@@ -1308,6 +1308,16 @@ const GN_STEPS: usize = 8;
 /// the grid and the certificate, add what fails).
 const L2_ROUNDS: usize = 20;
 
+/// Rounds of one step of [`polish_l2`] that end with every sample inside
+/// but `Q` dipping, and no damped point verified, after which the step is
+/// given up. On the yellow dense split 19/29 of N = 48 at dt 1.0 the last
+/// Gauss-Newton step went through all [`L2_ROUNDS`] such rounds, adding 1-5
+/// witnesses each, and never verified a point (5.4 s for the split, 2.9 s
+/// with this cap, the same L2 0.1114); where a step succeeded, its first
+/// such round did. All 47 splits of that size (2026-12-18): cap 1 42.6 s,
+/// cap 3 45.1 s, the same best and median L2.
+const L2_WITNESS_ROUNDS: usize = 3;
+
 /// A step whose verified L2 error improves by less than this (relative)
 /// ends the iteration.
 const L2_MIN_GAIN: f64 = 1e-3;
@@ -1443,6 +1453,7 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
         let floor = *first_margin.get_or_insert([L2_MARGIN_FRACTION * s0[0], L2_MARGIN_FRACTION * s0[1]]);
         let scale_of = [floor[0].min(s0[0]), floor[1].min(s0[1])];
         let mut found = None;
+        let mut witnessed = 0;
         for _ in 0..L2_ROUNDS {
             rounds += 1;
             if deadline.passed() {
@@ -1481,6 +1492,10 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
                     // better ends the step.
                     if let Some(d) = damped(prep, &z, &zc, np, nq, qs, r.l2, &skip) {
                         found = Some(d);
+                        break;
+                    }
+                    witnessed += 1;
+                    if witnessed >= L2_WITNESS_ROUNDS {
                         break;
                     }
                 }
