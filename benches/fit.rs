@@ -6,7 +6,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ratbrdf::data::read_alta;
-use ratbrdf::{fit, FitSettings, NoProgress, SearchMode};
+use ratbrdf::{fit, FitSettings, NoProgress, Objective, SearchMode};
 use std::hint::black_box;
 use std::path::Path;
 
@@ -85,6 +85,12 @@ fn dense_sizes(c: &mut Criterion) {
     one.threads = 1;
     g.bench_function("split 19/29 (N=48), yellow dense retro half, dt 1.0, 1 thread (target < 0.5 s)", |b| {
         b.iter(|| black_box(fit(&data, &one, &NoProgress).unwrap()))
+    });
+    // The decision alone, as issue 10 measured it (min-norm, no L2 polish).
+    let mut decide = one.clone();
+    decide.qp.objective = Objective::MinNorm;
+    g.bench_function("split 19/29 (N=48), yellow dense retro half, dt 1.0, 1 thread, min-norm (target < 0.5 s)", |b| {
+        b.iter(|| black_box(fit(&data, &decide, &NoProgress).unwrap()))
     });
     let mut all = settings(SearchMode::Fixed(48));
     all.tolerance.dt = 1.0;
