@@ -88,6 +88,14 @@ const SPLIT_BATCH: usize = 8;
 /// which.
 pub(crate) const GN_CANDIDATES: usize = 2;
 
+/// Feasible splits of a size that get the full Sanathanan-Koerner steps:
+/// those with the lowest L2 after [`super::split::SK_PROBE_STEPS`] of them.
+/// With full SK steps on all 38 feasible splits, `--coeffs 48` at dt 1.0
+/// on the yellow dense retro half took 44 s against 26 s with min-norm
+/// (2026-12-18); with the probe and 6 candidates it took 37 s, and its
+/// best fit had L2 0.1058 instead of 0.1060.
+pub(crate) const SK_CANDIDATES: usize = 6;
+
 /// Largest step of the gallop. A size costs more the larger it is, and each
 /// size seeds the next one's splits: on the yellow dense retro half at
 /// dt 0.5 the uncapped gallop probed N = 65 seeded from 33 (79 s) and then
@@ -246,23 +254,56 @@ impl Ctx<'_> {
 
     /// With [`Objective::L2`]: the least-squares fit inside the band for
     /// every feasible split of `splits` (in parallel; each is independent,
-    /// so the result does not depend on the thread count): Sanathanan-
-    /// Koerner steps for all, then Gauss-Newton steps for the
-    /// [`GN_CANDIDATES`] with the lowest L2 after them (ties by `np`).
+    /// so the result does not depend on the thread count). A probe of
+    /// [`super::split::SK_PROBE_STEPS`] Sanathanan-Koerner steps for all,
+    /// full SK steps for the [`SK_CANDIDATES`] with the lowest L2 after the
+    /// probe (the others keep the probe's fit), then Gauss-Newton steps for
+    /// the [`GN_CANDIDATES`] with the lowest L2 after those (ties by `np`).
     pub fn polish(&self, prep: &Prepared, splits: &mut [SplitResult]) {
         if self.s.qp.objective != Objective::L2 {
             return;
         }
         let (qs, deadline) = (&self.s.qp, self.deadline);
+        let lowest = |splits: &[SplitResult], k: usize| {
+            let mut best: Vec<usize> =
+                (0..splits.len()).filter(|&i| splits[i].status == SplitStatus::Feasible).collect();
+            best.sort_by(|&a, &b| splits[a].l2.total_cmp(&splits[b].l2).then(splits[a].np.cmp(&splits[b].np)));
+            best.truncate(k);
+            best
+        };
+        // Probe: a few SK steps on a copy of each feasible split, to rank
+        // (not needed when every feasible split is a candidate anyway).
+        let mut probes: Vec<SplitResult> = splits.to_vec();
+        let feasible = splits.iter().filter(|r| r.status == SplitStatus::Feasible).count();
+        if feasible > SK_CANDIDATES {
+            self.pool.install(|| {
+                probes
+                    .par_iter_mut()
+                    .filter(|r| r.status == SplitStatus::Feasible)
+                    .for_each(|r| polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoernerProbe));
+            });
+        }
+        let chosen = lowest(&probes, SK_CANDIDATES);
+        // The chosen ones are polished from their own fit, as without the
+        // probe; the others keep their probe's fit.
         self.pool.install(|| {
             splits
                 .par_iter_mut()
-                .filter(|r| r.status == SplitStatus::Feasible)
-                .for_each(|r| polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoerner));
+                .zip(probes.par_iter())
+                .enumerate()
+                .filter(|(_, (r, _))| r.status == SplitStatus::Feasible)
+                .for_each(|(i, (r, probe))| {
+                    if chosen.contains(&i) {
+                        // The probe's work counts in the split's figures.
+                        (r.qps, r.iterations) = (probe.qps, probe.iterations);
+                        (r.rounds, r.seconds) = (probe.rounds, probe.seconds);
+                        polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoerner);
+                    } else {
+                        *r = probe.clone();
+                    }
+                });
         });
-        let mut best: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status == SplitStatus::Feasible).collect();
-        best.sort_by(|&a, &b| splits[a].l2.total_cmp(&splits[b].l2).then(splits[a].np.cmp(&splits[b].np)));
-        best.truncate(GN_CANDIDATES);
+        let best = lowest(splits, GN_CANDIDATES);
         self.pool.install(|| {
             splits
                 .par_iter_mut()

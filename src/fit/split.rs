@@ -1304,6 +1304,12 @@ const L2_STEPS: usize = 8;
 /// itself.
 const GN_STEPS: usize = 8;
 
+/// Sanathanan-Koerner steps of [`L2Steps::SanathanKoernerProbe`]: the first
+/// two steps take most of the gain (split 19/29 of `N = 48` at dt 1.0:
+/// L2 0.242, 0.175, 0.147, then 0.134 to 0.125 in six more), enough to
+/// rank a size's splits.
+pub const SK_PROBE_STEPS: usize = 2;
+
 /// Active-set rounds per step of [`polish_l2`] (solve, check every sample,
 /// the grid and the certificate, add what fails).
 const L2_ROUNDS: usize = 20;
@@ -1387,6 +1393,9 @@ pub enum L2Steps {
     Both,
     /// Sanathanan-Koerner steps only.
     SanathanKoerner,
+    /// At most [`SK_PROBE_STEPS`] Sanathanan-Koerner steps: how the search
+    /// ranks a size's feasible splits before polishing the best of them.
+    SanathanKoernerProbe,
     /// Gauss-Newton steps only (on a fit the SK steps already polished).
     GaussNewton,
 }
@@ -1420,7 +1429,7 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
     let mut steps = if gauss_newton { L2_STEPS } else { 0 };
     'steps: loop {
         steps += 1;
-        if steps > L2_STEPS + GN_STEPS {
+        if steps > L2_STEPS + GN_STEPS || (steps_run == L2Steps::SanathanKoernerProbe && steps > SK_PROBE_STEPS) {
             break;
         }
         let white = if gauss_newton {
@@ -1507,7 +1516,7 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
         }
         let better = found.filter(|(_, c, _, _)| c.eval_condition <= MAX_EVAL_CONDITION && c.l2 < r.l2);
         let Some((zc, c, positivity, nonnegativity)) = better else {
-            if gauss_newton || steps_run == L2Steps::SanathanKoerner {
+            if gauss_newton || steps_run != L2Steps::Both {
                 break;
             }
             gauss_newton = true;
@@ -1521,7 +1530,7 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
         accept(r, c, &zc, np);
         z = zc;
         if gain < L2_MIN_GAIN {
-            if gauss_newton || steps_run == L2Steps::SanathanKoerner {
+            if gauss_newton || steps_run != L2Steps::Both {
                 break;
             }
             gauss_newton = true;
