@@ -948,7 +948,7 @@ pub(crate) fn fit_split_until(
     if prep.max_outliers > 0 {
         return fit_with_budget(prep, np, nq, qs, deadline, warm, cancelled);
     }
-    exact_fit(prep, np, nq, qs, deadline, warm, cancelled, vec![])
+    exact_fit(prep, np, nq, qs, deadline, warm, cancelled, vec![], true)
 }
 
 /// `skip` as a mask over `n` samples: true at the listed indices.
@@ -1024,7 +1024,7 @@ fn fit_with_budget(
             out.warm = warm;
             break;
         }
-        let r = exact_fit(prep, np, nq, qs, deadline, Some(&warm), cancelled, mask(prep.len(), &sel));
+        let r = exact_fit(prep, np, nq, qs, deadline, Some(&warm), cancelled, mask(prep.len(), &sel), true);
         stats.solves += r.qps;
         stats.iterations += r.iterations;
         rounds += r.rounds;
@@ -1145,7 +1145,8 @@ fn select_outliers(
 }
 
 /// The exact active-set fit of `docs/method.md` over every sample but
-/// those with `skip[i]` (empty: all).
+/// those with `skip[i]` (empty: all), with screening precision after round
+/// 0 if `screen` (section 5).
 #[allow(clippy::too_many_arguments)]
 fn exact_fit(
     prep: &Prepared,
@@ -1156,8 +1157,10 @@ fn exact_fit(
     warm: Option<&WarmStart>,
     cancelled: &(dyn Fn() -> bool + Sync),
     skip: Vec<bool>,
+    screen: bool,
 ) -> SplitResult {
     let start = Instant::now();
+    let skip_again = if screen { skip.clone() } else { vec![] };
     let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, skip);
     if let Some(w) = warm {
         set.add_warm(w);
@@ -1169,7 +1172,8 @@ fn exact_fit(
     // precision; later rounds screen (`qp::Precision::Screen`) until a
     // screened solve gives anything but a point, or a point that misses its
     // own rows: from then on every solve is at full precision.
-    let mut full = false;
+    let mut full = !screen;
+    let mut screened_any = false;
     // The last max-margin optimum, an upper bound on later rounds' (which
     // have more rows): what screening scales its tolerance by.
     let mut last_margin: Option<f64> = None;
@@ -1188,6 +1192,7 @@ fn exact_fit(
             _ => Precision::Full,
         };
         let screened = limits.precision != Precision::Full;
+        screened_any |= screened;
         let (z, objective) = match solve(&set.rows, qs.objective, round, &mut qp_converges, limits, &mut stats) {
             Outcome::Point(z, t) => {
                 last_margin = t.or(last_margin);
@@ -1279,6 +1284,17 @@ fn exact_fit(
         }
     };
     result.seconds = start.elapsed().as_secs_f64();
+    if screened_any && !matches!(result.status, SplitStatus::Feasible | SplitStatus::TimeLimit) {
+        // A screened path that did not end in a verified fit is redone
+        // without screening, and that verdict is kept: screening can then
+        // find fits the full path does not, but not lose one.
+        let mut r = exact_fit(prep, np, nq, qs, deadline, warm, cancelled, skip_again, false);
+        r.qps += result.qps;
+        r.iterations += result.iterations;
+        r.rounds += result.rounds;
+        r.seconds += result.seconds;
+        return r;
+    }
     result
 }
 
