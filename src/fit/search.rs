@@ -272,36 +272,38 @@ impl Ctx<'_> {
             best
         };
         // Probe: a few SK steps on a copy of each feasible split, to rank
-        // (not needed when every feasible split is a candidate anyway).
-        let mut probes: Vec<SplitResult> = splits.to_vec();
-        let feasible = splits.iter().filter(|r| r.status == SplitStatus::Feasible).count();
-        if feasible > SK_CANDIDATES {
+        // them (not needed when every feasible split is a candidate).
+        let feasible: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status == SplitStatus::Feasible).collect();
+        let chosen: Vec<usize> = if feasible.len() <= SK_CANDIDATES {
+            feasible
+        } else {
+            let mut probes: Vec<SplitResult> = feasible.iter().map(|&i| splits[i].clone()).collect();
             self.pool.install(|| {
                 probes
                     .par_iter_mut()
-                    .filter(|r| r.status == SplitStatus::Feasible)
                     .for_each(|r| polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoernerProbe));
             });
-        }
-        let chosen = lowest(&probes, SK_CANDIDATES);
-        // The chosen ones are polished from their own fit, as without the
-        // probe; the others keep their probe's fit.
+            let best = lowest(&probes, SK_CANDIDATES);
+            for (j, probe) in probes.into_iter().enumerate() {
+                let r = &mut splits[feasible[j]];
+                if best.contains(&j) {
+                    // Polished from its own fit, as without the probe; the
+                    // probe's work counts in the split's figures.
+                    (r.qps, r.iterations) = (probe.qps, probe.iterations);
+                    (r.rounds, r.seconds) = (probe.rounds, probe.seconds);
+                } else {
+                    // The others keep the probe's fit.
+                    *r = probe;
+                }
+            }
+            best.iter().map(|&j| feasible[j]).collect()
+        };
         self.pool.install(|| {
             splits
                 .par_iter_mut()
-                .zip(probes.par_iter())
                 .enumerate()
-                .filter(|(_, (r, _))| r.status == SplitStatus::Feasible)
-                .for_each(|(i, (r, probe))| {
-                    if chosen.contains(&i) {
-                        // The probe's work counts in the split's figures.
-                        (r.qps, r.iterations) = (probe.qps, probe.iterations);
-                        (r.rounds, r.seconds) = (probe.rounds, probe.seconds);
-                        polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoerner);
-                    } else {
-                        *r = probe.clone();
-                    }
-                });
+                .filter(|(i, _)| chosen.contains(i))
+                .for_each(|(_, r)| polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoerner));
         });
         let best = lowest(splits, GN_CANDIDATES);
         self.pool.install(|| {

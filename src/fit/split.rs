@@ -1160,7 +1160,6 @@ fn exact_fit(
     screen: bool,
 ) -> SplitResult {
     let start = Instant::now();
-    let skip_again = if screen { skip.clone() } else { vec![] };
     let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, skip);
     if let Some(w) = warm {
         set.add_warm(w);
@@ -1288,7 +1287,8 @@ fn exact_fit(
         // A screened path that did not end in a verified fit is redone
         // without screening, and that verdict is kept: screening can then
         // find fits the full path does not, but not lose one.
-        let mut r = exact_fit(prep, np, nq, qs, deadline, warm, cancelled, skip_again, false);
+        let skip = std::mem::take(&mut set.skip);
+        let mut r = exact_fit(prep, np, nq, qs, deadline, warm, cancelled, skip, false);
         r.qps += result.qps;
         r.iterations += result.iterations;
         r.rounds += result.rounds;
