@@ -6,6 +6,10 @@
 //! exception, `fixtures/unproven-526099d.csv`, lists the splits whose
 //! recorded "infeasible" came from the old unchecked rule and that no
 //! checked certificate confirms: they may be undecided, never feasible.
+//!
+//! The answers fixture (`fixtures/answers-2d463d7.csv`) records the sizes a
+//! few minimal-count searches answer; a change may make them smaller, never
+//! larger (see `replay_answers` for why the verdicts alone do not suffice).
 
 use ratbrdf::data::read_alta;
 use ratbrdf::fit::SplitStatus;
@@ -16,15 +20,27 @@ use std::path::{Path, PathBuf};
 /// `(data, dt, n)` -> `np` -> recorded verdict.
 type Fixture = BTreeMap<(String, String, usize), BTreeMap<usize, String>>;
 
+/// The data rows of the committed CSV `solver-tests/fixtures/<file>`
+/// (after its `#` comments and its header), each with `fields` fields.
+fn fixture_rows(file: &str, fields: usize) -> Vec<Vec<String>> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("solver-tests/fixtures").join(file);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("the committed {file}: {e}"));
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|line| {
+            let f: Vec<String> = line.split(',').map(str::to_string).collect();
+            assert_eq!(f.len(), fields, "{file}: {line}");
+            f
+        })
+        .collect()
+}
+
 fn fixture() -> Fixture {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("solver-tests/fixtures/verdicts-526099d.csv");
-    let text = std::fs::read_to_string(&path).expect("the committed fixture");
     let mut out = Fixture::new();
-    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 7, "{line}");
-        let key = (f[0].to_string(), f[1].to_string(), f[2].parse().unwrap());
-        out.entry(key).or_default().insert(f[3].parse().unwrap(), f[5].to_string());
+    for f in fixture_rows("verdicts-526099d.csv", 7) {
+        let key = (f[0].clone(), f[1].clone(), f[2].parse().unwrap());
+        out.entry(key).or_default().insert(f[3].parse().unwrap(), f[5].clone());
     }
     out
 }
@@ -32,16 +48,9 @@ fn fixture() -> Fixture {
 /// `(data, dt, n, np)` of the splits whose recorded "infeasible" was never a
 /// proof (`fixtures/unproven-526099d.csv`): they may now be undecided.
 fn unproven() -> Vec<(String, String, usize, usize)> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("solver-tests/fixtures/unproven-526099d.csv");
-    let text = std::fs::read_to_string(&path).expect("the committed list");
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|line| {
-            let f: Vec<&str> = line.split(',').collect();
-            assert_eq!(f.len(), 4, "{line}");
-            (f[0].to_string(), f[1].to_string(), f[2].parse().unwrap(), f[3].parse().unwrap())
-        })
+    fixture_rows("unproven-526099d.csv", 4)
+        .into_iter()
+        .map(|f| (f[0].clone(), f[1].clone(), f[2].parse().unwrap(), f[3].parse().unwrap()))
         .collect()
 }
 
@@ -157,4 +166,105 @@ fn nonneg_proof_keeps_infeasible_splits_infeasible() {
     let (checked, changed) = replay(|name, _, _| name == "retro-3M-jaune", true);
     assert!(checked >= 3 * 45, "checked only {checked} splits");
     assert!(changed.is_empty(), "splits certified infeasible became feasible:\n{}", changed.join("\n"));
+}
+
+/// One row of `fixtures/answers-2d463d7.csv`: a minimal-count search and
+/// the size it answered.
+struct Answer {
+    data: String,
+    param: Parametrization,
+    basis: ratbrdf::Basis,
+    separable: bool,
+    dt: f64,
+    max_coeffs: usize,
+    answer: usize,
+    tier: String,
+}
+
+fn answers() -> Vec<Answer> {
+    fixture_rows("answers-2d463d7.csv", 8)
+        .into_iter()
+        .map(|f| Answer {
+            param: match f[1].as_str() {
+                "back" => Parametrization::Back,
+                "light-view" => Parametrization::LightView,
+                other => panic!("parametrization {other} in answers-2d463d7.csv"),
+            },
+            basis: match f[2].as_str() {
+                "chebyshev" => ratbrdf::Basis::Chebyshev,
+                "legendre" => ratbrdf::Basis::Legendre,
+                other => panic!("basis {other} in answers-2d463d7.csv"),
+            },
+            separable: f[3].parse().unwrap(),
+            dt: f[4].parse().unwrap(),
+            max_coeffs: f[5].parse().unwrap(),
+            answer: f[6].parse().unwrap(),
+            tier: f[7].clone(),
+            data: f[0].clone(),
+        })
+        .collect()
+}
+
+/// Runs the searches of the answers fixture in `tier` and returns those
+/// whose answer grew (or that no longer fit), with the number run.
+///
+/// Why this exists beside the verdict fixture: next to the minimal size
+/// the yellow dense file has splits whose fits have margins near 1e-10
+/// while infeasibility proofs reach only about 1e-5. A change of the
+/// active-set path can then certify such a split infeasible, which is
+/// consistent with the proof's margin and so passes the verdict fixture,
+/// yet the answer grows by a coefficient (docs/benchmarks.md, 2026-12-21).
+fn replay_answers(tier: &str) -> (usize, Vec<String>) {
+    let mut run = 0;
+    let mut grew = vec![];
+    for a in answers().into_iter().filter(|a| a.tier == tier) {
+        let Some(path) = data_file(&a.data) else {
+            eprintln!("skipping {}: not in data/ or ../shared/data", a.data);
+            continue;
+        };
+        let data = read_alta(&path).unwrap();
+        let mut s = FitSettings {
+            parametrization: a.param,
+            basis: a.basis,
+            separable: a.separable,
+            max_coeffs: a.max_coeffs,
+            ..FitSettings::default()
+        };
+        s.tolerance.dt = a.dt;
+        s.selection.retro_half = true;
+        let rep = fit(&data, &s, &NoProgress).unwrap();
+        run += 1;
+        let what = format!("{} {:?} {:?} separable {} dt {}", a.data, a.param, a.basis, a.separable, a.dt);
+        match &rep.model {
+            Some(m) => {
+                // The answer is verified against every sample, as any model.
+                assert_eq!(rep.verification.as_ref().unwrap().outside, 0, "{what}");
+                let n = m.channels[0].coeff_count();
+                if n > a.answer {
+                    grew.push(format!("{what}: N = {n}, recorded {}", a.answer));
+                }
+            }
+            None => grew.push(format!("{what}: no fit, recorded N = {}", a.answer)),
+        }
+    }
+    (run, grew)
+}
+
+/// The quick searches of the answers fixture (the bundled default job and
+/// three dense configurations at dt 1.0, a few seconds each): no answer
+/// may grow.
+#[test]
+fn search_answers_do_not_grow() {
+    let (run, grew) = replay_answers("quick");
+    assert!(run >= 1, "the bundled file's search must run");
+    assert!(grew.is_empty(), "answers grew:\n{}", grew.join("\n"));
+}
+
+/// The dense search at the paper's tolerance (about a minute): run on
+/// demand with `cargo test --release --test solver -- --ignored answers`.
+#[test]
+#[ignore]
+fn search_answers_do_not_grow_dense() {
+    let (_, grew) = replay_answers("dense");
+    assert!(grew.is_empty(), "answers grew:\n{}", grew.join("\n"));
 }
