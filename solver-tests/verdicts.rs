@@ -181,20 +181,19 @@ struct Answer {
     tier: String,
 }
 
+/// A fixture field by the kebab-case name its type's serde derive gives it
+/// (`back`, `light-view`, `chebyshev`, `legendre`, ...).
+fn by_name<T: serde::de::DeserializeOwned>(name: &str) -> T {
+    serde_json::from_value(serde_json::Value::String(name.to_string()))
+        .unwrap_or_else(|e| panic!("{name} in answers-2d463d7.csv: {e}"))
+}
+
 fn answers() -> Vec<Answer> {
     fixture_rows("answers-2d463d7.csv", 8)
         .into_iter()
         .map(|f| Answer {
-            param: match f[1].as_str() {
-                "back" => Parametrization::Back,
-                "light-view" => Parametrization::LightView,
-                other => panic!("parametrization {other} in answers-2d463d7.csv"),
-            },
-            basis: match f[2].as_str() {
-                "chebyshev" => ratbrdf::Basis::Chebyshev,
-                "legendre" => ratbrdf::Basis::Legendre,
-                other => panic!("basis {other} in answers-2d463d7.csv"),
-            },
+            param: by_name(&f[1]),
+            basis: by_name(&f[2]),
             separable: f[3].parse().unwrap(),
             dt: f[4].parse().unwrap(),
             max_coeffs: f[5].parse().unwrap(),
