@@ -92,6 +92,12 @@ fn dense_sizes(c: &mut Criterion) {
     g.bench_function("split 19/29 (N=48), yellow dense retro half, dt 1.0, 1 thread, min-norm (target < 0.5 s)", |b| {
         b.iter(|| black_box(fit(&data, &decide, &NoProgress).unwrap()))
     });
+    // The same with the dense rows of before the lifting (the ratio of the two).
+    let mut dense_rows = decide.clone();
+    dense_rows.qp.lifted_rows = false;
+    g.bench_function("split 19/29 (N=48), yellow dense retro half, dt 1.0, 1 thread, min-norm, dense rows", |b| {
+        b.iter(|| black_box(fit(&data, &dense_rows, &NoProgress).unwrap()))
+    });
     let mut all = settings(SearchMode::Fixed(48));
     all.tolerance.dt = 1.0;
     g.bench_function("all 47 splits of N=48, yellow dense retro half, dt 1.0 (target < 10 s)", |b| {

@@ -6,6 +6,10 @@
 //! exception, `fixtures/unproven-526099d.csv`, lists the splits whose
 //! recorded "infeasible" came from the old unchecked rule and that no
 //! checked certificate confirms: they may be undecided, never feasible.
+//! The other, `fixtures/thin-feasible-2026-12-21.csv`, lists recorded
+//! infeasible splits that have a fit thinner than their certificate's proof
+//! margin (the certificate rules out only thicker ones): they may be
+//! feasible, with a fit below that margin.
 //!
 //! The answers fixture (`fixtures/answers-2d463d7.csv`) records the sizes a
 //! few minimal-count searches answer; a change may make them smaller, never
@@ -54,6 +58,16 @@ fn unproven() -> Vec<(String, String, usize, usize)> {
         .collect()
 }
 
+/// `(data, dt, n, np)` -> proof margin of the splits recorded infeasible
+/// that have a thinner fit (`fixtures/thin-feasible-2026-12-21.csv`): they
+/// may be found feasible, with a fit below that margin.
+fn thin_feasible() -> BTreeMap<(String, String, usize, usize), f64> {
+    fixture_rows("thin-feasible-2026-12-21.csv", 6)
+        .into_iter()
+        .map(|f| ((f[0].clone(), f[1].clone(), f[2].parse().unwrap(), f[3].parse().unwrap()), f[4].parse().unwrap()))
+        .collect()
+}
+
 /// The data file of a fixture row: the bundled copy of the sparse yellow
 /// file, the others from ../shared/data when it is there.
 fn data_file(name: &str) -> Option<PathBuf> {
@@ -84,6 +98,7 @@ fn replay(pick: impl Fn(&str, &str, usize) -> bool, nonneg_proof: bool) -> (usiz
     let mut checked = 0;
     let mut changed = vec![];
     let unproven = unproven();
+    let thin = thin_feasible();
     for ((name, dt, n), want) in fixture() {
         if !pick(&name, &dt, n) {
             continue;
@@ -105,15 +120,18 @@ fn replay(pick: impl Fn(&str, &str, usize) -> bool, nonneg_proof: bool) -> (usiz
         s.qp.objective = ratbrdf::Objective::MinNorm;
         s.qp.nonneg_proof = nonneg_proof;
         let rep = fit(&data, &s, &NoProgress).unwrap();
-        let got: BTreeMap<usize, &str> =
-            rep.channels[0].sizes[0].splits.iter().map(|r| (r.np, verdict(r.status))).collect();
+        let got: BTreeMap<usize, (&str, f64)> =
+            rep.channels[0].sizes[0].splits.iter().map(|r| (r.np, (verdict(r.status), r.fit_margin))).collect();
         assert_eq!(got.len(), want.len(), "{name} dt {dt} N {n}: split count");
         for (np, w) in &want {
             checked += 1;
-            let g = got[np];
+            let (g, fit_margin) = got[np];
+            let thin_fit = thin
+                .get(&(name.clone(), dt.clone(), n, *np))
+                .is_some_and(|&proof| g == "feasible" && fit_margin < proof);
             let excused = *w == "infeasible"
-                && g == "undecided"
-                && unproven.iter().any(|u| (&u.0, &u.1, u.2, u.3) == (&name, &dt, n, *np));
+                && ((g == "undecided" && unproven.iter().any(|u| (&u.0, &u.1, u.2, u.3) == (&name, &dt, n, *np)))
+                    || thin_fit);
             let broken = if nonneg_proof { *w == "infeasible" && g == "feasible" } else { w != "undecided" && g != w };
             if broken && !excused {
                 changed.push(format!("{name} dt {dt} N {n} np {np}: recorded {w}, now {g}"));

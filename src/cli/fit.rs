@@ -148,6 +148,11 @@ pub struct FitArgs {
     /// growing active set; slower, for comparison).
     #[arg(long)]
     no_prune_rows: bool,
+    /// Hand the solver the dense constraint rows instead of rows lifted
+    /// along the coordinate with the fewest distinct values (the same
+    /// problem; slower, for comparison).
+    #[arg(long)]
+    no_lifted_rows: bool,
     /// Input parametrization of an ALTA text file (replaces its #PARAM_IN, or supplies a missing one):
     /// one of ours, an ALTA name, or raw (UNKNOWN) for plain coordinates.
     #[arg(long)]
@@ -207,6 +212,7 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
     s.qp.pole_grid = a.pole_grid;
     s.qp.verify_grid = a.verify_grid;
     s.qp.prune_rows = !a.no_prune_rows;
+    s.qp.lifted_rows = !a.no_lifted_rows;
     s.tolerance.dt = a.dt;
     s.tolerance.kind = if a.relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
     s.tolerance.dt_max = a.dt_max;

@@ -52,6 +52,14 @@ pub struct Prepared {
     pub pole_fine: Vec<f64>,
     /// Verification grid points in `u` coordinates, row-major.
     pub pole_fine_u: Vec<f64>,
+    /// Coarse pole-grid points in `u` coordinates, row-major.
+    pub pole_coarse_u: Vec<f64>,
+    /// The samples in `u` coordinates (the basis' `[-1, 1]` box), row-major.
+    pub sample_u: Vec<f64>,
+    /// The coordinate with the fewest distinct sample values (the
+    /// incidence of a goniophotometer's few light positions): the one the
+    /// QP's rows are lifted along (`fit::qp::Lift`).
+    pub lift_coordinate: usize,
     /// Points per dimension of the coarse and the verification grid.
     grids: (usize, usize),
     /// Whether a fit must also have `P >= 0` on the whole box (so `f >= 0`):
@@ -160,6 +168,9 @@ impl Prepared {
             pole_coarse: vec![],
             pole_fine: vec![],
             pole_fine_u: vec![],
+            pole_coarse_u: vec![],
+            sample_u: vec![],
+            lift_coordinate: 0,
             grids: (qp.pole_grid, qp.verify_grid),
             nonneg: false,
             max_outliers: 0,
@@ -192,6 +203,9 @@ impl Prepared {
             pole_coarse: vec![],
             pole_fine: vec![],
             pole_fine_u: vec![],
+            pole_coarse_u: vec![],
+            sample_u: vec![],
+            lift_coordinate: 0,
             grids: self.grids,
             nonneg: self.nonneg,
             max_outliers: self.max_outliers,
@@ -215,9 +229,11 @@ impl Prepared {
         let mut design = vec![0.0; n * k];
         let mut c = vec![0.0; n];
         let mut u = vec![0.0; dim];
+        let mut sample_u = vec![0.0; n * dim];
         for i in 0..n {
             let xi = &x[i * dim..(i + 1) * dim];
             domain.to_unit(xi, &mut u);
+            sample_u[i * dim..(i + 1) * dim].copy_from_slice(&u);
             let t = Tables::new(basis, &u, &degs);
             for (kk, idx) in row_terms.iter().enumerate() {
                 design[i * k + kk] = t.term(idx);
@@ -236,11 +252,19 @@ impl Prepared {
             }
             (vals, pts)
         };
-        let (pole_coarse, _) = grid(self.grids.0);
+        let (pole_coarse, pole_coarse_u) = grid(self.grids.0);
         let (pole_fine, pole_fine_u) = grid(self.grids.1);
+        let distinct = |d: usize| {
+            let mut v: Vec<u64> = sample_u.chunks_exact(dim.max(1)).map(|p| p[d].to_bits()).collect();
+            v.sort_unstable();
+            v.dedup();
+            v.len()
+        };
+        self.lift_coordinate = (0..dim).min_by_key(|&d| (distinct(d), d)).unwrap_or(0);
         (self.p_indices, self.q_indices, self.stride, self.q_off) = (p_indices, q_indices, stride, q_off);
         (self.design, self.c, self.pole_coarse, self.pole_fine, self.pole_fine_u) =
             (design, c, pole_coarse, pole_fine, pole_fine_u);
+        (self.pole_coarse_u, self.sample_u) = (pole_coarse_u, sample_u);
     }
 
     /// Number of samples.

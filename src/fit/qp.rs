@@ -23,6 +23,7 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use ratbrdf_eval::Basis;
 
 /// Clarabel's infeasibility tolerances, tightened from the defaults (1e-8):
 /// with the defaults Clarabel 0.11 reported `PrimalInfeasible` for QPs of the
@@ -74,7 +75,11 @@ pub(crate) const ELASTIC_NOISE: f64 = 1e-6;
 const ELASTIC_BOX: f64 = 1e6;
 
 /// Iteration cap of the minimum-norm QP. Feasible QPs of the shared data converge in 15-40
-/// iterations; infeasible ones never certify with [`TOL_INFEAS`] and ran to
+/// iterations on the sparse files; on the yellow dense retro half (the 47
+/// splits of `N = 48` at dt 1.0, 2026-12-21) 94 of 129 ended `Solved` after
+/// 31-60, so a lower cap would change results there, and 35 stopped at the
+/// cap (`MaxIterations` or `AlmostSolved`, both failures here: the split
+/// goes on with the max-margin LP). Infeasible ones never certify with [`TOL_INFEAS`] and ran to
 /// the full 200-iteration limit (measured: 229 iterations, 0.44 s for one
 /// infeasible 20/28 split on the sparse yellow retro half), while the
 /// max-margin problem decides them in about 30.
@@ -86,11 +91,31 @@ pub(crate) struct Rows {
     pub n: usize,
     pub a: Vec<f64>,
     pub margin: Vec<f64>,
+    /// How the columns factor along one coordinate ([`Lift`]); `None`: the
+    /// rows go to Clarabel as they are.
+    pub lift: Option<std::sync::Arc<Lift>>,
+    /// Per row, the point's value in the coordinate the [`Lift`] groups by
+    /// (NaN: unknown, the row stays dense). Empty when no row has one.
+    pub key: Vec<f64>,
 }
 
 impl Rows {
     pub fn new(n: usize) -> Self {
-        Rows { n, a: vec![], margin: vec![] }
+        Rows { n, a: vec![], margin: vec![], lift: None, key: vec![] }
+    }
+
+    /// [`Rows::push_normalised`] for a row evaluated at a point whose
+    /// lifting coordinate ([`Lift`]) is `key`.
+    pub fn push_keyed(&mut self, r: &[f64], margin: f64, key: f64) -> bool {
+        if self.lift.is_none() {
+            return self.push_normalised(r, margin);
+        }
+        self.key.resize(self.len(), f64::NAN);
+        let pushed = self.push_normalised(r, margin);
+        if pushed {
+            self.key.push(key);
+        }
+        pushed
     }
 
     pub fn len(&self) -> usize {
@@ -138,7 +163,188 @@ impl Rows {
         }
         self.a.truncate(w * n);
         self.margin.truncate(w);
+        if !self.key.is_empty() {
+            self.key.resize(keep.len(), f64::NAN);
+            let mut w = 0;
+            for (i, &k) in keep.iter().enumerate() {
+                if k {
+                    self.key[w] = self.key[i];
+                    w += 1;
+                }
+            }
+            self.key.truncate(w);
+        }
     }
+
+    /// The key of row `i` (NaN when it has none).
+    fn key_of(&self, i: usize) -> f64 {
+        self.key.get(i).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// The rows' column structure along one coordinate `d` of the basis.
+///
+/// A term's value is a product `phi_a(u_d) G(rest)` of its degree `a` in
+/// `d` and the other factors, so at points sharing `u_d = t` a row is
+/// `sum_rho w_rho v_rho(t)` with `v_rho(t) = sum_{k in rho} phi_{a_k}(t) z_k`
+/// over the columns `k` of each *pair* `rho` (same part, `P` or `Q`, and same
+/// degrees outside `d`). Handing Clarabel the variables `v(t)` with these
+/// equalities, instead of the dense rows, gives the same problem with rows
+/// of about half the length: the KKT factorisation, whose cost grows with
+/// the square of a row's length (one dense row per active row), was half of
+/// every solve's time (`docs/method.md` section 5, lifted rows).
+#[derive(Debug)]
+pub(crate) struct Lift {
+    /// Per column: its pair and its degree in the coordinate `d`.
+    cols: Vec<(usize, usize)>,
+    /// The columns of each pair.
+    pairs: Vec<Vec<usize>>,
+    basis: Basis,
+    max_degree: usize,
+}
+
+/// Fewest coefficients (`np + nq`) at which a split's rows are lifted. The
+/// saving grows with the square of a row's length, the cost (the extra
+/// variables and equalities, the grouping) linearly: on the bundled default
+/// job (sizes up to 14 on 2,644 samples) lifting took 1.04-1.06 s of CPU
+/// against 0.94-0.99 s (2026-12-21), while from 48 coefficients on the
+/// dense file it saves a third of the time (`docs/benchmarks.md`).
+pub(crate) const LIFT_MIN_COLUMNS: usize = 24;
+
+/// A group of rows at one value of the lifting coordinate is lifted when it
+/// has at least this many rows per pair it uses: a lifted group adds one
+/// variable and one equality per pair, which only a group of a few rows
+/// per pair repays.
+const LIFT_MIN_ROWS_PER_PAIR: usize = 2;
+
+/// Largest difference allowed between a stored row entry and its lifted
+/// product `w_rho phi_a(t)` (rows are unit vectors, so this is relative to
+/// the row): a few rounding errors of the basis product. A row that misses
+/// it (its point is not where its key says) stays dense.
+const LIFT_TOL: f64 = 1e-13;
+
+impl Lift {
+    /// The structure of `np` numerator terms `p` and `nq` denominator terms
+    /// `q` (columns `P` then `Q`) along coordinate `d`, or `None` when no
+    /// pair has two columns (nothing to gain).
+    pub fn new(p: &[Vec<u32>], q: &[Vec<u32>], d: usize, basis: Basis) -> Option<Lift> {
+        let mut ids: std::collections::BTreeMap<(bool, Vec<u32>), usize> = Default::default();
+        let mut cols = vec![];
+        let mut pairs: Vec<Vec<usize>> = vec![];
+        for (k, (part, idx)) in p.iter().map(|i| (false, i)).chain(q.iter().map(|i| (true, i))).enumerate() {
+            let a = *idx.get(d)? as usize;
+            let mut rest = idx.clone();
+            rest[d] = 0;
+            let next = ids.len();
+            let id = *ids.entry((part, rest)).or_insert(next);
+            if id == pairs.len() {
+                pairs.push(vec![]);
+            }
+            pairs[id].push(k);
+            cols.push((id, a));
+        }
+        let max_degree = cols.iter().map(|c| c.1).max()?;
+        (pairs.len() < cols.len()).then_some(Lift { cols, pairs, basis, max_degree })
+    }
+}
+
+/// The rows of a problem with lifted groups: the extra variables' count,
+/// the equalities `v - Phi z = 0` as `(row, column, value)` triplets, and
+/// each row's entries `(column, value)` (columns `0..n` are `z`, columns
+/// `voff..` the extra variables).
+struct Lifted {
+    extra: usize,
+    links: Vec<(usize, usize, f64)>,
+    nlinks: usize,
+    entries: Vec<Vec<(usize, f64)>>,
+}
+
+/// Lifts what can be lifted of `rows` ([`Lift`]); `None` when no group is.
+fn lift_rows(rows: &Rows, voff: usize) -> Option<Lifted> {
+    let lift = rows.lift.as_deref()?;
+    let (n, m) = (rows.n, rows.len());
+    if lift.cols.len() != n || rows.key.is_empty() {
+        return None;
+    }
+    let mut groups: std::collections::BTreeMap<u64, Vec<usize>> = Default::default();
+    for i in 0..m {
+        let t = rows.key_of(i);
+        if t.is_finite() {
+            groups.entry(t.to_bits()).or_default().push(i);
+        }
+    }
+    let npairs = lift.pairs.len();
+    let mut entries: Vec<Vec<(usize, f64)>> = vec![vec![]; m];
+    let mut lifted_any = vec![false; m];
+    let (mut extra, mut links, mut nlinks) = (0, vec![], 0);
+    let mut phi = vec![0.0; lift.max_degree + 1];
+    let mut w = vec![0.0; npairs];
+    for (bits, members) in groups {
+        let t = f64::from_bits(bits);
+        lift.basis.eval_1d(t, &mut phi);
+        // Per pair, the column whose factor phi_a(t) is largest.
+        let pick: Vec<usize> = lift
+            .pairs
+            .iter()
+            .map(|cs| {
+                *cs.iter().max_by(|&&x, &&y| phi[lift.cols[x].1].abs().total_cmp(&phi[lift.cols[y].1].abs())).unwrap()
+            })
+            .collect();
+        let mut used = vec![false; npairs];
+        let mut rows_lifted: Vec<(usize, Vec<(usize, f64)>)> = vec![];
+        'row: for &i in &members {
+            let r = &rows.a[i * n..(i + 1) * n];
+            let mut out = vec![];
+            for (rho, cs) in lift.pairs.iter().enumerate() {
+                let f = phi[lift.cols[pick[rho]].1];
+                if !(f.abs() >= 0.5) {
+                    continue 'row;
+                }
+                w[rho] = r[pick[rho]] / f;
+                for &k in cs {
+                    if !((w[rho] * phi[lift.cols[k].1] - r[k]).abs() <= LIFT_TOL) {
+                        continue 'row;
+                    }
+                }
+                if w[rho] != 0.0 {
+                    out.push((rho, w[rho]));
+                }
+            }
+            for &(rho, _) in &out {
+                used[rho] = true;
+            }
+            rows_lifted.push((i, out));
+        }
+        let nused = used.iter().filter(|&&u| u).count();
+        if nused == 0 || rows_lifted.len() < LIFT_MIN_ROWS_PER_PAIR * nused {
+            continue;
+        }
+        let mut col = vec![usize::MAX; npairs];
+        for rho in (0..npairs).filter(|&r| used[r]) {
+            col[rho] = voff + extra;
+            links.push((nlinks, voff + extra, 1.0));
+            for &k in &lift.pairs[rho] {
+                let v = phi[lift.cols[k].1];
+                if v != 0.0 {
+                    links.push((nlinks, k, -v));
+                }
+            }
+            extra += 1;
+            nlinks += 1;
+        }
+        for (i, out) in rows_lifted {
+            entries[i] = out.into_iter().map(|(rho, v)| (col[rho], v)).collect();
+            lifted_any[i] = true;
+        }
+    }
+    if nlinks == 0 {
+        return None;
+    }
+    for i in (0..m).filter(|&i| !lifted_any[i]) {
+        entries[i] =
+            rows.a[i * n..(i + 1) * n].iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(j, &v)| (j, v)).collect();
+    }
+    Some(Lifted { extra, links, nlinks, entries })
 }
 
 /// Why a solve decided nothing.
@@ -407,6 +613,9 @@ pub(crate) fn farkas_bound(rows: &Rows, y: &[f64]) -> f64 {
 /// points were seen to leave samples outside their segments).
 pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option<Vec<f64>> {
     let n = rows.n;
+    if let Some(l) = lift_rows(rows, n) {
+        return min_norm_lifted(rows, &l, limits, stats);
+    }
     let p = identity_upper(n, |_| 1.0);
     let q = vec![0.0; n];
     let a = to_clarabel(neg_rows(rows, rows.len(), n));
@@ -419,6 +628,35 @@ pub(crate) fn min_norm(rows: &Rows, limits: Limits, stats: &mut Stats) -> Option
     stats.iterations += s.solution.iterations as usize;
     (s.solution.status == SolverStatus::Solved && s.solution.x.iter().all(|v| v.is_finite()))
         .then(|| s.solution.x.clone())
+}
+
+/// [`min_norm`] with lifted rows: variables `(z, v)`, the equalities
+/// `v - Phi z = 0` first, `|z|^2` only in the objective.
+fn min_norm_lifted(rows: &Rows, l: &Lifted, limits: Limits, stats: &mut Stats) -> Option<Vec<f64>> {
+    let (n, m0) = (rows.n, rows.len());
+    let nv = n + l.extra;
+    let p = identity_upper(nv, |j| if j < n { 1.0 } else { 0.0 });
+    let q = vec![0.0; nv];
+    let mut tri = sprs::TriMat::with_capacity((l.nlinks + m0, nv), l.links.len() + rows.a.len());
+    for &(i, j, v) in &l.links {
+        tri.add_triplet(i, j, v);
+    }
+    for (i, e) in l.entries.iter().enumerate() {
+        for &(j, v) in e {
+            tri.add_triplet(l.nlinks + i, j, -v);
+        }
+    }
+    let a = to_clarabel(tri);
+    let mut b = vec![0.0; l.nlinks];
+    b.extend(rows.margin.iter().map(|m| -m));
+    let cones = [SupportedConeT::ZeroConeT(l.nlinks), SupportedConeT::NonnegativeConeT(m0)];
+    let qp_limits = Limits { max_iter: limits.max_iter.min(QP_ITER_CAP), ..limits };
+    let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(qp_limits)).ok()?;
+    s.solve();
+    stats.solves += 1;
+    stats.iterations += s.solution.iterations as usize;
+    (s.solution.status == SolverStatus::Solved && s.solution.x[..n].iter().all(|v| v.is_finite()))
+        .then(|| s.solution.x[..n].to_vec())
 }
 
 /// The point nearest to `g` (the origin when `None`: the minimum-norm
@@ -562,23 +800,46 @@ enum MarginOutcome {
 fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
     let n = rows.n;
     let m0 = rows.len();
-    // Rows: -r_i.z + m_i t + s = 0;  z_j + s = 1;  -z_j + s = 1;  t + s = 1.
-    let mut tri = neg_rows(rows, m0 + 2 * n + 1, n + 1);
+    // Rows: -r_i.z + m_i t + s = 0;  z_j + s = 1;  -z_j + s = 1;  t + s = 1;
+    // with lifted rows ([`Lift`]) the equalities v - Phi z = 0 come first
+    // and a lifted row reads -w_i.v + m_i t + s = 0.
+    let lifted = lift_rows(rows, n + 1);
+    let (off, extra) = lifted.as_ref().map_or((0, 0), |l| (l.nlinks, l.extra));
+    let mut tri = match &lifted {
+        None => neg_rows(rows, m0 + 2 * n + 1, n + 1),
+        Some(l) => {
+            let mut tri = sprs::TriMat::with_capacity(
+                (off + m0 + 2 * n + 1, n + 1 + extra),
+                l.links.len() + rows.a.len() + 3 * n,
+            );
+            for &(i, j, v) in &l.links {
+                tri.add_triplet(i, j, v);
+            }
+            for (i, e) in l.entries.iter().enumerate() {
+                for &(j, v) in e {
+                    tri.add_triplet(off + i, j, -v);
+                }
+            }
+            tri
+        }
+    };
     for (i, &m) in rows.margin.iter().enumerate() {
-        tri.add_triplet(i, n, m);
+        tri.add_triplet(off + i, n, m);
     }
     for j in 0..n {
-        tri.add_triplet(m0 + 2 * j, j, 1.0);
-        tri.add_triplet(m0 + 2 * j + 1, j, -1.0);
+        tri.add_triplet(off + m0 + 2 * j, j, 1.0);
+        tri.add_triplet(off + m0 + 2 * j + 1, j, -1.0);
     }
-    tri.add_triplet(m0 + 2 * n, n, 1.0);
+    tri.add_triplet(off + m0 + 2 * n, n, 1.0);
     let a = to_clarabel(tri);
-    let mut b = vec![0.0; m0];
+    let mut b = vec![0.0; off + m0];
     b.extend(std::iter::repeat_n(1.0, 2 * n + 1));
-    let p = identity_upper(n + 1, |_| 0.0);
-    let mut q = vec![0.0; n + 1];
+    let p = identity_upper(n + 1 + extra, |_| 0.0);
+    let mut q = vec![0.0; n + 1 + extra];
     q[n] = -1.0;
-    let cones = [SupportedConeT::NonnegativeConeT(a.m)];
+    let zero = SupportedConeT::ZeroConeT(off);
+    let nonneg = SupportedConeT::NonnegativeConeT(a.m - off);
+    let cones: Vec<SupportedConeT<f64>> = if off > 0 { vec![zero, nonneg] } else { vec![nonneg] };
     match DefaultSolver::new(&p, &q, &a, &b, &cones, settings(limits)) {
         Ok(mut s) => {
             s.solve();
@@ -587,7 +848,7 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
             match s.solution.status {
                 SolverStatus::Solved | SolverStatus::AlmostSolved if s.solution.x.iter().all(|v| v.is_finite()) => {
                     let t = s.solution.x[n];
-                    MarginOutcome::Margin(t, s.solution.x[..n].to_vec(), s.solution.z[..m0].to_vec())
+                    MarginOutcome::Margin(t, s.solution.x[..n].to_vec(), s.solution.z[off..off + m0].to_vec())
                 }
                 st => MarginOutcome::Undecided(stall_of(st)),
             }
@@ -600,6 +861,118 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use ratbrdf_eval::basis::Tables;
+
+    /// 2-D terms, total degree 2 in both parts: pairs along coordinate 0
+    /// are the `P` and `Q` terms of equal degree in coordinate 1.
+    fn lift_terms() -> Vec<Vec<u32>> {
+        vec![vec![0, 0], vec![1, 0], vec![0, 1], vec![2, 0], vec![1, 1], vec![0, 2]]
+    }
+
+    /// Sample-like rows `c P(x) - b Q(x) >= m` at points on three lines
+    /// `u_0 = t`, keyed by `t`, with the lift along coordinate 0.
+    fn lift_rows_at(basis: Basis, pts: &[(f64, f64)], wrong_key: Option<usize>) -> Rows {
+        let terms = lift_terms();
+        let n = 2 * terms.len();
+        let mut rows = Rows::new(n);
+        rows.lift = Lift::new(&terms, &terms, 0, basis).map(std::sync::Arc::new);
+        for (i, &(t, u1)) in pts.iter().enumerate() {
+            let tab = Tables::new(basis, &[t, u1], &[2, 2]);
+            let vals: Vec<f64> = terms.iter().map(|k| tab.term(k)).collect();
+            let (c, b) = (1.0 + 0.1 * i as f64, 0.5 + 0.01 * i as f64);
+            let r: Vec<f64> = vals.iter().map(|v| c * v).chain(vals.iter().map(|v| -b * v)).collect();
+            let key = if wrong_key == Some(i) { t + 0.25 } else { t };
+            rows.push_keyed(&r, 0.01, key);
+        }
+        rows
+    }
+
+    fn lift_points() -> Vec<(f64, f64)> {
+        let mut pts = vec![];
+        for t in [-1.0, -1.0 / 3.0, 0.5] {
+            for j in 0..15 {
+                pts.push((t, -0.95 + 0.13 * j as f64));
+            }
+        }
+        pts
+    }
+
+    proptest! {
+        /// A lifted row applied to `(z, v = Phi z)` is the dense row applied
+        /// to `z`, for every basis and point set: the lifted problem is the
+        /// same problem.
+        #[test]
+        fn lifted_rows_reproduce_the_dense_rows(
+            b in 0usize..3,
+            z in proptest::collection::vec(-2.0f64..2.0, 12),
+            u1 in proptest::collection::vec(-1.0f64..1.0, 45),
+        ) {
+            let basis = Basis::ALL[b];
+            let pts: Vec<(f64, f64)> = lift_points().iter().zip(&u1).map(|(p, &u)| (p.0, u)).collect();
+            let rows = lift_rows_at(basis, &pts, None);
+            let n = rows.n;
+            let l = lift_rows(&rows, n).expect("three groups of 15 rows lift");
+            prop_assert_eq!(l.nlinks, l.extra);
+            // v from the link rows: v_j = sum over z of the link's -entries.
+            let mut v = vec![0.0; l.extra];
+            for &(i, j, val) in &l.links {
+                if j < n {
+                    v[i] -= val * z[j];
+                }
+            }
+            for i in 0..rows.len() {
+                let dense: f64 = rows.a[i * n..(i + 1) * n].iter().zip(&z).map(|(a, b)| a * b).sum();
+                let lifted: f64 = l.entries[i].iter().map(|&(j, w)| w * if j < n { z[j] } else { v[j - n] }).sum();
+                prop_assert!((dense - lifted).abs() <= 1e-12, "row {}: {} against {}", i, dense, lifted);
+            }
+        }
+    }
+
+    #[test]
+    fn lifting_needs_keys_and_checks_them() {
+        let pts = lift_points();
+        let mut rows = lift_rows_at(Basis::Chebyshev, &pts, Some(4));
+        let n = rows.n;
+        let l = lift_rows(&rows, n).expect("lifts");
+        // Three groups of 6 pairs each (3 in P, 3 in Q, by degree in u_1).
+        assert_eq!(l.extra, 18);
+        // The mis-keyed row is alone in its group: it stays dense, with
+        // every entry of the stored row.
+        let dense: Vec<(usize, f64)> =
+            rows.a[4 * n..5 * n].iter().copied().enumerate().filter(|p| p.1 != 0.0).collect();
+        assert_eq!(l.entries[4], dense);
+        assert!(l.entries[0].iter().all(|&(j, _)| j >= n), "a lifted row uses only the lifted variables");
+        // Without keys, or without the column structure, nothing is lifted.
+        rows.key.clear();
+        assert!(lift_rows(&rows, n).is_none());
+        let mut rows = lift_rows_at(Basis::Chebyshev, &pts, None);
+        rows.lift = None;
+        assert!(lift_rows(&rows, n).is_none());
+        // Pruning keeps each row's key with it.
+        let mut rows = lift_rows_at(Basis::Chebyshev, &pts, None);
+        let keep: Vec<bool> = (0..rows.len()).map(|i| i % 2 == 0).collect();
+        rows.retain(&keep);
+        let want: Vec<f64> = pts.iter().step_by(2).map(|p| p.0).collect();
+        assert_eq!(rows.key, want);
+    }
+
+    #[test]
+    fn lifted_and_dense_problems_have_the_same_optimum() {
+        let rows = lift_rows_at(Basis::Legendre, &lift_points(), None);
+        let mut dense = rows.clone();
+        dense.lift = None;
+        let lim = Limits { max_iter: 200, time_limit: 0.0, refine: true, precision: Precision::Full };
+        let mut st = Stats::default();
+        let (a, b) = match (max_margin(&rows, lim, &mut st), max_margin(&dense, lim, &mut st)) {
+            (MarginOutcome::Margin(a, ..), MarginOutcome::Margin(b, ..)) => (a, b),
+            _ => panic!("both decide"),
+        };
+        assert!(a > 0.0 && (a - b).abs() <= 1e-6 * b, "lifted t* {a} against dense {b}");
+        let za = min_norm(&rows, lim, &mut st).expect("lifted QP solves");
+        let zb = min_norm(&dense, lim, &mut st).expect("dense QP solves");
+        let (na, nb) = (za.iter().map(|v| v * v).sum::<f64>(), zb.iter().map(|v| v * v).sum::<f64>());
+        assert!((na - nb).abs() <= 1e-6 * nb, "|z|^2 {na} against {nb}");
+    }
 
     proptest! {
         /// Soundness of the certificate: for rows that a known `z` meets,

@@ -293,6 +293,14 @@ pub struct QpSettings {
     /// method as before 2026-12-17; for measuring what the proof costs).
     #[serde(default = "default_true")]
     pub nonneg_proof: bool,
+    /// Hand Clarabel the active rows lifted along the coordinate with the
+    /// fewest distinct sample values (`docs/method.md` section 5, lifted
+    /// rows): the same problem with rows of about half the length, so each
+    /// interior-point step factors a sparser matrix. Default: true. False
+    /// hands over the dense rows (the formulation before 2026-12-21, for
+    /// comparison).
+    #[serde(default = "default_true")]
+    pub lifted_rows: bool,
 }
 
 fn default_true() -> bool {
@@ -313,6 +321,7 @@ impl Default for QpSettings {
             qp_time_limit: 30.0,
             prune_rows: true,
             nonneg_proof: true,
+            lifted_rows: true,
         }
     }
 }

@@ -517,7 +517,8 @@ struct ActiveSet<'a> {
 impl<'a> ActiveSet<'a> {
     /// Round 0's rows: both sides of a spread subset of samples and every
     /// coarse pole-grid point.
-    fn seed(prep: &'a Prepared, np: usize, nq: usize, initial: usize, skip: Vec<bool>) -> Self {
+    fn seed(prep: &'a Prepared, np: usize, nq: usize, qs: &QpSettings, skip: Vec<bool>) -> Self {
+        let (initial, lifted) = (qs.initial_active, qs.lifted_rows);
         let n = prep.len();
         let mut set = ActiveSet {
             prep,
@@ -537,6 +538,10 @@ impl<'a> ActiveSet<'a> {
             env: if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) },
             skip,
         };
+        set.rows.lift = (lifted && np + nq >= qp::LIFT_MIN_COLUMNS)
+            .then(|| qp::Lift::new(&prep.p_indices[..np], &prep.q_indices[..nq], prep.lift_coordinate, prep.basis))
+            .flatten()
+            .map(std::sync::Arc::new);
         for i in initial_samples(prep, initial) {
             set.add(Origin::Sample { i, upper: true });
             set.add(Origin::Sample { i, upper: false });
@@ -581,20 +586,26 @@ impl<'a> ActiveSet<'a> {
                 for (rj, bj) in self.r[np..np + nq].iter_mut().zip(prep.q_row(i)) {
                     *rj = -s * bound * bj;
                 }
-                self.rows.push_normalised(&self.r, SAMPLE_MARGIN * relative_width(lo, hi))
+                let key = prep.sample_u[i * prep.dim + prep.lift_coordinate];
+                self.rows.push_keyed(&self.r, SAMPLE_MARGIN * relative_width(lo, hi), key)
             }
-            Origin::Coarse(g) => self.push_pole_values(prep.coarse_q(g)),
-            Origin::Fine(g) => self.push_pole_values(prep.fine_q(g)),
+            Origin::Coarse(g) => {
+                let key = prep.pole_coarse_u[g * prep.dim + prep.lift_coordinate];
+                self.push_pole_values(prep.coarse_q(g), key)
+            }
+            Origin::Fine(g) => self.push_pole_values(prep.fine_q(g), self.fine_key(g)),
             Origin::Witness(w) => {
                 let t = Tables::new(prep.basis, &self.witnesses[w].0, &self.degs);
                 let vals: Vec<f64> = prep.q_indices[..nq].iter().map(|k| t.term(k)).collect();
-                self.push_pole_values(&vals)
+                let key = self.witnesses[w].0[prep.lift_coordinate];
+                self.push_pole_values(&vals, key)
             }
-            Origin::NumFine(g) => self.push_num_values(prep.fine_p(g)),
+            Origin::NumFine(g) => self.push_num_values(prep.fine_p(g), self.fine_key(g)),
             Origin::NumWitness(w) => {
                 let t = Tables::new(prep.basis, &self.num_witnesses[w].0, &self.degs);
                 let vals: Vec<f64> = prep.p_indices[..np].iter().map(|k| t.term(k)).collect();
-                self.push_num_values(&vals)
+                let key = self.num_witnesses[w].0[prep.lift_coordinate];
+                self.push_num_values(&vals, key)
             }
         };
         // A row of norm 0 constrains nothing; it counts as active so that it
@@ -606,20 +617,27 @@ impl<'a> ActiveSet<'a> {
         true
     }
 
-    /// `Q(g) >= m |B_q(g)|` for basis values `vals` at a point `g`.
-    fn push_pole_values(&mut self, vals: &[f64]) -> bool {
+    /// The lifting coordinate ([`qp::Lift`]) of fine-grid point `g`.
+    fn fine_key(&self, g: usize) -> f64 {
+        self.prep.pole_fine_u[g * self.prep.dim + self.prep.lift_coordinate]
+    }
+
+    /// `Q(g) >= m |B_q(g)|` for basis values `vals` at a point `g` whose
+    /// lifting coordinate is `key`.
+    fn push_pole_values(&mut self, vals: &[f64], key: f64) -> bool {
         let np = self.np;
         self.r[..np].iter_mut().for_each(|v| *v = 0.0);
         self.r[np..].copy_from_slice(&vals[..self.nq]);
-        self.rows.push_normalised(&self.r, POLE_MARGIN)
+        self.rows.push_keyed(&self.r, POLE_MARGIN, key)
     }
 
-    /// `P(g) >= m |B_p(g)|` for basis values `vals` at a point `g`.
-    fn push_num_values(&mut self, vals: &[f64]) -> bool {
+    /// `P(g) >= m |B_p(g)|` for basis values `vals` at a point `g` whose
+    /// lifting coordinate is `key`.
+    fn push_num_values(&mut self, vals: &[f64], key: f64) -> bool {
         let np = self.np;
         self.r[..np].copy_from_slice(&vals[..np]);
         self.r[np..].iter_mut().for_each(|v| *v = 0.0);
-        self.rows.push_normalised(&self.r, NONNEG_MARGIN)
+        self.rows.push_keyed(&self.r, NONNEG_MARGIN, key)
     }
 
     /// Adds certificate witnesses (points in `u`) as pole rows; returns how
@@ -1078,7 +1096,7 @@ fn select_outliers(
     stats: &mut qp::Stats,
     strict: bool,
 ) -> (Result<(Vec<usize>, WarmStart), SplitStatus>, usize) {
-    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, vec![]);
+    let mut set = ActiveSet::seed(prep, np, nq, qs, vec![]);
     if let Some(w) = warm {
         set.add_warm(w);
     }
@@ -1160,7 +1178,7 @@ fn exact_fit(
     screen: bool,
 ) -> SplitResult {
     let start = Instant::now();
-    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, skip);
+    let mut set = ActiveSet::seed(prep, np, nq, qs, skip);
     if let Some(w) = warm {
         set.add_warm(w);
     }
@@ -1429,7 +1447,7 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
     let start = Instant::now();
     let (np, nq) = (r.np, r.nq);
     let skip = mask(prep.len(), &r.outliers);
-    let mut set = ActiveSet::seed(prep, np, nq, qs.initial_active, skip.clone());
+    let mut set = ActiveSet::seed(prep, np, nq, qs, skip.clone());
     set.add_warm(&r.warm);
     let mut stats = qp::Stats::default();
     // Unrefined first, as in the decision loop (`Limits::refine`); refined
