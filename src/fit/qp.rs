@@ -151,27 +151,26 @@ impl Rows {
     /// Keeps the rows `i` with `keep[i]`, in order.
     pub fn retain(&mut self, keep: &[bool]) {
         let n = self.n;
+        let keyed = !self.key.is_empty();
+        if keyed {
+            self.key.resize(self.len(), f64::NAN);
+        }
         let mut w = 0;
         for (i, &k) in keep.iter().enumerate() {
             if k {
                 if w != i {
                     self.a.copy_within(i * n..(i + 1) * n, w * n);
                     self.margin[w] = self.margin[i];
+                    if keyed {
+                        self.key[w] = self.key[i];
+                    }
                 }
                 w += 1;
             }
         }
         self.a.truncate(w * n);
         self.margin.truncate(w);
-        if !self.key.is_empty() {
-            self.key.resize(keep.len(), f64::NAN);
-            let mut w = 0;
-            for (i, &k) in keep.iter().enumerate() {
-                if k {
-                    self.key[w] = self.key[i];
-                    w += 1;
-                }
-            }
+        if keyed {
             self.key.truncate(w);
         }
     }
@@ -257,6 +256,24 @@ struct Lifted {
     links: Vec<(usize, usize, f64)>,
     nlinks: usize,
     entries: Vec<Vec<(usize, f64)>>,
+}
+
+/// The constraint block of lifted rows, the twin of [`neg_rows`]: the
+/// equalities `v - Phi z = 0` in rows `0..nlinks`, then `-w_i` (or the
+/// dense `-r_i`) in row `nlinks + i`, in an `m x ncols` matrix with room
+/// for `more` entries.
+fn neg_lifted(l: &Lifted, m: usize, ncols: usize, more: usize) -> sprs::TriMat<f64> {
+    let len = l.links.len() + l.entries.iter().map(Vec::len).sum::<usize>() + more;
+    let mut tri = sprs::TriMat::with_capacity((m, ncols), len);
+    for &(i, j, v) in &l.links {
+        tri.add_triplet(i, j, v);
+    }
+    for (i, e) in l.entries.iter().enumerate() {
+        for &(j, v) in e {
+            tri.add_triplet(l.nlinks + i, j, -v);
+        }
+    }
+    tri
 }
 
 /// Lifts what can be lifted of `rows` ([`Lift`]); `None` when no group is.
@@ -637,16 +654,7 @@ fn min_norm_lifted(rows: &Rows, l: &Lifted, limits: Limits, stats: &mut Stats) -
     let nv = n + l.extra;
     let p = identity_upper(nv, |j| if j < n { 1.0 } else { 0.0 });
     let q = vec![0.0; nv];
-    let mut tri = sprs::TriMat::with_capacity((l.nlinks + m0, nv), l.links.len() + rows.a.len());
-    for &(i, j, v) in &l.links {
-        tri.add_triplet(i, j, v);
-    }
-    for (i, e) in l.entries.iter().enumerate() {
-        for &(j, v) in e {
-            tri.add_triplet(l.nlinks + i, j, -v);
-        }
-    }
-    let a = to_clarabel(tri);
+    let a = to_clarabel(neg_lifted(l, l.nlinks + m0, nv, 0));
     let mut b = vec![0.0; l.nlinks];
     b.extend(rows.margin.iter().map(|m| -m));
     let cones = [SupportedConeT::ZeroConeT(l.nlinks), SupportedConeT::NonnegativeConeT(m0)];
@@ -807,21 +815,7 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
     let (off, extra) = lifted.as_ref().map_or((0, 0), |l| (l.nlinks, l.extra));
     let mut tri = match &lifted {
         None => neg_rows(rows, m0 + 2 * n + 1, n + 1),
-        Some(l) => {
-            let mut tri = sprs::TriMat::with_capacity(
-                (off + m0 + 2 * n + 1, n + 1 + extra),
-                l.links.len() + rows.a.len() + 3 * n,
-            );
-            for &(i, j, v) in &l.links {
-                tri.add_triplet(i, j, v);
-            }
-            for (i, e) in l.entries.iter().enumerate() {
-                for &(j, v) in e {
-                    tri.add_triplet(off + i, j, -v);
-                }
-            }
-            tri
-        }
+        Some(l) => neg_lifted(l, off + m0 + 2 * n + 1, n + 1 + extra, m0 + 2 * n + 1),
     };
     for (i, &m) in rows.margin.iter().enumerate() {
         tri.add_triplet(off + i, n, m);
