@@ -102,7 +102,13 @@ impl Whitening {
         let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
         let nv = np + nq;
         let (a0, b0) = z0.split_at(np);
-        let mut a = DMatrix::<f64>::zeros(n, nv);
+        // `A` is stored transposed (`at`, `nv x n`, column `i` = row `i`
+        // of `A`) so that each sample's row is written contiguously, and
+        // `H = A^T A` is one matrix product (nalgebra hands it to
+        // matrixmultiply's blocked kernel) of `at` with a strided view of
+        // the same storage: column dot products over all samples took a
+        // quarter of a polished split's time.
+        let mut at = DMatrix::<f64>::zeros(nv, n);
         let mut r = DVector::<f64>::zeros(n);
         let mut e = vec![0.0; nv];
         for i in 0..n {
@@ -118,15 +124,17 @@ impl Whitening {
             let q_weight = if gauss_newton { f0 } else { prep.y[i] };
             r[i] = prep.y[i] - f0;
             let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
+            let mut col = at.column_mut(i);
             for k in 0..np {
-                a[(i, k)] = prep.c[i] * prow[k] / q;
+                col[k] = prep.c[i] * prow[k] / q;
             }
             for k in 0..nq {
-                a[(i, np + k)] = -q_weight * qrow[k] / q;
+                col[np + k] = -q_weight * qrow[k] / q;
                 e[np + k] += qrow[k] / q / kept as f64;
             }
         }
-        let mut h = a.tr_mul(&a);
+        let a = nalgebra::DMatrixView::from_slice_with_strides(at.as_slice(), n, nv, nv, 1);
+        let mut h = &at * a;
         let top = (0..nv).map(|k| h[(k, k)]).fold(0.0, f64::max);
         if !(top > 0.0) || !top.is_finite() {
             return None;
@@ -149,7 +157,7 @@ impl Whitening {
         let l = Cholesky::new(h)?.unpack();
         let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
         let g = if gauss_newton {
-            let g = l.solve_lower_triangular(&a.tr_mul(&r))?.as_slice().to_vec();
+            let g = l.solve_lower_triangular(&(&at * &r))?.as_slice().to_vec();
             if !g.iter().all(|v| v.is_finite()) {
                 return None;
             }

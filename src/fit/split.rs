@@ -279,11 +279,15 @@ struct Check {
     linf: f64,
     l2: f64,
     q_min_rel: f64,
+    /// The evaluation condition over the samples; 0 (not computed) when
+    /// some sample is outside (`violations` not empty).
     eval_condition: f64,
     /// The point's relative margin over the full problem's rows (every
     /// sample side, both pole grids): `min_i r_i . z / (m_i |z|_inf)` with
     /// `r_i` the unit row and `m_i` its margin, the quantity an
-    /// infeasibility proof's `proof_margin` bounds.
+    /// infeasibility proof's `proof_margin` bounds. Over the grids only
+    /// when some sample is outside: only a point with every sample inside
+    /// is accepted, so only then is it computed in full.
     margin: f64,
 }
 
@@ -313,8 +317,14 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     let mut margin = f64::INFINITY;
     let mut kept = 0usize;
     let env = if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) };
+    // Pass 1: which samples are outside, and the errors. The margin and the
+    // condition (pass 2) matter only for a point that may be verified, so
+    // rounds that add samples, most rounds, skip their four extra dot
+    // products a sample.
+    let mut pq = Vec::with_capacity(n);
     for i in 0..n {
         let (p, q) = prep.parts(i, a, b);
+        pq.push((p, q));
         let f = p / q;
         if skip.get(i).copied().unwrap_or(false) {
             if !(q > 0.0 && f >= env.0 && f <= env.1) {
@@ -324,22 +334,6 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
             continue;
         }
         kept += 1;
-        let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
-        let pa: f64 = a.iter().zip(prow).map(|(x, y)| (x * y).abs()).sum();
-        let qa: f64 = b.iter().zip(qrow).map(|(x, y)| (x * y).abs()).sum();
-        {
-            let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
-            let q2: f64 = qrow[..b.len()].iter().map(|v| v * v).sum();
-            let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
-            for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
-                let norm = (p2 + bound * bound * q2).sqrt();
-                if norm > 0.0 {
-                    margin = margin.min(value / norm / m);
-                }
-            }
-        }
-        let scale = f.abs().max(prep.hi[i] - prep.lo[i]).max(f64::MIN_POSITIVE);
-        cond = cond.max((prep.c[i].abs() * pa + f.abs() * qa) / (q.abs() * scale));
         let ok_q = q > 0.0;
         // Ordering key only: violation of the row over a bound of its norm.
         if !ok_q || f > prep.hi[i] {
@@ -353,6 +347,24 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
         let e = f - prep.y[i];
         sum2 += e * e;
         linf = linf.max(e.abs());
+    }
+    // Pass 2 (every sample inside): the margin over the sample rows and the
+    // evaluation condition. Left at their initial values otherwise.
+    for (i, &(p, q)) in pq.iter().enumerate().filter(|_| violations.is_empty()) {
+        if skip.get(i).copied().unwrap_or(false) {
+            continue;
+        }
+        let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
+        let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
+        let q2: f64 = qrow[..b.len()].iter().map(|v| v * v).sum();
+        let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
+        for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
+            let norm = (p2 + bound * bound * q2).sqrt();
+            if norm > 0.0 {
+                margin = margin.min(value / norm / m);
+            }
+        }
+        cond = cond.max(condition_at(prep, i, a, b, (p, q)));
     }
     let s_abs: f64 = b.iter().map(|v| v.abs()).sum();
     let mut grid_violations = vec![];
@@ -414,6 +426,18 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
         eval_condition: cond,
         margin,
     }
+}
+
+/// The evaluation condition of `c P / Q` at sample `i`, with `(p, q)` its
+/// values `(c P, Q)`: `(|c| sum|a_k B_k| + |f| sum|b_k B_k|) / (|Q| s)`,
+/// the relative error of evaluating `f` from rounded terms, `s` the larger
+/// of `|f|` and the segment's width.
+fn condition_at(prep: &Prepared, i: usize, a: &[f64], b: &[f64], (p, q): (f64, f64)) -> f64 {
+    let f = p / q;
+    let pa: f64 = a.iter().zip(prep.p_row(i)).map(|(x, y)| (x * y).abs()).sum();
+    let qa: f64 = b.iter().zip(prep.q_row(i)).map(|(x, y)| (x * y).abs()).sum();
+    let scale = f.abs().max(prep.hi[i] - prep.lo[i]).max(f64::MIN_POSITIVE);
+    (prep.c[i].abs() * pa + f.abs() * qa) / (q.abs() * scale)
 }
 
 /// Deadline of a whole search, checked between rounds.
@@ -1671,7 +1695,13 @@ mod tests {
         let p = prepared();
         // P = 1e12 (1 - u) + u ~ 1 near u = 1: huge terms cancelling.
         let a = [1e12, -1e12 + 1.0];
-        let c = check_point(&p, &[a[0], a[1], 1.0], 2, &[]);
-        assert!(c.eval_condition > MAX_EVAL_CONDITION, "{}", c.eval_condition);
+        let (z, np) = ([a[0], a[1], 1.0], 2);
+        let cond = (0..p.len())
+            .map(|i| condition_at(&p, i, &z[..np], &z[np..], p.parts(i, &z[..np], &z[np..])))
+            .fold(0.0, f64::max);
+        assert!(cond > MAX_EVAL_CONDITION, "{cond}");
+        // check_point computes it only for a point with every sample inside.
+        let c = check_point(&p, &z, np, &[]);
+        assert!(!c.violations.is_empty() && c.eval_condition == 0.0);
     }
 }
