@@ -202,8 +202,25 @@ fn library_rows_follow_the_sizes_probed() {
     assert_eq!(md.lines().filter(|l| l.starts_with("| ")).count(), rep.rows.len() + 1);
 }
 
+/// The file's rows split into fields; a quoted field (which may hold
+/// commas, as a family's weights do) keeps its quotes.
 fn csv(path: &Path) -> Vec<Vec<String>> {
-    std::fs::read_to_string(path).unwrap().lines().map(|l| l.split(',').map(String::from).collect()).collect()
+    let split = |l: &str| {
+        let (mut fields, mut cur, mut quoted) = (vec![], String::new(), false);
+        for ch in l.chars() {
+            match ch {
+                '"' => {
+                    quoted = !quoted;
+                    cur.push(ch);
+                }
+                ',' if !quoted => fields.push(std::mem::take(&mut cur)),
+                _ => cur.push(ch),
+            }
+        }
+        fields.push(cur);
+        fields
+    };
+    std::fs::read_to_string(path).unwrap().lines().map(split).collect()
 }
 
 #[test]
@@ -385,14 +402,15 @@ fn cli_frontier_writes_its_tables_and_plot() {
     let st = bin()
         .args(["report", data.to_str().unwrap(), "--params", "back", "--dt", "0.05", "-q", "-o"])
         .arg(&out)
-        .args(["--frontier", "4:12:4", "--frontier-weights", "2,1,1"])
+        .args(["--frontier", "4:12:4", "--frontier-weights", "2,1,1", "--frontier-q-weights", "2,1,1"])
         .output()
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let rows = csv(&out.join("frontier-chebyshev-back.csv"));
     assert_eq!(rows[0].join(","), "family,n,status,dt,linf,l2,np,nq,seconds,complete");
-    assert_eq!(rows.len(), 1 + 2 * 3, "{rows:?}");
-    for fam in ["\"total degree\"", "\"weights 2,1,1\""] {
+    assert_eq!(rows.len(), 1 + 3 * 3, "{rows:?}");
+    for fam in ["\"total degree\"", "\"weights 2,1,1\"", "\"P: total degree; Q: weights 2,1,1\""] {
+        assert_eq!(rows.iter().filter(|r| r[0] == fam).count(), 3, "{fam}: {rows:?}");
         let mut prev = f64::INFINITY;
         for r in rows.iter().filter(|r| r[0] == fam) {
             if r[2] == "Fitted" {

@@ -78,6 +78,12 @@ pub struct Args {
     /// degree always comes first.
     #[arg(long, value_name = "W0,W1,W2", requires = "frontier", value_parser = parse_weights)]
     frontier_weights: Vec<Weights>,
+    /// With --frontier: also a term family with the numerator in total
+    /// degree and the denominator with these degree weights (the kind of
+    /// family `fit --terms auto` picks for the yellow dense file: Q weights
+    /// 2,1,1); repeat the option for several.
+    #[arg(long, value_name = "W0,W1,W2", requires = "frontier", value_parser = parse_weights)]
+    frontier_q_weights: Vec<Weights>,
     /// With --frontier: relative precision of each size's dt bisection.
     #[arg(long, default_value_t = 0.01, requires = "frontier")]
     frontier_precision: f64,
@@ -238,10 +244,15 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let progress = Bar { bar: bar.clone(), quiet: a.quiet };
     if let Some(Sizes(sizes)) = &a.frontier {
         let mut families = vec![ratbrdf::TermPair::default()];
-        for w in &a.frontier_weights {
-            let f = ratbrdf::TermPair::shared(ratbrdf::TermFamily { weights: w.0.clone(), even: vec![] });
+        let family = |w: &Weights| ratbrdf::TermFamily { weights: w.0.clone(), even: vec![] };
+        let shared = a.frontier_weights.iter().map(|w| ratbrdf::TermPair::shared(family(w)));
+        let q_only = a
+            .frontier_q_weights
+            .iter()
+            .map(|w| ratbrdf::TermPair { p: ratbrdf::TermFamily::default(), q: Some(family(w)) });
+        for f in shared.chain(q_only) {
             // One row per family: a repeat (or all weights 1) is the same family.
-            if !families.iter().any(|g| g.p.label(&[]) == f.p.label(&[])) {
+            if !families.iter().any(|g| g.label(&[]) == f.label(&[])) {
                 families.push(f);
             }
         }
