@@ -350,21 +350,23 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     }
     // Pass 2 (every sample inside): the margin over the sample rows and the
     // evaluation condition. Left at their initial values otherwise.
-    for (i, &(p, q)) in pq.iter().enumerate().filter(|_| violations.is_empty()) {
-        if skip.get(i).copied().unwrap_or(false) {
-            continue;
-        }
-        let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
-        let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
-        let q2: f64 = qrow[..b.len()].iter().map(|v| v * v).sum();
-        let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
-        for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
-            let norm = (p2 + bound * bound * q2).sqrt();
-            if norm > 0.0 {
-                margin = margin.min(value / norm / m);
+    if violations.is_empty() {
+        for (i, &(p, q)) in pq.iter().enumerate() {
+            if skip.get(i).copied().unwrap_or(false) {
+                continue;
             }
+            let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
+            let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
+            let q2: f64 = qrow[..b.len()].iter().map(|v| v * v).sum();
+            let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
+            for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
+                let norm = (p2 + bound * bound * q2).sqrt();
+                if norm > 0.0 {
+                    margin = margin.min(value / norm / m);
+                }
+            }
+            cond = cond.max(condition_at(prep, i, a, b, (p, q)));
         }
-        cond = cond.max(condition_at(prep, i, a, b, (p, q)));
     }
     let s_abs: f64 = b.iter().map(|v| v.abs()).sum();
     let mut grid_violations = vec![];
