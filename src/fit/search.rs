@@ -216,13 +216,7 @@ impl Ctx<'_> {
         if todo.is_empty() {
             return false;
         }
-        let start = Instant::now();
-        self.progress.event(ProgressEvent::SizeStarted {
-            channel: self.channel,
-            n: report.n,
-            dt: report.dt,
-            splits: todo.len(),
-        });
+        let start = self.reopen(report, todo.len());
         let solved: Vec<SplitResult> = std::mem::take(&mut report.splits).into_iter().filter(|r| !pruned(r)).collect();
         let mut order = split_order(report.n, (prep.kp(), prep.kq()), None);
         order.retain(|sp| todo.contains(sp));
@@ -245,8 +239,67 @@ impl Ctx<'_> {
             }
         }
         results.sort_by_key(|r| r.np);
-        report.verdict = size_verdict(&results);
         report.splits = results;
+        self.reclose(report, start)
+    }
+
+    /// Solves once more, from a cold start (no warm rows), the splits of
+    /// `report` certified infeasible that are one term short of a feasible
+    /// split of the next size (`above`: `(np + 1, nq)` or `(np, nq + 1)`),
+    /// and returns true if one of them is feasible (it then replaces its
+    /// certificate in `report`).
+    ///
+    /// `report` is the size just below the answer. Next to the minimal size
+    /// a split can have fits of margin 1e-8 while its certificate, proving
+    /// "no fit above `proof_margin`", reaches only 1e-6 to 1e-5: which of
+    /// the two a solve ends with depends on its path, and above all on the
+    /// rows it starts from. On the yellow dense retro half (light-view,
+    /// Legendre, separable, dt 1.0) the split 7/16 of N = 23 was certified
+    /// in one round from its neighbour's rows (proof margin 4.7e-6), and
+    /// from a cold start it ends with a verified fit of margin 7.3e-8. The
+    /// splits a feasible split contains are where such fits are likely, and
+    /// there are at most two per feasible split known, so the second opinion
+    /// costs a split or two.
+    fn recheck_cold(&self, prep: &Prepared, report: &mut SizeReport, above: &[(usize, usize)]) -> bool {
+        let contained = |r: &SplitResult| above.iter().any(|&f| f == (r.np + 1, r.nq) || f == (r.np, r.nq + 1));
+        let todo: Vec<(usize, usize)> = report
+            .splits
+            .iter()
+            .filter(|r| r.status == SplitStatus::Infeasible && !pruned(r) && contained(r))
+            .map(|r| (r.np, r.nq))
+            .collect();
+        if todo.is_empty() {
+            return false;
+        }
+        let start = self.reopen(report, todo.len());
+        let cold: Vec<SplitResult> = self.pool.install(|| {
+            todo.par_iter()
+                .map(|&(np, nq)| {
+                    let r = fit_split_until(prep, np, nq, &self.s.qp, self.deadline, None, &|| false);
+                    self.progress.event(ProgressEvent::SplitDone);
+                    r
+                })
+                .collect()
+        });
+        for r in cold.into_iter().filter(|r| r.status == SplitStatus::Feasible) {
+            if let Some(old) = report.splits.iter_mut().find(|o| o.np == r.np) {
+                *old = r;
+            }
+        }
+        self.reclose(report, start)
+    }
+
+    /// Announces more solves of `report`'s size (`splits` of them) and
+    /// returns when they started.
+    fn reopen(&self, report: &SizeReport, splits: usize) -> Instant {
+        self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n: report.n, dt: report.dt, splits });
+        Instant::now()
+    }
+
+    /// After more solves of `report`'s size begun at `start`: its verdict
+    /// from its splits, its time, the progress event; true if feasible.
+    fn reclose(&self, report: &mut SizeReport, start: Instant) -> bool {
+        report.verdict = size_verdict(&report.splits);
         report.seconds += start.elapsed().as_secs_f64();
         self.progress.event(ProgressEvent::SizeDone { n: report.n, verdict: report.verdict });
         report.verdict == SizeVerdict::Feasible
@@ -436,11 +489,33 @@ impl Ctx<'_> {
                     }
                 }
                 // The size just below the answer: solve the splits that
-                // dominance marked infeasible without a solve.
+                // dominance marked infeasible without a solve; failing
+                // that, complete the answer and solve again, cold, the
+                // splits one term short of one of its feasible splits.
                 let Some(i) = sizes.iter().rposition(|r| r.n == lo_bad && r.n + 1 == h) else { break };
-                if self.deadline.passed() || !self.solve_pruned(prep, &mut sizes[i]) {
+                if self.deadline.passed() {
                     break;
                 }
+                if !self.solve_pruned(prep, &mut sizes[i]) {
+                    let Some(j) = sizes.iter().position(|r| r.n == h && r.verdict == SizeVerdict::Feasible) else {
+                        break;
+                    };
+                    self.complete(prep, &mut sizes[j], &known);
+                    let above: Vec<(usize, usize)> = sizes[j]
+                        .splits
+                        .iter()
+                        .filter(|r| r.status == SplitStatus::Feasible)
+                        .map(|r| (r.np, r.nq))
+                        .collect();
+                    if self.deadline.passed() || !self.recheck_cold(prep, &mut sizes[i], &above) {
+                        break;
+                    }
+                }
+                // A certificate that a split's own fit now refutes no longer
+                // prunes the splits it dominates.
+                known.retain(|&k| {
+                    !sizes[i].splits.iter().any(|r| r.status == SplitStatus::Feasible && (r.np, r.nq) == k)
+                });
                 h = lo_bad;
                 lo_bad = sizes
                     .iter()
