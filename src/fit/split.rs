@@ -453,6 +453,56 @@ impl Deadline {
     }
 }
 
+/// Cells per dimension of the domain box that [`batch_order`] buckets violated
+/// samples into (`8^3 = 512` cells in 3-D, about the default batch of 400
+/// sample sides, so a batch takes about one row per cell before it takes a
+/// second one anywhere). The most violated sample sides of a dense file sit
+/// side by side (neighbouring view angles of one light position), and rows
+/// that close to each other cut off almost the same points, so a batch of
+/// them mostly adds rows the next solve does not need. On the 47 min-norm
+/// splits of the yellow dense `N = 48` at dt 1.0 the rounds fell from 477
+/// to 407 with every side spread, and the run took 0.75-0.8x the time;
+/// 4, 6, 10, 12 and 16 cells did less (2026-12-23, `docs/benchmarks.md`).
+const SPREAD_BINS: usize = 8;
+
+/// A batch's first `1 / WORST_SHARE` are the most violated sides as they
+/// are, before the spread ones: where the fit is worst (a retro peak)
+/// needs several rows at once. With every side spread, the split 19/29 of
+/// the yellow dense `N = 48` at dt 1.0 took 10 rounds instead of 6
+/// (0.68-0.71 s instead of 0.50-0.52 s); with the worst quarter kept, 6
+/// rounds, and the 47 splits gained as much as with every side spread
+/// (412 rounds against 407).
+const WORST_SHARE: usize = 4;
+
+/// Orders violated sample sides `(violation, sample, upper)` for a batch
+/// of `batch`: most violated first (ties by sample, then side); after the
+/// first `batch / WORST_SHARE`, the rest sorted again, stably, by their
+/// rank within their cell of a [`SPREAD_BINS`]-per-dimension grid over the
+/// mapped box (`u`, row-major, `dim` per sample), so that each cell gives
+/// its most violated side before any cell gives its second. Deterministic:
+/// the cells depend only on the samples' coordinates.
+fn batch_order(u: &[f64], dim: usize, viol: &mut Vec<(f64, usize, bool)>, batch: usize) {
+    viol.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    let mut rest = viol.split_off((batch / WORST_SHARE).min(viol.len()));
+    let cell_of = |i: usize| {
+        u[i * dim..(i + 1) * dim].iter().fold(0usize, |c, &x| {
+            let b = ((x + 1.0) * 0.5 * SPREAD_BINS as f64).clamp(0.0, (SPREAD_BINS - 1) as f64) as usize;
+            c * SPREAD_BINS + b
+        })
+    };
+    let mut seen: std::collections::HashMap<usize, usize> = Default::default();
+    let mut ranked: Vec<(usize, (f64, usize, bool))> = rest
+        .drain(..)
+        .map(|v| {
+            let r = seen.entry(cell_of(v.1)).or_insert(0);
+            *r += 1;
+            (*r, v)
+        })
+        .collect();
+    ranked.sort_by_key(|&(r, _)| r);
+    viol.extend(ranked.into_iter().map(|(_, v)| v));
+}
+
 /// Initial active set: `count` samples evenly spread over the data order
 /// (the files are ordered by incidence, then by the view grid), plus the
 /// largest values, which decide most of the fit.
@@ -693,9 +743,11 @@ impl<'a> ActiveSet<'a> {
         added
     }
 
-    /// The most violated new rows join: up to `batch` sample sides and
-    /// [`POLE_BATCH`] fine-grid points, in a total order (violation, then
-    /// index, then side), so the path does not depend on anything else.
+    /// The most violated new rows join: up to `batch` sample sides (the
+    /// worst `batch / WORST_SHARE` first, then the others spread over the
+    /// domain, [`batch_order`]) and [`POLE_BATCH`] fine-grid points, in a total
+    /// order (violation, then index, then side, then cell rank), so the
+    /// path does not depend on anything else.
     fn grow(
         &mut self,
         mut viol: Vec<(f64, usize, bool)>,
@@ -703,7 +755,7 @@ impl<'a> ActiveSet<'a> {
         nviol: Vec<(f64, usize)>,
         batch: usize,
     ) -> usize {
-        viol.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        batch_order(&self.prep.sample_u, self.prep.dim, &mut viol, batch);
         let mut added = 0;
         for &(_, i, upper) in viol.iter() {
             if added >= batch {
@@ -1619,6 +1671,26 @@ mod tests {
         let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
         let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
         Prepared::new(Parametrization::Native, Basis::Monomial, Prefactor::None, x, y, lo, hi, vec![0, 4, 0], idx, &qs)
+    }
+
+    /// A batch takes the worst quarter as it is, then one side per cell
+    /// before any cell's second.
+    #[test]
+    fn batch_order_keeps_the_worst_then_spreads_by_cell() {
+        // 1-D, cells of width 0.25 on [-1, 1]: samples 0-4 in the first
+        // cell, 5 and 6 in the last.
+        let u = [-0.99, -0.98, -0.97, -0.96, -0.95, 0.95, 0.96];
+        let viol = |v: &[(f64, usize)]| v.iter().map(|&(x, i)| (x, i, true)).collect::<Vec<_>>();
+        let mut v = viol(&[(1.0, 5), (9.0, 0), (8.0, 1), (7.0, 2), (6.0, 3), (0.5, 6), (5.0, 4)]);
+        batch_order(&u, 1, &mut v, 4);
+        let order: Vec<usize> = v.iter().map(|x| x.1).collect();
+        // The worst one (4 / WORST_SHARE = 1) first; then rank 1 of each
+        // cell (1, then 5), rank 2 (2, then 6), and the rest of cell 0.
+        assert_eq!(order, vec![0, 1, 5, 2, 6, 3, 4]);
+        // Ties in violation: by sample, then side.
+        let mut t = vec![(1.0, 3, true), (1.0, 3, false), (1.0, 1, true)];
+        batch_order(&[-0.9, -0.9, -0.9, -0.9], 1, &mut t, 100);
+        assert_eq!(t, vec![(1.0, 1, true), (1.0, 3, false), (1.0, 3, true)]);
     }
 
     #[test]
