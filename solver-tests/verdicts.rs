@@ -11,7 +11,7 @@
 //! margin (the certificate rules out only thicker ones): they may be
 //! feasible, with a fit below that margin.
 //!
-//! The answers fixture (`fixtures/answers-db35667.csv`) records the sizes a
+//! The answers fixture (`fixtures/answers-69f5c32.csv`) records the sizes a
 //! few minimal-count searches answer; a change may make them smaller, never
 //! larger (see `replay_answers` for why the verdicts alone do not suffice).
 
@@ -186,7 +186,7 @@ fn nonneg_proof_keeps_infeasible_splits_infeasible() {
     assert!(changed.is_empty(), "splits certified infeasible became feasible:\n{}", changed.join("\n"));
 }
 
-/// One row of `fixtures/answers-db35667.csv`: a minimal-count search and
+/// One row of `fixtures/answers-69f5c32.csv`: a minimal-count search and
 /// the size it answered.
 struct Answer {
     data: String,
@@ -203,11 +203,11 @@ struct Answer {
 /// (`back`, `light-view`, `chebyshev`, `legendre`, ...).
 fn by_name<T: serde::de::DeserializeOwned>(name: &str) -> T {
     serde_json::from_value(serde_json::Value::String(name.to_string()))
-        .unwrap_or_else(|e| panic!("{name} in answers-db35667.csv: {e}"))
+        .unwrap_or_else(|e| panic!("{name} in answers-69f5c32.csv: {e}"))
 }
 
 fn answers() -> Vec<Answer> {
-    fixture_rows("answers-db35667.csv", 8)
+    fixture_rows("answers-69f5c32.csv", 8)
         .into_iter()
         .map(|f| Answer {
             param: by_name(&f[1]),
