@@ -461,15 +461,16 @@ impl Deadline {
 /// that close to each other cut off almost the same points, so a batch of
 /// them mostly adds rows the next solve does not need. On the 47 min-norm
 /// splits of the yellow dense `N = 48` at dt 1.0 the rounds fell from 477
-/// to 407 with every side spread, and the run took 0.75-0.8x the time;
-/// 4, 6, 10, 12 and 16 cells did less (2026-12-23, `docs/benchmarks.md`).
+/// to 407 with every side spread, and the run took 0.8x the time; 4 cells
+/// did about as well, 6 to 16 no better, and with 10 and 16 one infeasible
+/// split ended unproven (2026-12-23, `docs/benchmarks.md`).
 const SPREAD_BINS: usize = 8;
 
 /// A batch's first `1 / WORST_SHARE` are the most violated sides as they
 /// are, before the spread ones: where the fit is worst (a retro peak)
 /// needs several rows at once. With every side spread, the split 19/29 of
 /// the yellow dense `N = 48` at dt 1.0 took 10 rounds instead of 6
-/// (0.68-0.71 s instead of 0.50-0.52 s); with the worst quarter kept, 6
+/// (0.68-0.72 s instead of 0.50-0.53 s); with the worst quarter kept, 6
 /// rounds, and the 47 splits gained as much as with every side spread
 /// (412 rounds against 407).
 const WORST_SHARE: usize = 4;
