@@ -128,7 +128,7 @@ pub struct FitArgs {
     /// Time limit for the whole search, seconds (0 = none).
     #[arg(long, default_value_t = 0.0)]
     time_limit: f64,
-    /// Point each solve returns: l2 (default: min-norm to decide, then the least-squares fit inside the band
+    /// Point each solve returns: l2 (default: max-margin to decide, then the least-squares fit inside the band
     /// for the answer's splits), min-norm (the method's QP) or max-margin (LP).
     #[arg(long, value_enum, default_value = "l2")]
     objective: ObjectiveArg,

@@ -237,8 +237,9 @@ pub enum Objective {
     /// file (dt 1.0) its QPs did not converge after round 0, and it then
     /// gives the max-margin result at the max-margin cost.
     MinNorm,
-    /// The least-squares fit inside the band: each split is decided as
-    /// with [`Objective::MinNorm`]; then the feasible splits of the size
+    /// The least-squares fit inside the band: each split is decided by
+    /// the max-margin problem (as [`Objective::MaxMargin`], whose point
+    /// the least-squares steps then replace); then the feasible splits of the size
     /// that answers the search (and of `Fixed` and `Split` runs) are
     /// improved by Sanathanan-Koerner steps that minimise
     /// `sum_i ((c P - y Q) / Q_0)^2` over the same band, rows and

@@ -968,9 +968,17 @@ impl Optimum {
 ///
 /// Round 0 is where infeasible sizes show (the first active set already
 /// conflicts); the max-margin problem decides those in a third of the QP's
-/// iterations. Later rounds use the QP until it fails once (`qp_converges`
-/// turns false): on the dense data it failed every round, so going on
-/// trying it only doubled the time.
+/// iterations. With [`Objective::MinNorm`] later rounds use the QP until it
+/// fails once (`qp_converges` turns false): on the dense data it failed
+/// every round, so going on trying it only doubled the time.
+///
+/// [`Objective::L2`] decides with the max-margin problem in every round:
+/// its least-squares steps ([`polish_l2`]) replace the decision's point,
+/// so a min-norm point would only be another start for them, bought with
+/// QPs that take 31-60 iterations where the LP takes about 25, or fail at
+/// the cap (on the 47 splits of `N = 48` at dt 1.0 on the yellow dense
+/// retro half, 33 of the 37 feasible splits had a QP fail, 22 of them in
+/// round 1). Measured there in `docs/benchmarks.md` (2026-12-23).
 fn solve(
     rows: &Rows,
     objective: Objective,
@@ -980,9 +988,9 @@ fn solve(
     stats: &mut qp::Stats,
 ) -> Outcome {
     match objective {
-        Objective::MaxMargin => qp::decide(rows, limits, stats),
-        Objective::MinNorm | Objective::L2 if round == 0 || !*qp_converges => qp::decide(rows, limits, stats),
-        Objective::MinNorm | Objective::L2 => match qp::min_norm(rows, limits, stats) {
+        Objective::MaxMargin | Objective::L2 => qp::decide(rows, limits, stats),
+        Objective::MinNorm if round == 0 || !*qp_converges => qp::decide(rows, limits, stats),
+        Objective::MinNorm => match qp::min_norm(rows, limits, stats) {
             Some(z) => Outcome::Point(z, None),
             None => {
                 *qp_converges = false;
