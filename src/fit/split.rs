@@ -1445,6 +1445,18 @@ const L2_ROUNDS: usize = 20;
 /// cap 3 45.1 s, the same best and median L2.
 const L2_WITNESS_ROUNDS: usize = 3;
 
+/// Rows that a step of [`polish_l2`] hands its QP: those of the working set
+/// whose margin ratio at the step's starting fit is below this many times
+/// the smallest ratio of their kind (sample rows, pole rows), and every row
+/// that joins during the step ([`step_point`]). At the verified fits of
+/// the yellow dense split 19/29 of `N = 48` at dt 1.0, about 60% of the
+/// working set's 1,300-1,800 rows had 100 times the smallest ratio or
+/// more; with this bound the QPs took about 300-550 rows, and the split
+/// took 1.52 s against 2.77-2.85 s, the 47 splits of that size 16.1-18.2 s
+/// against 20.7-21.2 s with the same fits (L2 within 5e-4 relative,
+/// 2026-12-23).
+const L2_BIND_RATIO: f64 = 100.0;
+
 /// A step whose verified L2 error improves by less than this (relative)
 /// ends the iteration.
 const L2_MIN_GAIN: f64 = 1e-3;
@@ -1494,6 +1506,53 @@ fn damped(
         }
     }
     None
+}
+
+/// 0 for a sample row, 1 for a pole row (of `Q` or `P`): the two kinds whose
+/// margins the L2 steps scale apart.
+fn row_kind(o: Origin) -> usize {
+    usize::from(!matches!(o, Origin::Sample { .. }))
+}
+
+/// The point of one round of an L2 step: the QP `qp::nearest_normalised` of
+/// the whitened rows `i` of `rows` with `handed[i]` (margins scaled by
+/// `scale(i)`), solved again with the rows it misses until it misses none.
+/// The QP is strictly convex, so once no row is missed its optimum is the
+/// one over all the rows: leaving out rows far from binding
+/// ([`L2_BIND_RATIO`]) changes the cost of a solve, not its point (up to
+/// the solver's tolerance). Rows found missed stay in `handed`. A failed
+/// solve is retried once with iterative refinement (on in `limits` from
+/// then on); `None` if that fails too.
+fn step_point(
+    rows: &Rows,
+    white: &Whitening,
+    scale: impl Fn(usize) -> f64,
+    handed: &mut [bool],
+    limits: &mut Limits,
+    stats: &mut qp::Stats,
+) -> Option<Vec<f64>> {
+    loop {
+        let mut sub = rows.clone();
+        sub.retain(handed);
+        let index: Vec<usize> = (0..handed.len()).filter(|&i| handed[i]).collect();
+        let white_rows = white.rows(&sub, |j| scale(index[j]))?;
+        let mut w = qp::nearest_normalised(&white_rows, white.e_white(), white.target(), *limits, stats);
+        if w.is_none() && !limits.refine {
+            limits.refine = true;
+            w = qp::nearest_normalised(&white_rows, white.e_white(), white.target(), *limits, stats);
+        }
+        let z = white.point(&w?)?;
+        let mut missed = false;
+        for (i, h) in handed.iter_mut().enumerate() {
+            if !*h && rows.value(i, &z) < scale(i) * rows.margin[i] {
+                *h = true;
+                missed = true;
+            }
+        }
+        if !missed {
+            return Some(z);
+        }
+    }
 }
 
 /// The least-squares fit inside the band ([`Objective::L2`], see the
@@ -1568,10 +1627,9 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
         // The smallest margin ratios of the sample rows and of the pole
         // rows, apart: a denominator held up only by the samples' (tiny)
         // margin dipped between the grid points in every round.
-        let is_sample = |i: usize| matches!(set.origins[i], Origin::Sample { .. });
         let mut s0 = [f64::INFINITY; 2];
         for i in 0..set.rows.len() {
-            let g = usize::from(!is_sample(i));
+            let g = row_kind(set.origins[i]);
             s0[g] = s0[g].min(set.rows.margin_ratio(i, &z));
         }
         if s0.iter().any(|v| !(*v > 0.0)) {
@@ -1584,21 +1642,21 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
         let scale_of = [floor[0].min(s0[0]), floor[1].min(s0[1])];
         let mut found = None;
         let mut witnessed = 0;
+        let mut handed: Vec<bool> = (0..set.rows.len())
+            .map(|i| set.rows.margin_ratio(i, &z) < L2_BIND_RATIO * s0[row_kind(set.origins[i])])
+            .collect();
         for _ in 0..L2_ROUNDS {
             rounds += 1;
             if deadline.passed() {
                 break 'steps;
             }
-            let kinds: Vec<usize> =
-                set.origins.iter().map(|o| usize::from(!matches!(o, Origin::Sample { .. }))).collect();
-            let Some(rows) = white.rows(&set.rows, |i| scale_of[kinds[i]]) else { break 'steps };
-            let mut w = qp::nearest_normalised(&rows, white.e_white(), white.target(), limits, &mut stats);
-            if w.is_none() && !limits.refine {
-                limits.refine = true;
-                w = qp::nearest_normalised(&rows, white.e_white(), white.target(), limits, &mut stats);
-            }
-            let Some(w) = w else { break 'steps };
-            let Some(zc) = white.point(&w) else { break 'steps };
+            let kinds: Vec<usize> = set.origins.iter().map(|&o| row_kind(o)).collect();
+            // Rows that joined in the last round go to the QP.
+            handed.resize(set.rows.len(), true);
+            let Some(zc) = step_point(&set.rows, &white, |i| scale_of[kinds[i]], &mut handed, &mut limits, &mut stats)
+            else {
+                break 'steps;
+            };
             let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
             let end = set.check_and_grow(&zc, qs, &mut scratch);
             match end {
@@ -1771,6 +1829,61 @@ mod tests {
         let (o2, z2) = whitened(&[-0.1, 0.4, 0.9, -0.3]);
         let (t1, t2) = (lin(&z1), lin(&z2));
         assert!(((o1 - o2) - (t1 - t2)).abs() <= 1e-6 * (t1.abs() + t2.abs()), "{o1} {o2} {t1} {t2}");
+    }
+
+    /// An L2 step's point from a subset of the rows is the point from all
+    /// of them: the rows the subset's optimum misses join until it misses
+    /// none, and the strictly convex QP then has the same optimum.
+    #[test]
+    fn a_step_point_from_a_subset_of_rows_is_the_point_from_all() {
+        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
+        // A rational function plus alternating noise just inside the band:
+        // the least-squares fit misses some segments, a band fit exists.
+        let y: Vec<f64> = (0..20)
+            .map(|i| {
+                let t = i as f64 / 19.0;
+                (1.0 + 2.0 * t) / (1.0 + 0.5 * t) + if i % 2 == 0 { 0.009 } else { -0.009 }
+            })
+            .collect();
+        let lo: Vec<f64> = y.iter().map(|v| v - 0.01).collect();
+        let hi: Vec<f64> = y.iter().map(|v| v + 0.01).collect();
+        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
+        let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
+        let p = Prepared::new(
+            Parametrization::Native,
+            Basis::Monomial,
+            Prefactor::None,
+            x,
+            y,
+            lo,
+            hi,
+            vec![0, 4, 0],
+            idx,
+            &qs,
+        );
+        let (np, nq) = (3, 2);
+        let set = ActiveSet::seed(&p, np, nq, &qs, vec![]);
+        let z0 = [1.0, 0.0, 0.0, 1.0, 0.0];
+        let white = Whitening::new(&p, &z0, np, nq, &[]).unwrap();
+        let scale = |_: usize| 1e-3;
+        let m = set.rows.len();
+        let mut limits = Limits { max_iter: 200, time_limit: 0.0, refine: false, precision: Precision::Full };
+        let mut stats = qp::Stats::default();
+        let mut all = vec![true; m];
+        let full = step_point(&set.rows, &white, scale, &mut all, &mut limits, &mut stats).expect("feasible rows");
+        let mut handed = vec![false; m];
+        handed[0] = true;
+        let part = step_point(&set.rows, &white, scale, &mut handed, &mut limits, &mut stats).expect("feasible rows");
+        let joined = handed.iter().filter(|h| **h).count();
+        assert!(joined > 1 && joined < m, "{joined} of {m} rows handed");
+        let top = full.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let gap = full.iter().zip(&part).fold(0.0f64, |a, (u, v)| a.max((u - v).abs()));
+        // Interior-point optima agree to about the square root of the gap
+        // tolerance along a face.
+        assert!(gap <= 1e-3 * top, "{full:?} {part:?}");
+        for i in 0..m {
+            assert!(set.rows.value(i, &part) >= scale(i) * set.rows.margin[i] * (1.0 - 1e-6), "row {i} missed");
+        }
     }
 
     #[test]
