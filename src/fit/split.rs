@@ -1730,11 +1730,16 @@ mod tests {
     use ratbrdf_eval::{Basis, Parametrization, Prefactor};
 
     fn prepared() -> Prepared {
-        // Samples along the second axis near u = 1, where B_1 = u ~ 1.
+        line_prepared(vec![1.0; 20], 0.5)
+    }
+
+    /// 20 samples along the second axis near u = 1 (where B_1 = u ~ 1) with
+    /// values `y` and segments `y -+ half`; monomial terms up to degree 3
+    /// in that axis.
+    fn line_prepared(y: Vec<f64>, half: f64) -> Prepared {
         let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
-        let y = vec![1.0; 20];
-        let lo = vec![0.5; 20];
-        let hi = vec![1.5; 20];
+        let lo: Vec<f64> = y.iter().map(|v| v - half).collect();
+        let hi: Vec<f64> = y.iter().map(|v| v + half).collect();
         let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
         let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
         Prepared::new(Parametrization::Native, Basis::Monomial, Prefactor::None, x, y, lo, hi, vec![0, 4, 0], idx, &qs)
@@ -1773,24 +1778,7 @@ mod tests {
     /// `1/2 |J z - (y - f_0)|^2` up to a constant on the normalised points.
     #[test]
     fn gauss_newton_whitening_is_the_linearised_l2() {
-        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
-        let y: Vec<f64> = (0..20).map(|i| 1.0 + 0.3 * (i as f64 / 7.0).sin()).collect();
-        let lo: Vec<f64> = y.iter().map(|v| v - 0.5).collect();
-        let hi: Vec<f64> = y.iter().map(|v| v + 0.5).collect();
-        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
-        let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
-        let p = Prepared::new(
-            Parametrization::Native,
-            Basis::Monomial,
-            Prefactor::None,
-            x,
-            y,
-            lo,
-            hi,
-            vec![0, 4, 0],
-            idx,
-            &qs,
-        );
+        let p = line_prepared((0..20).map(|i| 1.0 + 0.3 * (i as f64 / 7.0).sin()).collect(), 0.5);
         let (np, nq) = (2, 2);
         let raw = [1.0, 0.1, 1.0, 0.05];
         let s0 = Whitening::gauss_newton(&p, &raw, np, nq, &[]).unwrap().scale(&raw);
@@ -1836,7 +1824,6 @@ mod tests {
     /// none, and the strictly convex QP then has the same optimum.
     #[test]
     fn a_step_point_from_a_subset_of_rows_is_the_point_from_all() {
-        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
         // A rational function plus alternating noise just inside the band:
         // the least-squares fit misses some segments, a band fit exists.
         let y: Vec<f64> = (0..20)
@@ -1845,22 +1832,8 @@ mod tests {
                 (1.0 + 2.0 * t) / (1.0 + 0.5 * t) + if i % 2 == 0 { 0.009 } else { -0.009 }
             })
             .collect();
-        let lo: Vec<f64> = y.iter().map(|v| v - 0.01).collect();
-        let hi: Vec<f64> = y.iter().map(|v| v + 0.01).collect();
-        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
+        let p = line_prepared(y, 0.01);
         let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
-        let p = Prepared::new(
-            Parametrization::Native,
-            Basis::Monomial,
-            Prefactor::None,
-            x,
-            y,
-            lo,
-            hi,
-            vec![0, 4, 0],
-            idx,
-            &qs,
-        );
         let (np, nq) = (3, 2);
         let set = ActiveSet::seed(&p, np, nq, &qs, vec![]);
         let z0 = [1.0, 0.0, 0.0, 1.0, 0.0];
