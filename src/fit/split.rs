@@ -58,6 +58,20 @@ const PRUNE_SLACK: f64 = 1.0;
 /// verdict fixture caught it), so the bound is twice that.
 const PRUNE_ROWS_PER_VAR: usize = 128;
 
+/// In a screened round ([`qp::Precision::screen`]: the split's last
+/// max-margin optimum is at least `SCREEN_MIN_MARGIN`, far above the
+/// margins of the thin splits next to a minimal size, whose verdicts hang
+/// on their path), the sample rows that hold at `1 + SCREEN_PRUNE_SLACK`
+/// times their margin leave after every round whose optimum improved, also
+/// while samples are still being added. At the verified points of the
+/// yellow dense split 19/29 of `N = 48` at dt 1.0, 70% of the working set
+/// held at 100 times its margin or more. The 47 splits of that size
+/// (max-margin decisions, 2026-12-23) took 9.7-9.8 s against 12.2-12.3 s,
+/// with the same 37 feasible and 10 infeasible splits; a slack of 1 took
+/// 10.2-11.9 s. Removing rows so in every round, screened or not, moved
+/// the dt 0.5 search's answer from 64 to 65.
+const SCREEN_PRUNE_SLACK: f64 = 19.0;
+
 /// Relative change of the objective that counts as a strict improvement,
 /// the condition for pruning after a round (interior-point optima are
 /// accurate to about 1e-8 relative; below that a change is noise).
@@ -786,15 +800,15 @@ impl<'a> ActiveSet<'a> {
     }
 
     /// Removes the sample rows that have room to spare at the solver's point `z`
-    /// (`row . z >= (1 + PRUNE_SLACK) margin`) and were never removed
-    /// before; returns how many. Called only after a round in which every
+    /// (`row . z >= (1 + slack) margin`, with [`PRUNE_SLACK`] or
+    /// [`SCREEN_PRUNE_SLACK`]) and were never removed before; returns how many. Called only after a round in which every
     /// sample fitted and whose optimum strictly improved on the previous
     /// round's (see `docs/method.md`, section 6): removing rows that do not
     /// bind at an optimum leaves it optimal, so the optimum stays monotone
     /// over the rounds, and since a row is removed at most once the loop
     /// still ends. An infeasible verdict stays a certificate: the rows are a
     /// subset of the full problem's whatever was removed.
-    fn prune(&mut self, z: &[f64]) -> usize {
+    fn prune(&mut self, z: &[f64], slack: f64) -> usize {
         let keep: Vec<bool> = (0..self.rows.len())
             .map(|i| {
                 let o = self.origins[i];
@@ -802,7 +816,7 @@ impl<'a> ActiveSet<'a> {
                 // samples, and a dip let back in costs a certificate round.
                 !matches!(o, Origin::Sample { .. })
                     || self.state_of(o).removed
-                    || !(self.rows.margin_ratio(i, z) >= 1.0 + PRUNE_SLACK)
+                    || !(self.rows.margin_ratio(i, z) >= 1.0 + slack)
             })
             .collect();
         let mut removed = 0;
@@ -1340,9 +1354,15 @@ fn exact_fit(
             }
             RoundEnd::Grown => {
                 // While samples are still being added, rows are removed only
-                // from a working set that has grown large (see PRUNE_ROWS_PER_VAR).
-                if qs.prune_rows && set.rows.len() > PRUNE_ROWS_PER_VAR * (np + nq) && objective.improves_on(last) {
-                    set.prune(&z);
+                // from a working set that has grown large (see
+                // PRUNE_ROWS_PER_VAR), or in a screened round the rows far
+                // from binding (SCREEN_PRUNE_SLACK).
+                if qs.prune_rows && objective.improves_on(last) {
+                    if set.rows.len() > PRUNE_ROWS_PER_VAR * (np + nq) {
+                        set.prune(&z, PRUNE_SLACK);
+                    } else if screened {
+                        set.prune(&z, SCREEN_PRUNE_SLACK);
+                    }
                 }
                 last = Some(objective);
             }
@@ -1350,7 +1370,7 @@ fn exact_fit(
                 // Every sample fits: from here on only pole rows are added,
                 // and the rows that do not bind can go (see `ActiveSet::prune`).
                 if qs.prune_rows && objective.improves_on(last) {
-                    set.prune(&z);
+                    set.prune(&z, PRUNE_SLACK);
                 }
                 last = Some(objective);
             }
