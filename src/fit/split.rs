@@ -1446,10 +1446,16 @@ const L2_STEPS: usize = 8;
 const GN_STEPS: usize = 8;
 
 /// Sanathanan-Koerner steps of [`L2Steps::SanathanKoernerProbe`]: the first
-/// two steps take most of the gain (split 19/29 of `N = 48` at dt 1.0:
+/// steps take most of the gain (split 19/29 of `N = 48` at dt 1.0:
 /// L2 0.242, 0.175, 0.147, then 0.134 to 0.125 in six more), enough to
-/// rank a size's splits.
-pub const SK_PROBE_STEPS: usize = 2;
+/// rank a size's splits. One step picked the same best split as two in
+/// the three `Fixed` runs tried (2026-12-23, fbac860: the 47 splits of
+/// `N = 48` on the yellow dense retro half at dt 1.0, split 28/20, L2
+/// 0.1033; the bundled sparse file at dt 1.5, split 33/15, L2 0.2558; the
+/// yellow dense light-view separable `N = 36`, split 18/18, L2 0.1208)
+/// and took 0.76-0.97x the time (the polish itself 3.2-3.4 s against
+/// 5.1-6.0 s on the first).
+pub const SK_PROBE_STEPS: usize = 1;
 
 /// Active-set rounds per step of [`polish_l2`] (solve, check every sample,
 /// the grid and the certificate, add what fails).
