@@ -799,11 +799,13 @@ impl<'a> ActiveSet<'a> {
         added
     }
 
-    /// Removes the sample rows that have room to spare at the solver's point `z`
-    /// (`row . z >= (1 + slack) margin`, with [`PRUNE_SLACK`] or
-    /// [`SCREEN_PRUNE_SLACK`]) and were never removed before; returns how many. Called only after a round in which every
-    /// sample fitted and whose optimum strictly improved on the previous
-    /// round's (see `docs/method.md`, section 6): removing rows that do not
+    /// Removes the sample rows that have room to spare at the solver's point
+    /// `z` (`row . z >= (1 + slack) margin`, with [`PRUNE_SLACK`] or
+    /// [`SCREEN_PRUNE_SLACK`]) and were never removed before; returns how
+    /// many. Called only after a round whose optimum strictly improved on
+    /// the previous round's: a witness round (every sample fitted), or a
+    /// round that added samples to a large working set or was screened
+    /// (see `docs/method.md`, section 6). Removing rows that do not
     /// bind at an optimum leaves it optimal, so the optimum stays monotone
     /// over the rounds, and since a row is removed at most once the loop
     /// still ends. An infeasible verdict stays a certificate: the rows are a
