@@ -101,43 +101,56 @@ impl Ord for Cell {
 }
 
 /// Chebyshev-Gauss nodes and the transform matrix for `n` points:
-/// `a_k = sum_i w[k][i] f(t_i)`.
+/// `a_k = sum_i w[k n + i] f(t_i)`.
 struct Transform {
     nodes: Vec<f64>,
-    w: Vec<Vec<f64>>,
+    w: Vec<f64>,
 }
 
 impl Transform {
     fn new(n: usize) -> Transform {
         let nodes: Vec<f64> = (0..n).map(|i| (std::f64::consts::PI * (i as f64 + 0.5) / n as f64).cos()).collect();
         let w = (0..n)
-            .map(|k| {
-                (0..n)
-                    .map(|i| {
-                        let f = if k == 0 { 1.0 } else { 2.0 };
-                        f / n as f64 * (std::f64::consts::PI * k as f64 * (i as f64 + 0.5) / n as f64).cos()
-                    })
-                    .collect()
+            .flat_map(|k| {
+                (0..n).map(move |i| {
+                    let f = if k == 0 { 1.0 } else { 2.0 };
+                    f / n as f64 * (std::f64::consts::PI * k as f64 * (i as f64 + 0.5) / n as f64).cos()
+                })
             })
             .collect();
         Transform { nodes, w }
     }
 }
 
-/// Applies the matrix `m(out, in)` along dimension `j` of the tensor `vals`
-/// of `shape` (first dimension fastest), through the scratch `tmp`.
-fn contract(vals: &mut Vec<f64>, tmp: &mut Vec<f64>, shape: &[usize], j: usize, m: impl Fn(usize, usize) -> f64) {
+/// Applies the `n x n` matrix `m` (`m[o n + i]`: output `o`, input `i`)
+/// along dimension `j` of the tensor `vals` of `shape` (first dimension
+/// fastest), through the scratch `tmp`.
+fn contract(vals: &mut Vec<f64>, tmp: &mut Vec<f64>, shape: &[usize], j: usize, m: &[f64]) {
     let n = shape[j];
     let stride: usize = shape[..j].iter().product();
     let block = stride * n;
+    // Every output accumulates its terms in the order of `i`, as a loop
+    // over `o` then `i` would; with `i` outside, the `n` outputs' sums are
+    // independent chains the processor overlaps (along the first
+    // dimension, where `stride` is 1, that order was one chain of
+    // dependent adds after another).
     for (src, dst) in vals.chunks_exact(block).zip(tmp.chunks_exact_mut(block)) {
-        for o in 0..n {
-            let out = &mut dst[o * stride..(o + 1) * stride];
-            out.iter_mut().for_each(|v| *v = 0.0);
-            for i in 0..n {
-                let w = m(o, i);
+        dst.iter_mut().for_each(|v| *v = 0.0);
+        if stride == 1 {
+            for (i, &x) in src.iter().enumerate() {
+                for (d, &w) in dst.iter_mut().zip(m[i..].iter().step_by(n)) {
+                    if w != 0.0 {
+                        *d += w * x;
+                    }
+                }
+            }
+            continue;
+        }
+        for (i, row) in src.chunks_exact(stride).enumerate() {
+            for (o, out) in dst.chunks_exact_mut(stride).enumerate() {
+                let w = m[o * n + i];
                 if w != 0.0 {
-                    for (d, &x) in out.iter_mut().zip(&src[i * stride..(i + 1) * stride]) {
+                    for (d, &x) in out.iter_mut().zip(row) {
                         *d += w * x;
                     }
                 }
@@ -169,9 +182,8 @@ fn node_values(
         }
     }
     vals.copy_from_slice(coef);
-    for (j, &n) in shape.iter().enumerate() {
-        let m = &mats[j];
-        contract(vals, tmp, shape, j, |i, k| m[i * n + k]);
+    for (j, m) in mats.iter().enumerate() {
+        contract(vals, tmp, shape, j, m);
     }
 }
 
@@ -260,18 +272,26 @@ fn search(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity {
             }
             // Transform dimension by dimension: vals -> Chebyshev coefficients.
             for (j, t) in tr.iter().enumerate() {
-                contract(&mut vals, &mut tmp, &shape, j, |k, i| t.w[k][i]);
+                contract(&mut vals, &mut tmp, &shape, j, &t.w);
             }
             let mut rest = 0.0;
             let mut contrib = [0.0; MAX_DIM];
-            for (flat, a) in vals.iter().enumerate().skip(1) {
+            // The multi-index of `flat` (first dimension fastest), counted
+            // up instead of divided out.
+            let mut digit = [0usize; MAX_DIM];
+            for a in vals.iter().skip(1) {
+                for j in 0..dim {
+                    digit[j] += 1;
+                    if digit[j] < shape[j] {
+                        break;
+                    }
+                    digit[j] = 0;
+                }
                 rest += a.abs();
-                let mut r = flat;
-                for (j, cj) in contrib.iter_mut().take(dim).enumerate() {
-                    if r % shape[j] != 0 {
+                for (cj, &d) in contrib.iter_mut().zip(&digit).take(dim) {
+                    if d != 0 {
                         *cj += a.abs();
                     }
-                    r /= shape[j];
                 }
             }
             let lb = vals[0] - rest;

@@ -316,13 +316,55 @@ fn envelope(prep: &Prepared) -> (f64, f64) {
     (lo, hi)
 }
 
+/// The row norms [`check_point`] divides by, fixed for a split's sizes
+/// `(np, nq)`: computed once per split instead of once per check (over
+/// the 15,625 fine-grid points that was a third of a check's work).
+/// Each is the same expression the check evaluated before, so a check's
+/// results are bitwise the same.
+struct RowNorms {
+    /// `|B_q(g)|` over `Q`'s terms at each coarse grid point.
+    coarse_q: Vec<f64>,
+    /// `|B_q(g)|` at each fine grid point.
+    fine_q: Vec<f64>,
+    /// `|B_p(g)|` at each fine grid point (with [`Prepared::nonneg`], else empty).
+    fine_p: Vec<f64>,
+    /// Per sample `(c^2 |B_p|^2, |B_q|^2)`, for the margin of a point with
+    /// every sample inside; computed at the first such check.
+    samples: std::cell::OnceCell<Vec<(f64, f64)>>,
+}
+
+impl RowNorms {
+    fn new(prep: &Prepared, np: usize, nq: usize) -> RowNorms {
+        let norm = |row: &[f64], k: usize| row[..k].iter().map(|v| v * v).sum::<f64>().sqrt();
+        RowNorms {
+            coarse_q: (0..prep.coarse_len()).map(|g| norm(prep.coarse_q(g), nq)).collect(),
+            fine_q: (0..prep.fine_len()).map(|g| norm(prep.fine_q(g), nq)).collect(),
+            fine_p: if prep.nonneg { (0..prep.fine_len()).map(|g| norm(prep.fine_p(g), np)).collect() } else { vec![] },
+            samples: std::cell::OnceCell::new(),
+        }
+    }
+
+    fn samples(&self, prep: &Prepared, np: usize, nq: usize) -> &[(f64, f64)] {
+        self.samples.get_or_init(|| {
+            (0..prep.len())
+                .map(|i| {
+                    let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
+                    let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
+                    let q2: f64 = qrow[..nq].iter().map(|v| v * v).sum();
+                    (p2, q2)
+                })
+                .collect()
+        })
+    }
+}
+
 /// Checks `z` against every sample; those with `skip[i]` (the excluded
 /// outliers of a budget; `skip` may be empty) against the [`envelope`]
 /// only, and they count nowhere else: not in the errors, not in the
 /// margin, not in the condition number.
-fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
+/// `norms` are the split's ([`RowNorms`]).
+fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], norms: &RowNorms) -> Check {
     let (a, b) = z.split_at(np);
-    let n = prep.len();
     let mut violations = vec![];
     let mut sum2 = 0.0;
     let mut linf: f64 = 0.0;
@@ -335,6 +377,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     // condition (pass 2) matter only for a point that may be verified, so
     // rounds that add samples, most rounds, skip their four extra dot
     // products a sample.
+    let n = prep.len();
     let mut pq = Vec::with_capacity(n);
     for i in 0..n {
         let (p, q) = prep.parts(i, a, b);
@@ -365,13 +408,12 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     // Pass 2 (every sample inside): the margin over the sample rows and the
     // evaluation condition. Left at their initial values otherwise.
     if violations.is_empty() {
+        let sample_norms = norms.samples(prep, np, b.len());
         for (i, &(p, q)) in pq.iter().enumerate() {
             if skip.get(i).copied().unwrap_or(false) {
                 continue;
             }
-            let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
-            let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
-            let q2: f64 = qrow[..b.len()].iter().map(|v| v * v).sum();
+            let (p2, q2) = sample_norms[i];
             let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
             for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
                 let norm = (p2 + bound * bound * q2).sqrt();
@@ -388,16 +430,15 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     // The lowest grid points are used only in witness rounds (every sample fits).
     let want_lowest = violations.is_empty();
     let mut all = Vec::with_capacity(if want_lowest { prep.fine_len() } else { 0 });
-    let pole_margin = |row: &[f64]| {
+    let pole_margin = |row: &[f64], norm: f64| {
         let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
-        let norm = row[..b.len()].iter().map(|v| v * v).sum::<f64>().sqrt();
         (q, if norm > 0.0 { q / norm / (POLE_MARGIN * zmax) } else { f64::INFINITY })
     };
     for g in 0..prep.coarse_len() {
-        margin = margin.min(pole_margin(prep.coarse_q(g)).1);
+        margin = margin.min(pole_margin(prep.coarse_q(g), norms.coarse_q[g]).1);
     }
     for g in 0..prep.fine_len() {
-        let (q, mg) = pole_margin(prep.fine_q(g));
+        let (q, mg) = pole_margin(prep.fine_q(g), norms.fine_q[g]);
         margin = margin.min(mg);
         let rel = q / s_abs;
         q_min_rel = q_min_rel.min(rel);
@@ -413,9 +454,8 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool]) -> Check {
     if prep.nonneg {
         let a_abs: f64 = a.iter().map(|v| v.abs()).sum();
         for g in 0..prep.fine_len() {
-            let row = prep.fine_p(g);
-            let p: f64 = a.iter().zip(row).map(|(x, y)| x * y).sum();
-            let norm = row[..np].iter().map(|v| v * v).sum::<f64>().sqrt();
+            let p: f64 = a.iter().zip(prep.fine_p(g)).map(|(x, y)| x * y).sum();
+            let norm = norms.fine_p[g];
             if norm > 0.0 {
                 margin = margin.min(p / norm / (NONNEG_MARGIN * zmax));
             }
@@ -599,6 +639,8 @@ struct ActiveSet<'a> {
     degs: Vec<usize>,
     /// Scratch row of length `np + nq`.
     r: Vec<f64>,
+    /// The row norms of the checks of this split's points.
+    norms: RowNorms,
     /// Samples excluded by an outlier budget (empty: none): their rows hold
     /// them inside the [`envelope`] `env` instead of their segments.
     skip: Vec<bool>,
@@ -626,6 +668,7 @@ impl<'a> ActiveSet<'a> {
             num_witnesses: vec![],
             degs: prep.degrees(),
             r: vec![0.0; np + nq],
+            norms: RowNorms::new(prep, np, nq),
             env: if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) },
             skip,
         };
@@ -903,7 +946,7 @@ impl<'a> ActiveSet<'a> {
     /// positivity certificate of `Q`, whose witnesses become pole rows.
     fn check_and_grow(&mut self, z: &[f64], qs: &QpSettings, result: &mut SplitResult) -> RoundEnd {
         let (prep, np, nq) = (self.prep, self.np, self.nq);
-        let check = check_point(prep, z, np, &self.skip);
+        let check = check_point(prep, z, np, &self.skip, &self.norms);
         if !check.violations.is_empty() || !check.grid_violations.is_empty() || !check.num_violations.is_empty() {
             return match self.grow(check.violations, check.grid_violations, check.num_violations, qs.batch) {
                 // Every violated row is already active: the solver's point
@@ -1232,7 +1275,7 @@ fn select_outliers(
             }
             return (Err(SplitStatus::NumericalError), rounds);
         };
-        let check = check_point(prep, &v, np, &[]);
+        let check = check_point(prep, &v, np, &[], &set.norms);
         let outside: Vec<usize> = check.violations.iter().map(|&(_, i, _)| i).collect();
         if set.grow(check.violations, check.grid_violations, check.num_violations, qs.batch) > 0 {
             continue;
@@ -1498,22 +1541,14 @@ const L2_DAMPING: [f64; 4] = [0.5, 0.25, 0.125, 0.0625];
 type Candidate = (Vec<f64>, Check, Option<Positivity>, Option<Positivity>);
 
 /// The first damped point between the verified fit `z` and the candidate
-/// `zc` (both at the normalised scale) that passes every check (samples,
-/// fine grid, certificate, condition) with an L2 error below `l2`.
-#[allow(clippy::too_many_arguments)]
-fn damped(
-    prep: &Prepared,
-    z: &[f64],
-    zc: &[f64],
-    np: usize,
-    nq: usize,
-    qs: &QpSettings,
-    l2: f64,
-    skip: &[bool],
-) -> Option<Candidate> {
+/// `zc` (both at the normalised scale) of the split of `set` that passes
+/// every check (samples, fine grid, certificate, condition) with an L2
+/// error below `l2`.
+fn damped(set: &ActiveSet, z: &[f64], zc: &[f64], qs: &QpSettings, l2: f64) -> Option<Candidate> {
+    let (prep, np, nq) = (set.prep, set.np, set.nq);
     for alpha in L2_DAMPING {
         let za: Vec<f64> = z.iter().zip(zc).map(|(a, b)| a + alpha * (b - a)).collect();
-        let c = check_point(prep, &za, np, skip);
+        let c = check_point(prep, &za, np, &set.skip, &set.norms);
         if !c.violations.is_empty() || !c.grid_violations.is_empty() || !c.num_violations.is_empty() || !(c.l2 < l2) {
             continue;
         }
@@ -1693,7 +1728,7 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
                 // candidate every point is verified too but for `Q`'s
                 // certificate, so the damped points are tried.
                 RoundEnd::Verified(c) if gauss_newton && !(c.l2 < r.l2) => {
-                    found = damped(prep, &z, &zc, np, nq, qs, r.l2, &skip);
+                    found = damped(&set, &z, &zc, qs, r.l2);
                     break;
                 }
                 RoundEnd::Verified(c) => {
@@ -1706,7 +1741,7 @@ pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, de
                     // `z`, so a damped step towards the candidate keeps the
                     // samples inside; the first one that is verified and
                     // better ends the step.
-                    if let Some(d) = damped(prep, &z, &zc, np, nq, qs, r.l2, &skip) {
+                    if let Some(d) = damped(&set, &z, &zc, qs, r.l2) {
                         found = Some(d);
                         break;
                     }
@@ -1797,7 +1832,7 @@ mod tests {
     fn condition_of_a_benign_point_is_small() {
         let p = prepared();
         // P = 1, Q = 1.
-        let c = check_point(&p, &[1.0, 0.0, 1.0], 2, &[]);
+        let c = check_point(&p, &[1.0, 0.0, 1.0], 2, &[], &RowNorms::new(&p, 2, 1));
         assert!(c.violations.is_empty());
         assert!(c.eval_condition <= 2.0 + 1e-12, "{}", c.eval_condition);
     }
@@ -1898,7 +1933,7 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(cond > MAX_EVAL_CONDITION, "{cond}");
         // check_point computes it only for a point with every sample inside.
-        let c = check_point(&p, &z, np, &[]);
+        let c = check_point(&p, &z, np, &[], &RowNorms::new(&p, np, z.len() - np));
         assert!(!c.violations.is_empty() && c.eval_condition == 0.0);
     }
 }
