@@ -29,7 +29,7 @@ use super::progress::{Progress, ProgressEvent};
 use super::settings::FitSettings;
 use super::settings::Objective;
 use super::split::{
-    fit_split, fit_split_until, polish_l2_steps, Deadline, L2Steps, SplitResult, SplitStatus, WarmStart,
+    fit_split, fit_split_until, polish_l2_steps, Deadline, L2Polish, L2Steps, SplitResult, SplitStatus, WarmStart,
 };
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -310,7 +310,8 @@ impl Ctx<'_> {
     /// so the result does not depend on the thread count). A probe of
     /// [`super::split::SK_PROBE_STEPS`] Sanathanan-Koerner steps for all,
     /// full SK steps for the [`SK_CANDIDATES`] with the lowest L2 after the
-    /// probe (the others keep the probe's fit), then Gauss-Newton steps for
+    /// probe, from where it stopped ([`L2Polish`]; the others keep the
+    /// probe's fit), then Gauss-Newton steps for
     /// the [`GN_CANDIDATES`] with the lowest L2 after those (ties by `np`).
     pub fn polish(&self, prep: &Prepared, splits: &mut [SplitResult]) {
         if self.s.qp.objective != Objective::L2 {
@@ -325,46 +326,57 @@ impl Ctx<'_> {
             best
         };
         // Probe: a few SK steps on a copy of each feasible split, to rank
-        // them (not needed when every feasible split is a candidate).
+        // them (not needed when every feasible split is a candidate); the
+        // best go on from where their probe stopped.
         let feasible: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status == SplitStatus::Feasible).collect();
-        let chosen: Vec<usize> = if feasible.len() <= SK_CANDIDATES {
-            feasible
+        if feasible.len() <= SK_CANDIDATES {
+            self.polish_some(prep, splits, &feasible, L2Steps::SanathanKoerner);
         } else {
             let mut probes: Vec<SplitResult> = feasible.iter().map(|&i| splits[i].clone()).collect();
-            self.pool.install(|| {
+            let mut states: Vec<Option<L2Polish>> = self.pool.install(|| {
                 probes
                     .par_iter_mut()
-                    .for_each(|r| polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoernerProbe));
+                    .map(|r| {
+                        let mut state = L2Polish::new(prep, r, qs, L2Steps::SanathanKoernerProbe);
+                        if let Some(s) = state.as_mut() {
+                            s.run(r, qs, deadline, L2Steps::SanathanKoernerProbe);
+                        }
+                        state
+                    })
+                    .collect()
             });
+            // The others keep the probe's fit.
             let best = lowest(&probes, SK_CANDIDATES);
-            for (j, probe) in probes.into_iter().enumerate() {
-                let r = &mut splits[feasible[j]];
-                if best.contains(&j) {
-                    // Polished from its own fit, as without the probe; the
-                    // probe's work counts in the split's figures.
-                    (r.qps, r.iterations) = (probe.qps, probe.iterations);
-                    (r.rounds, r.seconds) = (probe.rounds, probe.seconds);
-                } else {
-                    // The others keep the probe's fit.
-                    *r = probe;
+            for (j, state) in states.iter_mut().enumerate() {
+                if !best.contains(&j) {
+                    *state = None;
                 }
             }
-            best.iter().map(|&j| feasible[j]).collect()
-        };
-        self.pool.install(|| {
-            splits
-                .par_iter_mut()
-                .enumerate()
-                .filter(|(i, _)| chosen.contains(i))
-                .for_each(|(_, r)| polish_l2_steps(prep, r, qs, deadline, L2Steps::SanathanKoerner));
-        });
+            self.pool.install(|| {
+                probes.par_iter_mut().zip(states.par_iter_mut()).for_each(|(r, state)| {
+                    if let Some(s) = state.as_mut() {
+                        s.run(r, qs, deadline, L2Steps::SanathanKoerner);
+                    }
+                });
+            });
+            drop(states);
+            for (j, probe) in probes.into_iter().enumerate() {
+                splits[feasible[j]] = probe;
+            }
+        }
         let best = lowest(splits, GN_CANDIDATES);
+        self.polish_some(prep, splits, &best, L2Steps::GaussNewton);
+    }
+
+    /// `steps` of the L2 polish on the splits `which` of `splits`, in parallel.
+    fn polish_some(&self, prep: &Prepared, splits: &mut [SplitResult], which: &[usize], steps: L2Steps) {
+        let (qs, deadline) = (&self.s.qp, self.deadline);
         self.pool.install(|| {
             splits
                 .par_iter_mut()
                 .enumerate()
-                .filter(|(i, _)| best.contains(i))
-                .for_each(|(_, r)| polish_l2_steps(prep, r, qs, deadline, L2Steps::GaussNewton));
+                .filter(|(i, _)| which.contains(i))
+                .for_each(|(_, r)| polish_l2_steps(prep, r, qs, deadline, steps));
         });
     }
 

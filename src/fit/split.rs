@@ -1649,141 +1649,207 @@ pub enum L2Steps {
 /// margins of the fit it starts from, so SK then GN in one call and in two
 /// calls give the same fit.
 pub fn polish_l2_steps(prep: &Prepared, r: &mut SplitResult, qs: &QpSettings, deadline: Deadline, steps_run: L2Steps) {
-    let Some((a0, b0)) = r.coeffs.clone() else { return };
-    if r.status != SplitStatus::Feasible {
-        return;
+    if let Some(mut polish) = L2Polish::new(prep, r, qs, steps_run) {
+        polish.run(r, qs, deadline, steps_run);
     }
-    let start = Instant::now();
-    let (np, nq) = (r.np, r.nq);
-    let skip = mask(prep.len(), &r.outliers);
-    let mut set = ActiveSet::seed(prep, np, nq, qs, skip.clone());
-    set.add_warm(&r.warm);
-    let mut stats = qp::Stats::default();
-    // Unrefined first, as in the decision loop (`Limits::refine`); refined
-    // from the first solve that fails.
-    let mut limits =
-        Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false, precision: Precision::Full };
-    let mut z: Vec<f64> = a0.iter().chain(&b0).copied().collect();
-    let mut rounds = 0;
-    let mut first_margin: Option<[f64; 2]> = None;
-    // Sanathanan-Koerner steps until one stops gaining, then Gauss-Newton
-    // steps on the true L2 (docs/method.md section 5).
-    let mut gauss_newton = steps_run == L2Steps::GaussNewton;
-    let mut steps = if gauss_newton { L2_STEPS } else { 0 };
-    'steps: loop {
-        steps += 1;
-        if steps > L2_STEPS + GN_STEPS || (steps_run == L2Steps::SanathanKoernerProbe && steps > SK_PROBE_STEPS) {
-            break;
+}
+
+/// The state of one split's L2 polish between two calls of
+/// [`L2Polish::run`]: the search probes every feasible split with
+/// [`L2Steps::SanathanKoernerProbe`] and goes on with the full SK steps
+/// for the best of them from where the probe stopped. The state is what a
+/// single call would have had at that point, so the fit is bitwise the
+/// one of a call with [`L2Steps::SanathanKoerner`] from the start (which
+/// the search ran before, repeating the probe's step).
+pub(crate) struct L2Polish<'a> {
+    set: ActiveSet<'a>,
+    limits: Limits,
+    /// The last verified fit, at the scale of the last step's whitening.
+    z: Vec<f64>,
+    first_margin: Option<[f64; 2]>,
+    gauss_newton: bool,
+    /// Steps begun (Gauss-Newton ones count from [`L2_STEPS`]).
+    steps: usize,
+    /// True once the polish has ended for a reason other than
+    /// [`SK_PROBE_STEPS`]: a later call does nothing.
+    finished: bool,
+}
+
+impl<'a> L2Polish<'a> {
+    /// The polish of `r`'s verified fit, from its final working set;
+    /// `None` unless `r` is feasible. `first` is the kind of step the first
+    /// call runs.
+    pub(crate) fn new(prep: &'a Prepared, r: &SplitResult, qs: &QpSettings, first: L2Steps) -> Option<Self> {
+        let (a0, b0) = r.coeffs.as_ref()?;
+        if r.status != SplitStatus::Feasible {
+            return None;
         }
-        let white = if gauss_newton {
-            Whitening::gauss_newton(prep, &z, np, nq, &skip)
-        } else {
-            Whitening::new(prep, &z, np, nq, &skip)
-        };
-        let Some(white) = white else { break };
-        // The last fit at the normalised scale, and its smallest margin.
-        let scale = white.scale(&z);
-        if !(scale > 0.0) {
-            break;
+        let mut set = ActiveSet::seed(prep, r.np, r.nq, qs, mask(prep.len(), &r.outliers));
+        set.add_warm(&r.warm);
+        let gauss_newton = first == L2Steps::GaussNewton;
+        Some(L2Polish {
+            set,
+            // Unrefined first, as in the decision loop (`Limits::refine`);
+            // refined from the first solve that fails.
+            limits: Limits {
+                max_iter: qs.max_iter,
+                time_limit: qs.qp_time_limit,
+                refine: false,
+                precision: Precision::Full,
+            },
+            z: a0.iter().chain(b0).copied().collect(),
+            first_margin: None,
+            gauss_newton,
+            steps: if gauss_newton { L2_STEPS } else { 0 },
+            finished: false,
+        })
+    }
+
+    /// Runs the steps `steps_run` allows on `r` (the result the state was
+    /// made from, or last run on); solver counts and time are added to `r`'s.
+    pub(crate) fn run(&mut self, r: &mut SplitResult, qs: &QpSettings, deadline: Deadline, steps_run: L2Steps) {
+        if !self.finished {
+            let start = Instant::now();
+            let mut stats = qp::Stats::default();
+            let rounds = self.steps_until_paused(r, qs, deadline, steps_run, &mut stats);
+            r.qps += stats.solves;
+            r.iterations += stats.iterations;
+            r.rounds += rounds;
+            r.seconds += start.elapsed().as_secs_f64();
         }
-        z.iter_mut().for_each(|v| *v /= scale);
-        // The smallest margin ratios of the sample rows and of the pole
-        // rows, apart: a denominator held up only by the samples' (tiny)
-        // margin dipped between the grid points in every round.
-        let mut s0 = [f64::INFINITY; 2];
-        for i in 0..set.rows.len() {
-            let g = row_kind(set.origins[i]);
-            s0[g] = s0[g].min(set.rows.margin_ratio(i, &z));
-        }
-        if s0.iter().any(|v| !(*v > 0.0)) {
-            break;
-        }
-        // The rows keep a share of the first fit's margins in every step
-        // (not of the last one's, which would let them shrink step by
-        // step), or the last fit's own if the re-normalised scale is below.
-        let floor = *first_margin.get_or_insert([L2_MARGIN_FRACTION * s0[0], L2_MARGIN_FRACTION * s0[1]]);
-        let scale_of = [floor[0].min(s0[0]), floor[1].min(s0[1])];
-        let mut found = None;
-        let mut witnessed = 0;
-        let mut handed: Vec<bool> = (0..set.rows.len())
-            .map(|i| set.rows.margin_ratio(i, &z) < L2_BIND_RATIO * s0[row_kind(set.origins[i])])
-            .collect();
-        for _ in 0..L2_ROUNDS {
-            rounds += 1;
-            if deadline.passed() {
-                break 'steps;
+    }
+
+    /// The step loop of [`L2Polish::run`]; returns the rounds it ran.
+    fn steps_until_paused(
+        &mut self,
+        r: &mut SplitResult,
+        qs: &QpSettings,
+        deadline: Deadline,
+        steps_run: L2Steps,
+        stats: &mut qp::Stats,
+    ) -> usize {
+        let L2Polish { set, limits, z, first_margin, gauss_newton, steps, finished } = self;
+        let (prep, np, nq) = (set.prep, set.np, set.nq);
+        let mut rounds = 0;
+        // Any way out of the loop but the probe's step limit ends the polish.
+        *finished = true;
+        // Sanathanan-Koerner steps until one stops gaining, then Gauss-Newton
+        // steps on the true L2 (docs/method.md section 5).
+        'steps: loop {
+            if *steps >= L2_STEPS + GN_STEPS {
+                break;
             }
-            let kinds: Vec<usize> = set.origins.iter().map(|&o| row_kind(o)).collect();
-            // Rows that joined in the last round go to the QP.
-            handed.resize(set.rows.len(), true);
-            let Some(zc) = step_point(&set.rows, &white, |i| scale_of[kinds[i]], &mut handed, &mut limits, &mut stats)
-            else {
-                break 'steps;
+            if steps_run == L2Steps::SanathanKoernerProbe && *steps >= SK_PROBE_STEPS {
+                *finished = false;
+                break;
+            }
+            *steps += 1;
+            let white = if *gauss_newton {
+                Whitening::gauss_newton(prep, z, np, nq, &set.skip)
+            } else {
+                Whitening::new(prep, z, np, nq, &set.skip)
             };
-            let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
-            let end = set.check_and_grow(&zc, qs, &mut scratch);
-            match end {
-                // A Gauss-Newton step can overshoot (the model is linear in
-                // `z` only to first order): between `z` and a verified
-                // candidate every point is verified too but for `Q`'s
-                // certificate, so the damped points are tried.
-                RoundEnd::Verified(c) if gauss_newton && !(c.l2 < r.l2) => {
-                    found = damped(&set, &z, &zc, qs, r.l2);
-                    break;
-                }
-                RoundEnd::Verified(c) => {
-                    found = Some((zc, c, scratch.positivity, scratch.nonnegativity));
-                    break;
-                }
-                RoundEnd::Witnessed => {
-                    // Every sample fits but `Q` dips between the pole rows.
-                    // The fits of the split form a convex set that holds
-                    // `z`, so a damped step towards the candidate keeps the
-                    // samples inside; the first one that is verified and
-                    // better ends the step.
-                    if let Some(d) = damped(&set, &z, &zc, qs, r.l2) {
-                        found = Some(d);
-                        break;
-                    }
-                    witnessed += 1;
-                    if witnessed >= L2_WITNESS_ROUNDS {
-                        break;
-                    }
-                }
-                RoundEnd::Grown => {}
-                // The point missed its own rows: solve again, refined.
-                RoundEnd::Stop(SplitStatus::Inaccurate) if !limits.refine => limits.refine = true,
-                RoundEnd::Stop(_) => break 'steps,
-            }
-        }
-        let better = found.filter(|(_, c, _, _)| c.eval_condition <= MAX_EVAL_CONDITION && c.l2 < r.l2);
-        let Some((zc, c, positivity, nonnegativity)) = better else {
-            if gauss_newton || steps_run != L2Steps::Both {
+            let Some(white) = white else { break };
+            // The last fit at the normalised scale, and its smallest margin.
+            let scale = white.scale(z);
+            if !(scale > 0.0) {
                 break;
             }
-            gauss_newton = true;
-            first_margin = None;
-            steps = steps.max(L2_STEPS);
-            continue;
-        };
-        let gain = (r.l2 - c.l2) / r.l2;
-        r.positivity = positivity;
-        r.nonnegativity = nonnegativity;
-        accept(r, c, &zc, np);
-        z = zc;
-        if gain < L2_MIN_GAIN {
-            if gauss_newton || steps_run != L2Steps::Both {
+            z.iter_mut().for_each(|v| *v /= scale);
+            // The smallest margin ratios of the sample rows and of the pole
+            // rows, apart: a denominator held up only by the samples' (tiny)
+            // margin dipped between the grid points in every round.
+            let mut s0 = [f64::INFINITY; 2];
+            for i in 0..set.rows.len() {
+                let g = row_kind(set.origins[i]);
+                s0[g] = s0[g].min(set.rows.margin_ratio(i, z));
+            }
+            if s0.iter().any(|v| !(*v > 0.0)) {
                 break;
             }
-            gauss_newton = true;
-            first_margin = None;
-            steps = steps.max(L2_STEPS);
+            // The rows keep a share of the first fit's margins in every step
+            // (not of the last one's, which would let them shrink step by
+            // step), or the last fit's own if the re-normalised scale is below.
+            let floor = *first_margin.get_or_insert([L2_MARGIN_FRACTION * s0[0], L2_MARGIN_FRACTION * s0[1]]);
+            let scale_of = [floor[0].min(s0[0]), floor[1].min(s0[1])];
+            let mut found = None;
+            let mut witnessed = 0;
+            let mut handed: Vec<bool> = (0..set.rows.len())
+                .map(|i| set.rows.margin_ratio(i, z) < L2_BIND_RATIO * s0[row_kind(set.origins[i])])
+                .collect();
+            for _ in 0..L2_ROUNDS {
+                rounds += 1;
+                if deadline.passed() {
+                    break 'steps;
+                }
+                let kinds: Vec<usize> = set.origins.iter().map(|&o| row_kind(o)).collect();
+                // Rows that joined in the last round go to the QP.
+                handed.resize(set.rows.len(), true);
+                let Some(zc) = step_point(&set.rows, &white, |i| scale_of[kinds[i]], &mut handed, limits, stats) else {
+                    break 'steps;
+                };
+                let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
+                let end = set.check_and_grow(&zc, qs, &mut scratch);
+                match end {
+                    // A Gauss-Newton step can overshoot (the model is linear in
+                    // `z` only to first order): between `z` and a verified
+                    // candidate every point is verified too but for `Q`'s
+                    // certificate, so the damped points are tried.
+                    RoundEnd::Verified(c) if *gauss_newton && !(c.l2 < r.l2) => {
+                        found = damped(set, z, &zc, qs, r.l2);
+                        break;
+                    }
+                    RoundEnd::Verified(c) => {
+                        found = Some((zc, c, scratch.positivity, scratch.nonnegativity));
+                        break;
+                    }
+                    RoundEnd::Witnessed => {
+                        // Every sample fits but `Q` dips between the pole rows.
+                        // The fits of the split form a convex set that holds
+                        // `z`, so a damped step towards the candidate keeps the
+                        // samples inside; the first one that is verified and
+                        // better ends the step.
+                        if let Some(d) = damped(set, z, &zc, qs, r.l2) {
+                            found = Some(d);
+                            break;
+                        }
+                        witnessed += 1;
+                        if witnessed >= L2_WITNESS_ROUNDS {
+                            break;
+                        }
+                    }
+                    RoundEnd::Grown => {}
+                    // The point missed its own rows: solve again, refined.
+                    RoundEnd::Stop(SplitStatus::Inaccurate) if !limits.refine => limits.refine = true,
+                    RoundEnd::Stop(_) => break 'steps,
+                }
+            }
+            let better = found.filter(|(_, c, _, _)| c.eval_condition <= MAX_EVAL_CONDITION && c.l2 < r.l2);
+            let Some((zc, c, positivity, nonnegativity)) = better else {
+                if *gauss_newton || steps_run != L2Steps::Both {
+                    break;
+                }
+                *gauss_newton = true;
+                *first_margin = None;
+                *steps = (*steps).max(L2_STEPS);
+                continue;
+            };
+            let gain = (r.l2 - c.l2) / r.l2;
+            r.positivity = positivity;
+            r.nonnegativity = nonnegativity;
+            accept(r, c, &zc, np);
+            *z = zc;
+            if gain < L2_MIN_GAIN {
+                if *gauss_newton || steps_run != L2Steps::Both {
+                    break;
+                }
+                *gauss_newton = true;
+                *first_margin = None;
+                *steps = (*steps).max(L2_STEPS);
+            }
         }
+        rounds
     }
-    r.qps += stats.solves;
-    r.iterations += stats.iterations;
-    r.rounds += rounds;
-    r.seconds += start.elapsed().as_secs_f64();
 }
 
 #[cfg(test)]
