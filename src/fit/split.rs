@@ -317,34 +317,52 @@ fn envelope(prep: &Prepared) -> (f64, f64) {
 }
 
 /// The row norms [`check_point`] divides by, fixed for a split's sizes
-/// `(np, nq)`: computed once per split instead of once per check (over
-/// the 15,625 fine-grid points that was a third of a check's work).
-/// Each is the same expression the check evaluated before, so a check's
-/// results are bitwise the same.
+/// `(np, nq)`: computed at a split's first check instead of in every
+/// check (over the 15,625 fine-grid points that was a third of a check's
+/// work). Each is the same expression the check evaluated before, so a
+/// check's results are bitwise the same.
 struct RowNorms {
+    np: usize,
+    nq: usize,
+    grids: std::cell::OnceCell<GridNorms>,
+    /// Per sample `(c^2 |B_p|^2, |B_q|^2)`, for the margin of a point with
+    /// every sample inside; computed at the first such check.
+    samples: std::cell::OnceCell<Vec<(f64, f64)>>,
+}
+
+/// The grid rows' norms of [`RowNorms`].
+struct GridNorms {
     /// `|B_q(g)|` over `Q`'s terms at each coarse grid point.
     coarse_q: Vec<f64>,
     /// `|B_q(g)|` at each fine grid point.
     fine_q: Vec<f64>,
     /// `|B_p(g)|` at each fine grid point (with [`Prepared::nonneg`], else empty).
     fine_p: Vec<f64>,
-    /// Per sample `(c^2 |B_p|^2, |B_q|^2)`, for the margin of a point with
-    /// every sample inside; computed at the first such check.
-    samples: std::cell::OnceCell<Vec<(f64, f64)>>,
 }
 
 impl RowNorms {
-    fn new(prep: &Prepared, np: usize, nq: usize) -> RowNorms {
-        let norm = |row: &[f64], k: usize| row[..k].iter().map(|v| v * v).sum::<f64>().sqrt();
-        RowNorms {
-            coarse_q: (0..prep.coarse_len()).map(|g| norm(prep.coarse_q(g), nq)).collect(),
-            fine_q: (0..prep.fine_len()).map(|g| norm(prep.fine_q(g), nq)).collect(),
-            fine_p: if prep.nonneg { (0..prep.fine_len()).map(|g| norm(prep.fine_p(g), np)).collect() } else { vec![] },
-            samples: std::cell::OnceCell::new(),
-        }
+    fn new(np: usize, nq: usize) -> RowNorms {
+        RowNorms { np, nq, grids: std::cell::OnceCell::new(), samples: std::cell::OnceCell::new() }
     }
 
-    fn samples(&self, prep: &Prepared, np: usize, nq: usize) -> &[(f64, f64)] {
+    fn grids(&self, prep: &Prepared) -> &GridNorms {
+        let (np, nq) = (self.np, self.nq);
+        self.grids.get_or_init(|| {
+            let norm = |row: &[f64], k: usize| row[..k].iter().map(|v| v * v).sum::<f64>().sqrt();
+            GridNorms {
+                coarse_q: (0..prep.coarse_len()).map(|g| norm(prep.coarse_q(g), nq)).collect(),
+                fine_q: (0..prep.fine_len()).map(|g| norm(prep.fine_q(g), nq)).collect(),
+                fine_p: if prep.nonneg {
+                    (0..prep.fine_len()).map(|g| norm(prep.fine_p(g), np)).collect()
+                } else {
+                    vec![]
+                },
+            }
+        })
+    }
+
+    fn samples(&self, prep: &Prepared) -> &[(f64, f64)] {
+        let (np, nq) = (self.np, self.nq);
         self.samples.get_or_init(|| {
             (0..prep.len())
                 .map(|i| {
@@ -408,7 +426,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], norms: &Row
     // Pass 2 (every sample inside): the margin over the sample rows and the
     // evaluation condition. Left at their initial values otherwise.
     if violations.is_empty() {
-        let sample_norms = norms.samples(prep, np, b.len());
+        let sample_norms = norms.samples(prep);
         for (i, &(p, q)) in pq.iter().enumerate() {
             if skip.get(i).copied().unwrap_or(false) {
                 continue;
@@ -434,11 +452,12 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], norms: &Row
         let q: f64 = b.iter().zip(row).map(|(x, y)| x * y).sum();
         (q, if norm > 0.0 { q / norm / (POLE_MARGIN * zmax) } else { f64::INFINITY })
     };
+    let grid_norms = norms.grids(prep);
     for g in 0..prep.coarse_len() {
-        margin = margin.min(pole_margin(prep.coarse_q(g), norms.coarse_q[g]).1);
+        margin = margin.min(pole_margin(prep.coarse_q(g), grid_norms.coarse_q[g]).1);
     }
     for g in 0..prep.fine_len() {
-        let (q, mg) = pole_margin(prep.fine_q(g), norms.fine_q[g]);
+        let (q, mg) = pole_margin(prep.fine_q(g), grid_norms.fine_q[g]);
         margin = margin.min(mg);
         let rel = q / s_abs;
         q_min_rel = q_min_rel.min(rel);
@@ -455,7 +474,7 @@ fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], norms: &Row
         let a_abs: f64 = a.iter().map(|v| v.abs()).sum();
         for g in 0..prep.fine_len() {
             let p: f64 = a.iter().zip(prep.fine_p(g)).map(|(x, y)| x * y).sum();
-            let norm = norms.fine_p[g];
+            let norm = grid_norms.fine_p[g];
             if norm > 0.0 {
                 margin = margin.min(p / norm / (NONNEG_MARGIN * zmax));
             }
@@ -668,7 +687,7 @@ impl<'a> ActiveSet<'a> {
             num_witnesses: vec![],
             degs: prep.degrees(),
             r: vec![0.0; np + nq],
-            norms: RowNorms::new(prep, np, nq),
+            norms: RowNorms::new(np, nq),
             env: if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) },
             skip,
         };
@@ -1898,7 +1917,7 @@ mod tests {
     fn condition_of_a_benign_point_is_small() {
         let p = prepared();
         // P = 1, Q = 1.
-        let c = check_point(&p, &[1.0, 0.0, 1.0], 2, &[], &RowNorms::new(&p, 2, 1));
+        let c = check_point(&p, &[1.0, 0.0, 1.0], 2, &[], &RowNorms::new(2, 1));
         assert!(c.violations.is_empty());
         assert!(c.eval_condition <= 2.0 + 1e-12, "{}", c.eval_condition);
     }
@@ -1999,7 +2018,7 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(cond > MAX_EVAL_CONDITION, "{cond}");
         // check_point computes it only for a point with every sample inside.
-        let c = check_point(&p, &z, np, &[], &RowNorms::new(&p, np, z.len() - np));
+        let c = check_point(&p, &z, np, &[], &RowNorms::new(np, z.len() - np));
         assert!(!c.violations.is_empty() && c.eval_condition == 0.0);
     }
 }
