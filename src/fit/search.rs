@@ -113,6 +113,17 @@ pub(crate) enum SizeMode {
     Verdict,
 }
 
+/// A feasible split's L2 probe ([`Ctx::probe`]): its `np`, the probed copy
+/// of its result, and the polish state to go on from.
+type Probed<'p> = (usize, SplitResult, Option<L2Polish<'p>>);
+
+/// One task of a batch of [`Ctx::run_splits`]: decide split `j` of the
+/// batch, or probe the finished feasible split `done[k]`.
+enum Task {
+    Decide(usize, (usize, usize)),
+    Probe(usize),
+}
+
 /// The numerator size of the best split of the last feasible size probed.
 fn np_ref(sizes: &[SizeReport]) -> Option<usize> {
     sizes.iter().rev().find(|r| r.verdict == SizeVerdict::Feasible).and_then(|r| r.best()).map(|b| b.np)
@@ -162,12 +173,28 @@ impl Ctx<'_> {
         earlier: &[SizeReport],
         mode: SizeMode,
     ) -> SizeReport {
+        self.size_probing(prep, n, dt, known_infeasible, earlier, mode, None)
+    }
+
+    /// [`Ctx::size`]; with `probes`, the L2 probe of every feasible split
+    /// too ([`Ctx::run_splits`]), for [`Ctx::polish_probed`].
+    #[allow(clippy::too_many_arguments)]
+    fn size_probing<'p>(
+        &self,
+        prep: &'p Prepared,
+        n: usize,
+        dt: f64,
+        known_infeasible: &mut Vec<(usize, usize)>,
+        earlier: &[SizeReport],
+        mode: SizeMode,
+        probes: Option<&mut Vec<Probed<'p>>>,
+    ) -> SizeReport {
         let start = Instant::now();
         let prev = earlier.last().map_or(&[][..], |r| &r.splits[..]);
         let splits = split_order(n, (prep.kp(), prep.kq()), np_ref(earlier));
         self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: splits.len() });
         let known = known_infeasible.clone();
-        let mut results = self.run_splits(prep, &splits, vec![], &known, prev, mode);
+        let mut results = self.run_splits(prep, &splits, vec![], &known, prev, mode, probes);
         results.sort_by_key(|r| r.np);
         for r in &results {
             if r.status == SplitStatus::Infeasible && !pruned(r) {
@@ -191,7 +218,7 @@ impl Ctx<'_> {
             return;
         }
         let done = std::mem::take(&mut report.splits);
-        let mut results = self.run_splits(prep, &todo, done, known_infeasible, &[], SizeMode::Full);
+        let mut results = self.run_splits(prep, &todo, done, known_infeasible, &[], SizeMode::Full, None);
         results.sort_by_key(|r| r.np);
         report.verdict = size_verdict(&results);
         report.splits = results;
@@ -220,7 +247,7 @@ impl Ctx<'_> {
         let solved: Vec<SplitResult> = std::mem::take(&mut report.splits).into_iter().filter(|r| !pruned(r)).collect();
         let mut order = split_order(report.n, (prep.kp(), prep.kq()), None);
         order.retain(|sp| todo.contains(sp));
-        let mut results = self.run_splits(prep, &order, solved, &[], &[], SizeMode::Verdict);
+        let mut results = self.run_splits(prep, &order, solved, &[], &[], SizeMode::Verdict, None);
         let feasible = results.iter().any(|r| r.status == SplitStatus::Feasible);
         // A pruned split's own solve replaces its dominance claim only if it
         // decided (a time or round limit proves less than the claim did).
@@ -314,6 +341,15 @@ impl Ctx<'_> {
     /// probe's fit), then Gauss-Newton steps for
     /// the [`GN_CANDIDATES`] with the lowest L2 after those (ties by `np`).
     pub fn polish(&self, prep: &Prepared, splits: &mut [SplitResult]) {
+        self.polish_probed(prep, splits, vec![]);
+    }
+
+    /// [`Ctx::polish`] with some feasible splits' probes already run
+    /// (`probed`, by [`Ctx::run_splits`] while the size's later splits were
+    /// being decided); the others are probed here. A probe is the first
+    /// step of the full SK steps, which go on from its state, so the fits
+    /// are the same however the probes were scheduled.
+    fn polish_probed<'p>(&self, prep: &'p Prepared, splits: &mut [SplitResult], mut probed: Vec<Probed<'p>>) {
         if self.s.qp.objective != Objective::L2 {
             return;
         }
@@ -325,47 +361,52 @@ impl Ctx<'_> {
             best.truncate(k);
             best
         };
-        // Probe: a few SK steps on a copy of each feasible split, to rank
-        // them (not needed when every feasible split is a candidate); the
-        // best go on from where their probe stopped.
+        // Probe: one SK step on a copy of each feasible split, to rank them;
+        // the best (all, if at most SK_CANDIDATES) go on from where their
+        // probe stopped, the others keep the probe's fit.
         let feasible: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status == SplitStatus::Feasible).collect();
-        if feasible.len() <= SK_CANDIDATES {
-            self.polish_some(prep, splits, &feasible, L2Steps::SanathanKoerner);
-        } else {
-            let mut probes: Vec<SplitResult> = feasible.iter().map(|&i| splits[i].clone()).collect();
-            let mut states: Vec<Option<L2Polish>> = self.pool.install(|| {
-                probes
-                    .par_iter_mut()
-                    .map(|r| {
-                        let mut state = L2Polish::new(prep, r, qs, L2Steps::SanathanKoernerProbe);
-                        if let Some(s) = state.as_mut() {
-                            s.run(r, qs, deadline, L2Steps::SanathanKoernerProbe);
-                        }
-                        state
-                    })
-                    .collect()
-            });
-            // The others keep the probe's fit.
-            let best = lowest(&probes, SK_CANDIDATES);
-            for (j, state) in states.iter_mut().enumerate() {
-                if !best.contains(&j) {
-                    *state = None;
-                }
+        let missing: Vec<usize> =
+            feasible.iter().copied().filter(|&i| !probed.iter().any(|p| p.0 == splits[i].np)).collect();
+        let more: Vec<Probed<'p>> =
+            self.pool.install(|| missing.par_iter().map(|&i| self.probe(prep, &splits[i])).collect());
+        probed.extend(more);
+        probed.retain(|p| feasible.iter().any(|&i| splits[i].np == p.0));
+        probed.sort_by_key(|p| p.0);
+        let (mut probes, mut states): (Vec<SplitResult>, Vec<Option<L2Polish>>) =
+            probed.into_iter().map(|(_, r, state)| (r, state)).unzip();
+        let best = lowest(&probes, SK_CANDIDATES);
+        for (j, state) in states.iter_mut().enumerate() {
+            if !best.contains(&j) {
+                *state = None;
             }
-            self.pool.install(|| {
-                probes.par_iter_mut().zip(states.par_iter_mut()).for_each(|(r, state)| {
-                    if let Some(s) = state.as_mut() {
-                        s.run(r, qs, deadline, L2Steps::SanathanKoerner);
-                    }
-                });
+        }
+        self.pool.install(|| {
+            probes.par_iter_mut().zip(states.par_iter_mut()).for_each(|(r, state)| {
+                if let Some(s) = state.as_mut() {
+                    s.run(r, qs, deadline, L2Steps::SanathanKoerner);
+                }
             });
-            drop(states);
-            for (j, probe) in probes.into_iter().enumerate() {
-                splits[feasible[j]] = probe;
+        });
+        drop(states);
+        for probe in probes {
+            if let Some(r) = splits.iter_mut().find(|r| r.np == probe.np) {
+                *r = probe;
             }
         }
         let best = lowest(splits, GN_CANDIDATES);
         self.polish_some(prep, splits, &best, L2Steps::GaussNewton);
+    }
+
+    /// The L2 probe of the feasible split `r`: a copy polished with
+    /// [`L2Steps::SanathanKoernerProbe`], and the state to go on from.
+    fn probe<'p>(&self, prep: &'p Prepared, r: &SplitResult) -> Probed<'p> {
+        let (qs, deadline) = (&self.s.qp, self.deadline);
+        let mut copy = r.clone();
+        let mut state = L2Polish::new(prep, &copy, qs, L2Steps::SanathanKoernerProbe);
+        if let Some(s) = state.as_mut() {
+            s.run(&mut copy, qs, deadline, L2Steps::SanathanKoernerProbe);
+        }
+        (r.np, copy, state)
     }
 
     /// `steps` of the L2 polish on the splits `which` of `splits`, in parallel.
@@ -381,16 +422,34 @@ impl Ctx<'_> {
     }
 
     /// The batch loop of [`Ctx::size`]; `done` are results already in hand.
-    fn run_splits(
+    ///
+    /// With `probes` (in [`SizeMode::Full`], where every split is solved
+    /// and then polished): the feasible splits of each batch are probed
+    /// for the L2 polish ([`Ctx::probe`]) in the next batch's parallel run,
+    /// so that probes fill the cores a batch's slowest split leaves idle.
+    /// A probe reads only its own split's result, so what it gives does not
+    /// depend on when it runs.
+    #[allow(clippy::too_many_arguments)]
+    fn run_splits<'p>(
         &self,
-        prep: &Prepared,
+        prep: &'p Prepared,
         splits: &[(usize, usize)],
         mut done: Vec<SplitResult>,
         known: &[(usize, usize)],
         prev: &[SplitResult],
         mode: SizeMode,
+        mut probes: Option<&mut Vec<Probed<'p>>>,
     ) -> Vec<SplitResult> {
         let dominated = |np: usize, nq: usize| known.iter().any(|&(a, b)| np <= a && nq <= b);
+        // Feasible splits of `done` not probed yet.
+        let mut pending: Vec<usize> = vec![];
+        let probing = probes.is_some() && self.s.qp.objective == Objective::L2;
+        let probe_pending = |done: &[SplitResult], from: usize, pending: &mut Vec<usize>| {
+            if probing {
+                pending.extend((from..done.len()).filter(|&k| done[k].status == SplitStatus::Feasible));
+            }
+        };
+        probe_pending(&done, 0, &mut pending);
         for batch in splits.chunks(SPLIT_BATCH) {
             // In verdict mode, the batch's first feasible split (in priority
             // order) settles the size: splits after it are abandoned, and
@@ -399,39 +458,56 @@ impl Ctx<'_> {
             // is never abandoned (the index only decreases).
             let first_feasible = AtomicUsize::new(usize::MAX);
             let settled = |j: usize| mode == SizeMode::Verdict && first_feasible.load(Ordering::Relaxed) < j;
-            let results: Vec<Option<SplitResult>> = self.pool.install(|| {
-                batch
+            let tasks: Vec<Task> = batch
+                .iter()
+                .enumerate()
+                .map(|(j, &split)| Task::Decide(j, split))
+                .chain(std::mem::take(&mut pending).into_iter().map(Task::Probe))
+                .collect();
+            let outcomes: Vec<(Option<SplitResult>, Option<Probed<'p>>)> = self.pool.install(|| {
+                tasks
                     .par_iter()
-                    .enumerate()
-                    .map(|(j, &(np, nq))| {
-                        let r = if settled(j) {
-                            None
-                        } else if dominated(np, nq) {
-                            // Implied by a certified infeasible split that dominates it.
-                            Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
-                        } else {
-                            let warm = nearest_warm(np, &done, prev);
-                            let cancelled = || settled(j);
-                            let r = fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled);
-                            if r.status == SplitStatus::Feasible {
-                                first_feasible.fetch_min(j, Ordering::Relaxed);
-                            }
-                            Some(r)
-                        };
-                        self.progress.event(ProgressEvent::SplitDone);
-                        r
+                    .map(|task| match *task {
+                        Task::Probe(k) => (None, Some(self.probe(prep, &done[k]))),
+                        Task::Decide(j, (np, nq)) => {
+                            let r = if settled(j) {
+                                None
+                            } else if dominated(np, nq) {
+                                // Implied by a certified infeasible split that dominates it.
+                                Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
+                            } else {
+                                let warm = nearest_warm(np, &done, prev);
+                                let cancelled = || settled(j);
+                                let r = fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled);
+                                if r.status == SplitStatus::Feasible {
+                                    first_feasible.fetch_min(j, Ordering::Relaxed);
+                                }
+                                Some(r)
+                            };
+                            self.progress.event(ProgressEvent::SplitDone);
+                            (r, None)
+                        }
                     })
                     .collect()
             });
             let cut = first_feasible.into_inner();
-            for (j, r) in results.into_iter().enumerate() {
-                if mode == SizeMode::Full || j <= cut {
+            let from = done.len();
+            for (j, (r, probe)) in outcomes.into_iter().enumerate() {
+                if let (Some(p), Some(out)) = (probe, probes.as_deref_mut()) {
+                    out.push(p);
+                } else if j < batch.len() && (mode == SizeMode::Full || j <= cut) {
                     done.push(r.expect("a split up to the first feasible one is never abandoned"));
                 }
             }
+            probe_pending(&done, from, &mut pending);
             if mode == SizeMode::Verdict && done.iter().any(|r| r.status == SplitStatus::Feasible) {
                 break;
             }
+        }
+        if let Some(out) = probes {
+            out.extend(
+                self.pool.install(|| pending.par_iter().map(|&k| self.probe(prep, &done[k])).collect::<Vec<_>>()),
+            );
         }
         done
     }
@@ -450,8 +526,9 @@ impl Ctx<'_> {
     /// Every split of one size (`SearchMode::Fixed`).
     pub fn fixed(&self, prep: &Prepared, n: usize) -> Searched {
         let dt = self.s.tolerance.dt;
-        let mut r = self.size(prep, n, dt, &mut vec![], &[], SizeMode::Full);
-        self.polish(prep, &mut r.splits);
+        let mut probes = vec![];
+        let mut r = self.size_probing(prep, n, dt, &mut vec![], &[], SizeMode::Full, Some(&mut probes));
+        self.polish_probed(prep, &mut r.splits, probes);
         let feasible = r.verdict == SizeVerdict::Feasible;
         Searched { sizes: vec![r], best: feasible.then_some(0), dt }
     }
