@@ -1801,10 +1801,11 @@ impl<'a> L2Polish<'a> {
                 if deadline.passed() {
                     break 'steps;
                 }
-                let kinds: Vec<usize> = set.origins.iter().map(|&o| row_kind(o)).collect();
                 // Rows that joined in the last round go to the QP.
                 handed.resize(set.rows.len(), true);
-                let Some(zc) = step_point(&set.rows, &white, |i| scale_of[kinds[i]], &mut handed, limits, stats) else {
+                let origins = &set.origins;
+                let scale = |i: usize| scale_of[row_kind(origins[i])];
+                let Some(zc) = step_point(&set.rows, &white, scale, &mut handed, limits, stats) else {
                     break 'steps;
                 };
                 let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
@@ -1844,21 +1845,20 @@ impl<'a> L2Polish<'a> {
                 }
             }
             let better = found.filter(|(_, c, _, _)| c.eval_condition <= MAX_EVAL_CONDITION && c.l2 < r.l2);
-            let Some((zc, c, positivity, nonnegativity)) = better else {
-                if *gauss_newton || steps_run != L2Steps::Both {
-                    break;
+            let gained = match better {
+                Some((zc, c, positivity, nonnegativity)) => {
+                    let gain = (r.l2 - c.l2) / r.l2;
+                    r.positivity = positivity;
+                    r.nonnegativity = nonnegativity;
+                    accept(r, c, &zc, np);
+                    *z = zc;
+                    !(gain < L2_MIN_GAIN)
                 }
-                *gauss_newton = true;
-                *first_margin = None;
-                *steps = (*steps).max(L2_STEPS);
-                continue;
+                None => false,
             };
-            let gain = (r.l2 - c.l2) / r.l2;
-            r.positivity = positivity;
-            r.nonnegativity = nonnegativity;
-            accept(r, c, &zc, np);
-            *z = zc;
-            if gain < L2_MIN_GAIN {
+            // A step that found nothing better, or gained too little, ends
+            // the SK steps: then the GN steps, if this call runs both.
+            if !gained {
                 if *gauss_newton || steps_run != L2Steps::Both {
                     break;
                 }
