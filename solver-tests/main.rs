@@ -133,6 +133,37 @@ fn l2_objective_recovers_the_rational_inside_a_wide_band() {
     assert!(l2 < 1e-3 * min_norm, "L2 objective {l2:e}, min-norm {min_norm:e}");
 }
 
+/// The yellow dense retro half (from `../shared/data`; skipped without it)
+/// in back coordinates at dt 0.5, split 53/47 of `N = 100`: the L2 fit is
+/// verified and below issue 11's target, L2 <= 0.10 (0.0973 with the
+/// descended witnesses of the L2 steps; 0.1056 before, when its
+/// Gauss-Newton steps gave up on a dip of `Q` at the box's edge). Takes
+/// 6-10 s in release mode: run on demand with
+/// `cargo test --release --test solver -- --ignored l2_fit`.
+#[test]
+#[ignore]
+fn l2_fit_of_the_dense_file_at_100_meets_the_target() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/retro-3M-jaune-dense.dat");
+    if !path.exists() {
+        eprintln!("skipping: {} not found", path.display());
+        return;
+    }
+    let data = ratbrdf::data::read_alta(&path).unwrap();
+    // The CLI's defaults (`fit FILE --param back --retro-half --dt 0.5
+    // --coeffs 100 --np 53`).
+    let mut s = ratbrdf::FitSettings {
+        parametrization: Parametrization::Back,
+        mode: SearchMode::Split(53, 47),
+        ..ratbrdf::FitSettings::default()
+    };
+    s.tolerance.dt = 0.5;
+    s.selection.retro_half = true;
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let l2 = rep.channels[0].best.as_ref().unwrap().l2;
+    assert!(l2 <= 0.10, "L2 {l2}:\n{}", summary(&rep));
+}
+
 /// The same samples with one coefficient fewer (`Fixed(10)`, all splits
 /// 1/9 .. 9/1): every split is certified infeasible (not undecided), the
 /// size verdict is infeasible and no model is returned.

@@ -326,6 +326,104 @@ fn search(basis: Basis, q: &Poly, dim: usize, budget: usize) -> Positivity {
     outcome.expect("the search ends with an outcome or with witnesses")
 }
 
+/// Steps of [`descend`] at most: a bound on its work (each step costs one
+/// evaluation of the polynomial and its gradient, plus one per halving),
+/// which is small next to a certificate's cells.
+const DESCENT_STEPS: usize = 40;
+
+/// First step length of [`descend`], in the box's coordinates (a 20th of
+/// its width), doubled after a step that lowers `q` and halved after one
+/// that does not, down to [`DESCENT_MIN_STEP`].
+const DESCENT_FIRST_STEP: f64 = 0.1;
+
+/// Step length at which [`descend`] stops: far below the sample spacing
+/// of the shared data (about 1e-2 in `u`).
+const DESCENT_MIN_STEP: f64 = 1e-9;
+
+/// Per-dimension tables of a polynomial's basis values and derivatives at
+/// one point, for [`descend`].
+struct Jet {
+    val: Vec<Vec<f64>>,
+    der: Vec<Vec<f64>>,
+}
+
+impl Jet {
+    fn new(degs: &[usize]) -> Jet {
+        Jet {
+            val: degs.iter().map(|&d| vec![0.0; d + 1]).collect(),
+            der: degs.iter().map(|&d| vec![0.0; d + 1]).collect(),
+        }
+    }
+
+    /// `q(u)`, with its gradient written to `grad`.
+    fn value_and_gradient(&mut self, basis: Basis, q: &Poly, u: &[f64], grad: &mut [f64]) -> f64 {
+        let dim = u.len();
+        for ((&x, val), der) in u.iter().zip(&mut self.val).zip(&mut self.der) {
+            basis.eval_1d_with_derivative(x, val, der);
+        }
+        grad.iter_mut().for_each(|g| *g = 0.0);
+        let mut v = 0.0;
+        for (k, &c) in q.indices.iter().zip(&q.coeffs) {
+            v += self.val.iter().zip(k).fold(c, |prod, (val, &kj)| prod * val[kj as usize]);
+            for (j, g) in grad.iter_mut().enumerate() {
+                let mut d = c * self.der[j][k[j] as usize];
+                for i in (0..dim).filter(|&i| i != j) {
+                    d *= self.val[i][k[i] as usize];
+                }
+                *g += d;
+            }
+        }
+        v
+    }
+}
+
+/// A point of the box `[-1,1]^dim` near `at` where `q` is lower than at
+/// `at` (or `at` itself): projected steepest-descent steps, whose length
+/// doubles after a step that lowers `q` and halves after one that does
+/// not.
+///
+/// A certificate's witness is the first node of its cell where `q` is
+/// below the threshold, not where `q` is lowest. The L2 steps add the
+/// descended point as a row too: on the yellow dense retro half
+/// (N = 100, np 53 at dt 0.5) `Q` dipped on an edge of the box, and
+/// witnesses alone crept towards it one round at a time until the step
+/// gave up (docs/method.md, section 5).
+pub(crate) fn descend(basis: Basis, q: &Poly, dim: usize, at: &[f64]) -> Vec<f64> {
+    let degs = max_degrees(&q.indices, dim);
+    let mut jet = Jet::new(&degs);
+    let mut x = at[..dim].to_vec();
+    let (mut g, mut gy) = (vec![0.0; dim], vec![0.0; dim]);
+    let mut fx = jet.value_and_gradient(basis, q, &x, &mut g);
+    let mut y = vec![0.0; dim];
+    let mut step = DESCENT_FIRST_STEP;
+    for _ in 0..DESCENT_STEPS {
+        let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(norm > 0.0 && fx.is_finite()) {
+            break;
+        }
+        let mut moved = false;
+        while step >= DESCENT_MIN_STEP {
+            for j in 0..dim {
+                y[j] = (x[j] - step * g[j] / norm).clamp(-1.0, 1.0);
+            }
+            let fy = jet.value_and_gradient(basis, q, &y, &mut gy);
+            if fy < fx {
+                std::mem::swap(&mut x, &mut y);
+                std::mem::swap(&mut g, &mut gy);
+                fx = fy;
+                moved = true;
+                step *= 2.0;
+                break;
+            }
+            step *= 0.5;
+        }
+        if !moved {
+            break;
+        }
+    }
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,11 +463,52 @@ mod tests {
                 proptest::prop_assert!((v - want).abs() <= 1e-12 * (1.0 + q.abs_sum()), "{v} vs {want} at {u:?}");
             }
         }
+
+        /// A descent stays in the box and never ends higher than it began,
+        /// and its gradient matches a central difference of the values.
+        #[test]
+        fn descent_stays_in_the_box_and_goes_down(
+            raw in proptest::collection::vec(-1.0f64..1.0, 30),
+            start in proptest::collection::vec(-1.0f64..1.0, 3),
+            which in 0usize..3,
+        ) {
+            let basis = [Basis::Chebyshev, Basis::Legendre, Basis::Monomial][which];
+            let q = poly(raw, [3, 4, 3]);
+            let value = |u: &[f64]| q.eval_tables(&ratbrdf_eval::basis::Tables::new(basis, u, &max_degrees(&q.indices, 3)));
+            let end = descend(basis, &q, 3, &start);
+            proptest::prop_assert!(end.iter().all(|v| (-1.0..=1.0).contains(v)), "{end:?}");
+            proptest::prop_assert!(value(&end) <= value(&start), "{} > {}", value(&end), value(&start));
+            let mut jet = Jet::new(&max_degrees(&q.indices, 3));
+            let mut grad = vec![0.0; 3];
+            let at: Vec<f64> = start.iter().map(|v| v * 0.9).collect();
+            let v = jet.value_and_gradient(basis, &q, &at, &mut grad);
+            proptest::prop_assert!((v - value(&at)).abs() <= 1e-12 * (1.0 + q.abs_sum()));
+            for j in 0..3 {
+                let (mut a, mut b) = (at.clone(), at.clone());
+                a[j] += 1e-6;
+                b[j] -= 1e-6;
+                let fd = (value(&a) - value(&b)) / 2e-6;
+                proptest::prop_assert!((fd - grad[j]).abs() <= 1e-5 * (1.0 + q.abs_sum() * 50.0), "{fd} vs {}", grad[j]);
+            }
+        }
     }
 
     fn poly(coeffs: Vec<f64>, caps: [usize; 3]) -> Poly {
         let indices = multi_indices(3, &caps, false, coeffs.len()).unwrap();
         Poly { indices, coeffs }
+    }
+
+    /// `1 + 0.3 u1 + 0.2 u2` (degree 1 in each, any basis: `B_1 = u`) is
+    /// lowest at the corner `u1 = u2 = -1` of the box, which a descent from
+    /// the centre reaches exactly (the bound clamps it there).
+    #[test]
+    fn descent_reaches_the_lowest_corner() {
+        let q = Poly { indices: vec![vec![0, 0, 0], vec![1, 0, 0], vec![0, 1, 0]], coeffs: vec![1.0, 0.3, 0.2] };
+        for basis in [Basis::Chebyshev, Basis::Legendre, Basis::Monomial] {
+            let end = descend(basis, &q, 3, &[0.0, 0.0, 0.5]);
+            assert_eq!(&end[..2], &[-1.0, -1.0], "{basis:?}");
+            assert_eq!(end[2], 0.5, "{basis:?}: no slope in u3, no move");
+        }
     }
 
     #[test]

@@ -27,7 +27,7 @@
 //! infeasible (then the full problem is too: a certificate), or undecided.
 
 use super::l2::{Whitening, L2_MARGIN_FRACTION};
-use super::poles::{certify, Positivity};
+use super::poles::{certify, descend, Positivity};
 use super::prepared::Prepared;
 use super::qp::{self, Limits, Outcome, Precision, Rows, Stall, ELASTIC_NOISE};
 use super::settings::{Objective, QpSettings};
@@ -664,6 +664,11 @@ struct ActiveSet<'a> {
     /// them inside the [`envelope`] `env` instead of their segments.
     skip: Vec<bool>,
     env: (f64, f64),
+    /// Whether certificate witnesses join with their [`descend`]ed points
+    /// too: set for the L2 steps (`L2Polish`), whose rows decide the fit's
+    /// error but no verdict; the decision loop adds the witnesses alone
+    /// (see `ActiveSet::deepened`).
+    deepen_witnesses: bool,
 }
 
 impl<'a> ActiveSet<'a> {
@@ -689,6 +694,7 @@ impl<'a> ActiveSet<'a> {
             r: vec![0.0; np + nq],
             norms: RowNorms::new(np, nq),
             env: if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) },
+            deepen_witnesses: false,
             skip,
         };
         set.rows.lift = (lifted && np + nq >= qp::LIFT_MIN_COLUMNS)
@@ -791,6 +797,26 @@ impl<'a> ActiveSet<'a> {
         self.r[..np].copy_from_slice(&vals[..np]);
         self.r[np..].iter_mut().for_each(|v| *v = 0.0);
         self.rows.push_keyed(&self.r, NONNEG_MARGIN, key)
+    }
+
+    /// `points` (a certificate's witnesses of `poly`), followed, with
+    /// `deepen_witnesses`, by the point a [`descend`] from each reaches
+    /// where that is new. A witness is where the certificate first saw
+    /// `poly` too low, not where it is lowest: a row there leaves the dip
+    /// free to move next door. In the decision loop the same points would
+    /// change the paths of splits whose fits are thinnest: the yellow dense
+    /// 47 splits of `N = 48` at dt 1.0 took 0.90x the time but their best
+    /// fit ended at L2 0.1074, not 0.1033 (2026-12-23).
+    fn deepened(&self, mut points: Vec<Vec<f64>>, poly: &Poly) -> Vec<Vec<f64>> {
+        if self.deepen_witnesses {
+            for i in 0..points.len() {
+                let d = descend(self.prep.basis, poly, self.prep.dim, &points[i]);
+                if !points.contains(&d) {
+                    points.push(d);
+                }
+            }
+        }
+        points
     }
 
     /// Adds certificate witnesses (points in `u`) as pole rows; returns how
@@ -981,7 +1007,8 @@ impl<'a> ActiveSet<'a> {
             Positivity::Proven { .. } => None,
             Positivity::Witness { at, .. } => Some(at.clone()),
             Positivity::Unresolved { at, .. } => Some(vec![at.clone()]),
-        };
+        }
+        .map(|at| self.deepened(at, &q));
         result.positivity = Some(pos);
         match witnesses {
             None if prep.nonneg => {
@@ -992,7 +1019,8 @@ impl<'a> ActiveSet<'a> {
                     Positivity::Proven { .. } => None,
                     Positivity::Witness { at, .. } => Some(at.clone()),
                     Positivity::Unresolved { at, .. } => Some(vec![at.clone()]),
-                };
+                }
+                .map(|at| self.deepened(at, &p));
                 result.nonnegativity = Some(sign);
                 match points {
                     None => RoundEnd::Verified(check),
@@ -1705,6 +1733,7 @@ impl<'a> L2Polish<'a> {
         }
         let mut set = ActiveSet::seed(prep, r.np, r.nq, qs, mask(prep.len(), &r.outliers));
         set.add_warm(&r.warm);
+        set.deepen_witnesses = true;
         let gauss_newton = first == L2Steps::GaussNewton;
         Some(L2Polish {
             set,
