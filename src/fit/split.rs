@@ -799,14 +799,28 @@ impl<'a> ActiveSet<'a> {
         self.rows.push_keyed(&self.r, NONNEG_MARGIN, key)
     }
 
+    /// The certificate of `poly > 0` within `cells`, and the points to add
+    /// as rows if it is not proven: its witnesses, or the lowest point of
+    /// an unresolved search, [`ActiveSet::deepened`].
+    fn certify_points(&self, poly: &Poly, cells: usize) -> (Positivity, Option<Vec<Vec<f64>>>) {
+        let pos = certify(self.prep.basis, poly, self.prep.dim, cells);
+        let points = match &pos {
+            Positivity::Proven { .. } => None,
+            Positivity::Witness { at, .. } => Some(at.clone()),
+            Positivity::Unresolved { at, .. } => Some(vec![at.clone()]),
+        };
+        (pos, points.map(|at| self.deepened(at, poly)))
+    }
+
     /// `points` (a certificate's witnesses of `poly`), followed, with
     /// `deepen_witnesses`, by the point a [`descend`] from each reaches
     /// where that is new. A witness is where the certificate first saw
     /// `poly` too low, not where it is lowest: a row there leaves the dip
     /// free to move next door. In the decision loop the same points would
-    /// change the paths of splits whose fits are thinnest: the yellow dense
-    /// 47 splits of `N = 48` at dt 1.0 took 0.90x the time but their best
-    /// fit ended at L2 0.1074, not 0.1033 (2026-12-23).
+    /// change the paths of splits whose fits are thinnest: with them there
+    /// too, the yellow dense 47 splits of `N = 48` at dt 1.0 took 0.90x
+    /// the time but their best fit ended at L2 0.1074, not 0.1033
+    /// (2026-12-23).
     fn deepened(&self, mut points: Vec<Vec<f64>>, poly: &Poly) -> Vec<Vec<f64>> {
         if self.deepen_witnesses {
             for i in 0..points.len() {
@@ -1002,25 +1016,13 @@ impl<'a> ActiveSet<'a> {
         }
         // Samples and grid pass: prove Q > 0 on the whole box.
         let q = Poly { indices: prep.q_indices[..nq].to_vec(), coeffs: z[np..].to_vec() };
-        let pos = certify(prep.basis, &q, prep.dim, qs.pole_cells);
-        let witnesses = match &pos {
-            Positivity::Proven { .. } => None,
-            Positivity::Witness { at, .. } => Some(at.clone()),
-            Positivity::Unresolved { at, .. } => Some(vec![at.clone()]),
-        }
-        .map(|at| self.deepened(at, &q));
+        let (pos, witnesses) = self.certify_points(&q, qs.pole_cells);
         result.positivity = Some(pos);
         match witnesses {
             None if prep.nonneg => {
                 // `Q > 0` is proven: now `P >= 0`, so that `f >= 0` on the box.
                 let p = Poly { indices: prep.p_indices[..np].to_vec(), coeffs: z[..np].to_vec() };
-                let sign = certify(prep.basis, &p, prep.dim, qs.pole_cells);
-                let points = match &sign {
-                    Positivity::Proven { .. } => None,
-                    Positivity::Witness { at, .. } => Some(at.clone()),
-                    Positivity::Unresolved { at, .. } => Some(vec![at.clone()]),
-                }
-                .map(|at| self.deepened(at, &p));
+                let (sign, points) = self.certify_points(&p, qs.pole_cells);
                 result.nonnegativity = Some(sign);
                 match points {
                     None => RoundEnd::Verified(check),
