@@ -336,8 +336,9 @@ const DESCENT_STEPS: usize = 40;
 /// that does not, down to [`DESCENT_MIN_STEP`].
 const DESCENT_FIRST_STEP: f64 = 0.1;
 
-/// Step length at which [`descend`] stops: far below the sample spacing
-/// of the shared data (about 1e-2 in `u`).
+/// Step length at which [`descend`] stops: far below the spacing of the
+/// default fine grid (`QpSettings::verify_grid` = 25 points a dimension,
+/// 1/12 apart), the rows that hold `Q` up between the witnesses.
 const DESCENT_MIN_STEP: f64 = 1e-9;
 
 /// Per-dimension tables of a polynomial's basis values and derivatives at
