@@ -3,7 +3,11 @@
 //! All data are synthetic, in the native coordinates
 //! `(tl, tv cos dphi, tv sin dphi)` unless a test says otherwise, with a few
 //! hundred samples so that every test runs in well under 10 s in release
-//! mode. Each test states its expected outcome in its doc comment.
+//! mode. The exceptions read the measured files (the bundled `data/` copy,
+//! or `../shared/data`, skipped when it is absent): the verdict and answer
+//! fixtures (`verdicts`) and the dense L2 figure; the slow ones among them
+//! are `#[ignore]`d and run with `--include-ignored`. Each test states its
+//! expected outcome in its doc comment.
 
 mod common;
 mod verdicts;

@@ -337,8 +337,9 @@ const DESCENT_STEPS: usize = 40;
 const DESCENT_FIRST_STEP: f64 = 0.1;
 
 /// Step length at which [`descend`] stops: far below the spacing of the
-/// default fine grid (`QpSettings::verify_grid` = 25 points a dimension,
-/// 1/12 apart), the rows that hold `Q` up between the witnesses.
+/// default fine grid (`QpSettings::verify_grid` = 25 Chebyshev-Lobatto
+/// points a dimension, 0.0086 apart at the faces, 0.13 in the middle),
+/// the rows that hold `Q` up between the witnesses.
 const DESCENT_MIN_STEP: f64 = 1e-9;
 
 /// Per-dimension tables of a polynomial's basis values and derivatives at
@@ -378,8 +379,9 @@ impl Jet {
     }
 }
 
-/// A point of the box `[-1,1]^dim` near `at` where `q` is lower than at
-/// `at` (or `at` itself): projected steepest-descent steps, whose length
+/// A point of the box `[-1,1]^dim`, reached from `at`, where `q` is lower
+/// than at `at` (or `at` itself): projected steepest-descent steps (which
+/// may cross the box: the step grows while it succeeds), whose length
 /// doubles after a step that lowers `q` and halves after one that does
 /// not.
 ///
@@ -390,6 +392,8 @@ impl Jet {
 /// witnesses alone crept towards it one round at a time until the step
 /// gave up (docs/method.md, section 5).
 pub(crate) fn descend(basis: Basis, q: &Poly, dim: usize, at: &[f64]) -> Vec<f64> {
+    debug_assert_eq!(at.len(), dim, "a point of the box has one coordinate per dimension");
+    debug_assert!(q.indices.iter().all(|k| k.len() == dim), "one exponent per dimension");
     let degs = max_degrees(&q.indices, dim);
     let mut jet = Jet::new(&degs);
     let mut x = at[..dim].to_vec();
@@ -478,7 +482,10 @@ mod tests {
             let value = |u: &[f64]| q.eval_tables(&ratbrdf_eval::basis::Tables::new(basis, u, &max_degrees(&q.indices, 3)));
             let end = descend(basis, &q, 3, &start);
             proptest::prop_assert!(end.iter().all(|v| (-1.0..=1.0).contains(v)), "{end:?}");
-            proptest::prop_assert!(value(&end) <= value(&start), "{} > {}", value(&end), value(&start));
+            // `descend` compares its own products, summed in another order:
+            // equal up to rounding.
+            let slack = 1e-12 * (1.0 + q.abs_sum());
+            proptest::prop_assert!(value(&end) <= value(&start) + slack, "{} > {}", value(&end), value(&start));
             let mut jet = Jet::new(&max_degrees(&q.indices, 3));
             let mut grad = vec![0.0; 3];
             let at: Vec<f64> = start.iter().map(|v| v * 0.9).collect();
