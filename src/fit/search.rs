@@ -113,9 +113,9 @@ pub(crate) enum SizeMode {
     Verdict,
 }
 
-/// A feasible split's L2 probe ([`Ctx::probe`]): its `np`, the probed copy
-/// of its result, and the polish state to go on from.
-type Probed<'p> = (usize, SplitResult, Option<L2Polish<'p>>);
+/// A feasible split's L2 probe ([`Ctx::probe`]): the probed copy of its
+/// result (whose `np` names the split), and the polish state to go on from.
+type Probed<'p> = (SplitResult, Option<L2Polish<'p>>);
 
 /// One task of a batch of [`Ctx::run_splits`]: decide split `j` of the
 /// batch, or probe the finished feasible split `done[k]`.
@@ -366,14 +366,13 @@ impl Ctx<'_> {
         // probe stopped, the others keep the probe's fit.
         let feasible: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status == SplitStatus::Feasible).collect();
         let missing: Vec<usize> =
-            feasible.iter().copied().filter(|&i| !probed.iter().any(|p| p.0 == splits[i].np)).collect();
+            feasible.iter().copied().filter(|&i| !probed.iter().any(|p| p.0.np == splits[i].np)).collect();
         let more: Vec<Probed<'p>> =
             self.pool.install(|| missing.par_iter().map(|&i| self.probe(prep, &splits[i])).collect());
         probed.extend(more);
-        probed.retain(|p| feasible.iter().any(|&i| splits[i].np == p.0));
-        probed.sort_by_key(|p| p.0);
-        let (mut probes, mut states): (Vec<SplitResult>, Vec<Option<L2Polish>>) =
-            probed.into_iter().map(|(_, r, state)| (r, state)).unzip();
+        probed.retain(|p| feasible.iter().any(|&i| splits[i].np == p.0.np));
+        probed.sort_by_key(|p| p.0.np);
+        let (mut probes, mut states): (Vec<SplitResult>, Vec<Option<L2Polish>>) = probed.into_iter().unzip();
         let best = lowest(&probes, SK_CANDIDATES);
         for (j, state) in states.iter_mut().enumerate() {
             if !best.contains(&j) {
@@ -406,7 +405,7 @@ impl Ctx<'_> {
         if let Some(s) = state.as_mut() {
             s.run(&mut copy, qs, deadline, L2Steps::SanathanKoernerProbe);
         }
-        (r.np, copy, state)
+        (copy, state)
     }
 
     /// `steps` of the L2 polish on the splits `which` of `splits`, in parallel.
