@@ -32,7 +32,9 @@ use super::split::{
     fit_split, fit_split_until, polish_l2_steps, Deadline, L2Polish, L2Steps, SplitResult, SplitStatus, WarmStart,
 };
 use rayon::prelude::*;
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, MutexGuard};
 use std::time::Instant;
 
 /// What one search of one channel probed, and which size answered it.
@@ -73,11 +75,13 @@ fn pruned(r: &SplitResult) -> bool {
     r.status == SplitStatus::Infeasible && r.qps == 0
 }
 
-/// Splits of one size are solved in batches of this many, in priority order
-/// (most balanced `np / nq` first). A batch is the unit of parallel work and
-/// of early stopping: a constant, not the thread count, so that which splits
-/// run, and so every result, is the same with 1 thread and with N. 8 keeps
-/// 2-8 cores busy; more would solve splits an early stop then discards.
+/// Splits of one size form batches of this many, in priority order (most
+/// balanced `np / nq` first). A split is seeded only from a split of an
+/// earlier batch ([`Board::warm_for`]), which is what lets a batch's
+/// splits start together; a constant, not the thread count, so that every
+/// result is the same with 1 thread and with N. 8 lets 2-8 cores start at
+/// once; larger batches would seed more splits from farther neighbours or
+/// from none.
 const SPLIT_BATCH: usize = 8;
 
 /// Feasible splits of a size that get Gauss-Newton steps after every
@@ -117,11 +121,214 @@ pub(crate) enum SizeMode {
 /// result (whose `np` names the split), and the polish state to go on from.
 type Probed<'p> = (SplitResult, Option<L2Polish<'p>>);
 
-/// One task of a batch of [`Ctx::run_splits`]: decide split `j` of the
-/// batch, or probe the finished feasible split `done[k]`.
+/// One task of [`Ctx::run_splits`]: decide split `j` of the list, seeded
+/// from the warm start given (none: from the previous size's, if any), or
+/// probe a finished feasible split (a copy of its result).
 enum Task {
-    Decide(usize, (usize, usize)),
-    Probe(usize),
+    Decide(usize, Option<WarmStart>),
+    Probe(Box<SplitResult>),
+}
+
+/// Whether split `j` of a [`Ctx::run_splits`] list is dropped, with
+/// `first` the lowest index of a feasible split in the list and
+/// `done_feasible` whether the results given in advance hold one: in
+/// [`SizeMode::Verdict`], the splits after the first feasible one, and, if
+/// a feasible split was in hand, every batch after the first (a
+/// batch-by-batch run stops after the first batch that ends with a
+/// feasible split in hand).
+fn board_settled(mode: SizeMode, first: usize, done_feasible: bool, j: usize) -> bool {
+    mode == SizeMode::Verdict && (first < j || (done_feasible && j >= SPLIT_BATCH))
+}
+
+/// The shared state of the workers of [`Ctx::run_splits`].
+struct Board<'p> {
+    splits: Vec<(usize, usize)>,
+    mode: SizeMode,
+    probing: bool,
+    /// Whether the results given in advance hold a feasible split.
+    done_feasible: bool,
+    /// The lowest index of a feasible split decided so far (`usize::MAX`:
+    /// none), read without the lock by the splits' cancellation checks.
+    first_feasible: AtomicUsize,
+    state: Mutex<BoardState<'p>>,
+    changed: Condvar,
+}
+
+/// Where one split of a [`Board`] stands.
+enum Slot {
+    /// No worker took it yet.
+    Waiting,
+    /// A worker is deciding it.
+    Running,
+    /// Decided: its result, or `None` if it was dropped before it ran.
+    Done(Option<Box<SplitResult>>),
+}
+
+/// What [`Board`] guards.
+struct BoardState<'p> {
+    /// Per split of the list.
+    slots: Vec<Slot>,
+    /// Feasible splits to probe, in the order they were decided.
+    to_probe: VecDeque<Box<SplitResult>>,
+    probed: Vec<Probed<'p>>,
+    /// Tasks being run.
+    running: usize,
+    /// Set when a task panicked: the workers stop taking tasks, and the
+    /// pool's scope hands the panic on.
+    failed: bool,
+}
+
+/// Held while a worker runs a task of a [`Board`]: if the task unwinds, the
+/// board is marked failed and the waiting workers wake, so that none waits
+/// for a decision that will never come.
+struct TaskGuard<'b, 'p>(&'b Board<'p>);
+
+impl Drop for TaskGuard<'_, '_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.lock().failed = true;
+            self.0.changed.notify_all();
+        }
+    }
+}
+
+impl<'p> Board<'p> {
+    fn new(splits: &[(usize, usize)], done: &[SplitResult], mode: SizeMode, probing: bool) -> Self {
+        let feasible = |r: &&SplitResult| r.status == SplitStatus::Feasible;
+        let to_probe =
+            if probing { done.iter().filter(feasible).map(|r| Box::new(r.clone())).collect() } else { VecDeque::new() };
+        Board {
+            splits: splits.to_vec(),
+            mode,
+            probing,
+            done_feasible: done.iter().any(|r| feasible(&r)),
+            first_feasible: AtomicUsize::new(usize::MAX),
+            state: Mutex::new(BoardState {
+                slots: splits.iter().map(|_| Slot::Waiting).collect(),
+                to_probe,
+                probed: vec![],
+                running: 0,
+                failed: false,
+            }),
+            changed: Condvar::new(),
+        }
+    }
+
+    /// Whether split `j` is dropped by what is known now ([`board_settled`]).
+    fn settled(&self, j: usize) -> bool {
+        board_settled(self.mode, self.first_feasible.load(Ordering::Relaxed), self.done_feasible, j)
+    }
+
+    fn lock(&self) -> MutexGuard<'_, BoardState<'p>> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The warm start of split `j` once it is settled: that of the nearest
+    /// split (by `np`, ties to the smaller) with a working set among `done`
+    /// and the splits of earlier batches, which is what [`nearest_warm`]
+    /// picks once those batches have ended; `Some(None)` if there is none
+    /// (the previous size's is used then), `None` while a split nearer
+    /// than the one found is still undecided. A split of an earlier batch
+    /// that was dropped counts as without a working set: `j` is then
+    /// dropped too, as its index is larger.
+    fn warm_for<'a>(&self, s: &'a BoardState, done: &'a [SplitResult], j: usize) -> Option<Option<WarmStart>> {
+        let np = self.splits[j].0;
+        // Per candidate: its `np`, and `None` while it is undecided, else
+        // its working set if it has one.
+        let warm = |r: &'a SplitResult| Some(Some(&r.warm).filter(|w| !w.is_empty()));
+        let mut near: Vec<(usize, Option<Option<&WarmStart>>)> = done.iter().map(|r| (r.np, warm(r))).collect();
+        for i in 0..j - j % SPLIT_BATCH {
+            let w = match &s.slots[i] {
+                Slot::Waiting | Slot::Running => None,
+                Slot::Done(r) => r.as_deref().map_or(Some(None), warm),
+            };
+            near.push((self.splits[i].0, w));
+        }
+        near.sort_by_key(|&(n, _)| (n.abs_diff(np), n));
+        for (_, w) in near {
+            match w {
+                None => return None,
+                Some(Some(w)) => return Some(Some(w.clone())),
+                Some(None) => {}
+            }
+        }
+        Some(None)
+    }
+
+    /// The next task, waiting while every remaining one waits for a split
+    /// being decided; `None` when nothing is left. Splits come first, in
+    /// priority order (the search's critical path), then probes.
+    fn next(&self, done: &[SplitResult]) -> Option<Task> {
+        let mut s = self.lock();
+        loop {
+            if s.failed {
+                return None;
+            }
+            let ready = (0..self.splits.len()).filter(|&j| matches!(s.slots[j], Slot::Waiting)).find_map(|j| {
+                if self.settled(j) {
+                    Some((j, None))
+                } else {
+                    self.warm_for(&s, done, j).map(|w| (j, w))
+                }
+            });
+            if let Some((j, warm)) = ready {
+                s.slots[j] = Slot::Running;
+                s.running += 1;
+                return Some(Task::Decide(j, warm));
+            }
+            if let Some(r) = s.to_probe.pop_front() {
+                s.running += 1;
+                return Some(Task::Probe(r));
+            }
+            if s.running == 0 {
+                return None;
+            }
+            s = self.changed.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+
+    /// Records the decision of split `j` and wakes the waiting workers.
+    fn decided(&self, j: usize, r: Option<SplitResult>) {
+        let mut s = self.lock();
+        if let Some(r) = r.as_ref().filter(|r| r.status == SplitStatus::Feasible) {
+            self.first_feasible.fetch_min(j, Ordering::Relaxed);
+            if self.probing && self.mode == SizeMode::Full {
+                s.to_probe.push_back(Box::new(r.clone()));
+            }
+        }
+        s.slots[j] = Slot::Done(r.map(Box::new));
+        self.release(s);
+    }
+
+    /// Records a probe and wakes the waiting workers.
+    fn probed(&self, p: Probed<'p>) {
+        let mut s = self.lock();
+        s.probed.push(p);
+        self.release(s);
+    }
+
+    fn release(&self, mut s: MutexGuard<'_, BoardState<'p>>) {
+        s.running -= 1;
+        drop(s);
+        self.changed.notify_all();
+    }
+
+    /// The results kept, after `done`, in list order, and the probes.
+    fn into_results(self, done: Vec<SplitResult>) -> (Vec<SplitResult>, Vec<Probed<'p>>) {
+        let first = self.first_feasible.load(Ordering::Relaxed);
+        let (mode, done_feasible) = (self.mode, self.done_feasible);
+        let s = self.state.into_inner().unwrap_or_else(|e| e.into_inner());
+        let mut kept = done;
+        for (j, slot) in s.slots.into_iter().enumerate() {
+            if !board_settled(mode, first, done_feasible, j) {
+                match slot {
+                    Slot::Done(Some(r)) => kept.push(*r),
+                    _ => unreachable!("a split before the first feasible one is never dropped"),
+                }
+            }
+        }
+        (kept, s.probed)
+    }
 }
 
 /// The numerator size of the best split of the last feasible size probed.
@@ -160,7 +367,8 @@ impl Ctx<'_> {
     /// [`SPLIT_BATCH`], in the order of [`split_order`] with the best
     /// numerator size of the last feasible size in `earlier` (the sizes or
     /// tolerances probed so far), each split seeded with the working set of
-    /// the nearest finished split of this size or of the last of `earlier`.
+    /// the nearest finished split of an earlier batch of this size, else of
+    /// the last of `earlier`.
     /// With [`SizeMode::Verdict`] it stops at the first feasible split;
     /// [`Ctx::complete`] runs the rest later if that size turns out to be
     /// the answer.
@@ -420,97 +628,88 @@ impl Ctx<'_> {
         });
     }
 
-    /// The batch loop of [`Ctx::size`]; `done` are results already in hand.
+    /// The splits of [`Ctx::size`] in their [`SPLIT_BATCH`]es; `done` are
+    /// results already in hand.
+    ///
+    /// What each split is given is fixed by the batches: the warm start of
+    /// the nearest split finished in an earlier batch (or in `done`, else
+    /// in `prev`, [`nearest_warm`]), and in [`SizeMode::Verdict`] whether
+    /// it is kept: the splits after the first feasible one in priority
+    /// order are dropped (and abandoned at their next round), and so are
+    /// all but the first batch's when `done` holds a feasible split. That
+    /// is what a batch-by-batch run keeps. But a split does not wait for
+    /// its whole batch to end, only for the splits it may be seeded from
+    /// ([`Board::warm_for`]): the workers take the first split whose seed
+    /// is settled, so one long split no longer holds the next batch back
+    /// (on the yellow dense 47 splits of `N = 48` at dt 1.0 the split 5/43
+    /// ran 3.6 s at the end of its batch while the other core idled).
     ///
     /// With `probes` (in [`SizeMode::Full`], where every split is solved
-    /// and then polished): the feasible splits of each batch are probed
-    /// for the L2 polish ([`Ctx::probe`]) in the next batch's parallel run,
-    /// so that probes fill the cores a batch's slowest split leaves idle.
-    /// A probe reads only its own split's result, so what it gives does not
+    /// and then polished): each feasible split is probed for the L2
+    /// polish ([`Ctx::probe`]) when a worker has no split to decide. A
+    /// probe reads only its own split's result, so what it gives does not
     /// depend on when it runs.
     #[allow(clippy::too_many_arguments)]
     fn run_splits<'p>(
         &self,
         prep: &'p Prepared,
         splits: &[(usize, usize)],
-        mut done: Vec<SplitResult>,
+        done: Vec<SplitResult>,
         known: &[(usize, usize)],
         prev: &[SplitResult],
         mode: SizeMode,
-        mut probes: Option<&mut Vec<Probed<'p>>>,
+        probes: Option<&mut Vec<Probed<'p>>>,
     ) -> Vec<SplitResult> {
-        let dominated = |np: usize, nq: usize| known.iter().any(|&(a, b)| np <= a && nq <= b);
-        // Feasible splits of `done` not probed yet.
-        let mut pending: Vec<usize> = vec![];
         let probing = probes.is_some() && self.s.qp.objective == Objective::L2;
-        let probe_pending = |done: &[SplitResult], from: usize, pending: &mut Vec<usize>| {
-            if probing {
-                pending.extend((from..done.len()).filter(|&k| done[k].status == SplitStatus::Feasible));
+        let board = Board::new(splits, &done, mode, probing);
+        let workers = self.pool.current_num_threads().min(splits.len() + done.len()).max(1);
+        self.pool.scope(|scope| {
+            for _ in 0..workers {
+                scope.spawn(|_| self.work(prep, &board, &done, known, prev));
             }
-        };
-        probe_pending(&done, 0, &mut pending);
-        for batch in splits.chunks(SPLIT_BATCH) {
-            // In verdict mode, the batch's first feasible split (in priority
-            // order) settles the size: splits after it are abandoned, and
-            // their results dropped whether they finished or not, so what
-            // is kept is the same with any thread count. A split before it
-            // is never abandoned (the index only decreases).
-            let first_feasible = AtomicUsize::new(usize::MAX);
-            let settled = |j: usize| mode == SizeMode::Verdict && first_feasible.load(Ordering::Relaxed) < j;
-            let tasks: Vec<Task> = batch
-                .iter()
-                .enumerate()
-                .map(|(j, &split)| Task::Decide(j, split))
-                .chain(std::mem::take(&mut pending).into_iter().map(Task::Probe))
-                .collect();
-            let outcomes: Vec<(Option<SplitResult>, Option<Probed<'p>>)> = self.pool.install(|| {
-                tasks
-                    .par_iter()
-                    .map(|task| match *task {
-                        Task::Probe(k) => (None, Some(self.probe(prep, &done[k]))),
-                        Task::Decide(j, (np, nq)) => {
-                            let r = if settled(j) {
-                                None
-                            } else if dominated(np, nq) {
-                                // Implied by a certified infeasible split that dominates it.
-                                Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
-                            } else {
-                                let warm = nearest_warm(np, &done, prev);
-                                let cancelled = || settled(j);
-                                let r = fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled);
-                                if r.status == SplitStatus::Feasible {
-                                    first_feasible.fetch_min(j, Ordering::Relaxed);
-                                }
-                                Some(r)
-                            };
-                            self.progress.event(ProgressEvent::SplitDone);
-                            (r, None)
-                        }
-                    })
-                    .collect()
-            });
-            let cut = first_feasible.into_inner();
-            let from = done.len();
-            for (j, (r, probe)) in outcomes.into_iter().enumerate() {
-                if let (Some(p), Some(out)) = (probe, probes.as_deref_mut()) {
-                    out.push(p);
-                } else if j < batch.len() && (mode == SizeMode::Full || j <= cut) {
-                    done.push(r.expect("a split up to the first feasible one is never abandoned"));
-                }
-            }
-            probe_pending(&done, from, &mut pending);
-            if mode == SizeMode::Verdict && done.iter().any(|r| r.status == SplitStatus::Feasible) {
-                break;
-            }
-        }
+        });
+        let (kept, probed) = board.into_results(done);
         if let Some(out) = probes {
-            out.extend(
-                self.pool.install(|| pending.par_iter().map(|&k| self.probe(prep, &done[k])).collect::<Vec<_>>()),
-            );
+            out.extend(probed);
         }
-        done
+        kept
     }
 
+    /// One worker of [`Ctx::run_splits`]: takes tasks from `board` until
+    /// none is left.
+    fn work<'p>(
+        &self,
+        prep: &'p Prepared,
+        board: &Board<'p>,
+        done: &[SplitResult],
+        known: &[(usize, usize)],
+        prev: &[SplitResult],
+    ) {
+        let dominated = |np: usize, nq: usize| known.iter().any(|&(a, b)| np <= a && nq <= b);
+        while let Some(task) = board.next(done) {
+            let _guard = TaskGuard(board);
+            match task {
+                Task::Probe(r) => {
+                    board.probed(self.probe(prep, &r));
+                }
+                Task::Decide(j, warm) => {
+                    let (np, nq) = board.splits[j];
+                    let r = if board.settled(j) {
+                        None
+                    } else if dominated(np, nq) {
+                        // Implied by a certified infeasible split that dominates it.
+                        Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
+                    } else {
+                        let warm = warm.as_ref().or_else(|| nearest_warm(np, &[], prev));
+                        let cancelled = || board.settled(j);
+                        Some(fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled))
+                    };
+                    self.progress.event(ProgressEvent::SplitDone);
+                    board.decided(j, r);
+                }
+            }
+        }
+    }
     /// One given split (`SearchMode::Split`).
     pub fn one_split(&self, prep: &Prepared, np: usize, nq: usize) -> Searched {
         let dt = self.s.tolerance.dt;
@@ -698,5 +897,78 @@ mod tests {
         assert_eq!(split_order(6, (3, 3), Some(1)), vec![(3, 3)]);
         assert!(split_order(10, (12, 12), Some(40)).iter().all(|&(np, nq)| np + nq == 10));
         assert_eq!(split_order(10, (12, 12), Some(40))[0], (9, 1));
+    }
+
+    /// A decided split `np / 10 - np` whose working set names sample `np`
+    /// (`seeds`) or is empty.
+    fn decided(np: usize, seeds: bool) -> SplitResult {
+        let mut r = SplitResult::empty(np, 10 - np, SplitStatus::Infeasible);
+        if seeds {
+            r.warm = WarmStart::of_samples(vec![(np, true)]);
+        }
+        r
+    }
+
+    #[test]
+    fn a_split_waits_only_for_the_splits_it_may_be_seeded_from() {
+        // Ten splits: the first batch (8) has no seed to wait for; split 8
+        // (np 9) of the second batch is seeded from the nearest decided
+        // split of the first batch with a working set.
+        let splits: Vec<(usize, usize)> = (1..=10).map(|np| (np, 11 - np)).collect();
+        let board = Board::new(&splits, &[], SizeMode::Full, false);
+        let mut s = board.lock();
+        assert!((0..SPLIT_BATCH).all(|j| board.warm_for(&s, &[], j) == Some(None)));
+        assert_eq!(board.warm_for(&s, &[], 8), None, "np 8 is not decided yet");
+        for j in 0..SPLIT_BATCH {
+            s.slots[j] = Slot::Done(Some(Box::new(decided(j + 1, j != 7))));
+        }
+        // np 8 has no working set: np 7 (ties go to the smaller np).
+        assert_eq!(board.warm_for(&s, &[], 8), Some(Some(WarmStart::of_samples(vec![(7, true)]))));
+        s.slots[6] = Slot::Running;
+        assert_eq!(board.warm_for(&s, &[], 8), None, "np 7 is being decided");
+        // A result given in advance that is nearer wins.
+        let given = [decided(9, true)];
+        assert_eq!(board.warm_for(&s, &given, 9), Some(Some(WarmStart::of_samples(vec![(9, true)]))));
+    }
+
+    #[test]
+    fn a_verdict_run_drops_what_a_batch_by_batch_run_drops() {
+        assert!(!board_settled(SizeMode::Full, 0, true, 20));
+        // After the first feasible split, in any batch.
+        assert!(!board_settled(SizeMode::Verdict, 3, false, 3));
+        assert!(board_settled(SizeMode::Verdict, 3, false, 4));
+        assert!(board_settled(SizeMode::Verdict, 3, false, SPLIT_BATCH + 1));
+        // With a feasible split in hand, the first batch runs, up to its
+        // own first feasible split.
+        assert!(!board_settled(SizeMode::Verdict, usize::MAX, true, SPLIT_BATCH - 1));
+        assert!(board_settled(SizeMode::Verdict, usize::MAX, true, SPLIT_BATCH));
+        assert!(board_settled(SizeMode::Verdict, 2, true, 5));
+    }
+
+    #[test]
+    fn one_worker_takes_the_splits_in_order_then_the_probes() {
+        let splits: Vec<(usize, usize)> = (1..=10).map(|np| (np, 11 - np)).collect();
+        let board = Board::new(&splits, &[], SizeMode::Full, true);
+        let mut order = vec![];
+        while let Some(task) = board.next(&[]) {
+            match task {
+                Task::Decide(j, _) => {
+                    order.push(j);
+                    let mut r = decided(j + 1, true);
+                    r.status = if j % 3 == 0 { SplitStatus::Feasible } else { SplitStatus::Infeasible };
+                    board.decided(j, Some(r));
+                }
+                Task::Probe(r) => {
+                    order.push(100 + r.np);
+                    board.probed((*r, None));
+                }
+            }
+        }
+        // The probes of the feasible splits (j = 0, 3, 6, 9) wait for
+        // every split to be decided.
+        assert_eq!(order, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 101, 104, 107, 110]);
+        let (kept, probed) = board.into_results(vec![]);
+        assert_eq!(kept.iter().map(|r| r.np).collect::<Vec<_>>(), (1..=10).collect::<Vec<_>>());
+        assert_eq!(probed.len(), 4);
     }
 }

@@ -240,6 +240,13 @@ pub struct WarmStart {
 }
 
 impl WarmStart {
+    /// A warm start of the given sample sides only (tests of the search's
+    /// scheduling, which only tell warm starts apart).
+    #[cfg(test)]
+    pub(crate) fn of_samples(samples: Vec<(usize, bool)>) -> WarmStart {
+        WarmStart { samples, ..WarmStart::default() }
+    }
+
     /// True when there is nothing to seed with.
     pub fn is_empty(&self) -> bool {
         self.samples.is_empty()
