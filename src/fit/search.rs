@@ -136,7 +136,7 @@ enum Task {
 /// a feasible split was in hand, every batch after the first (a
 /// batch-by-batch run stops after the first batch that ends with a
 /// feasible split in hand).
-fn board_settled(mode: SizeMode, first: usize, done_feasible: bool, j: usize) -> bool {
+fn dropped(mode: SizeMode, first: usize, done_feasible: bool, j: usize) -> bool {
     mode == SizeMode::Verdict && (first < j || (done_feasible && j >= SPLIT_BATCH))
 }
 
@@ -214,9 +214,9 @@ impl<'p> Board<'p> {
         }
     }
 
-    /// Whether split `j` is dropped by what is known now ([`board_settled`]).
-    fn settled(&self, j: usize) -> bool {
-        board_settled(self.mode, self.first_feasible.load(Ordering::Relaxed), self.done_feasible, j)
+    /// Whether split `j` is dropped by what is known now ([`dropped`]).
+    fn dropped(&self, j: usize) -> bool {
+        dropped(self.mode, self.first_feasible.load(Ordering::Relaxed), self.done_feasible, j)
     }
 
     fn lock(&self) -> MutexGuard<'_, BoardState<'p>> {
@@ -265,7 +265,7 @@ impl<'p> Board<'p> {
                 return None;
             }
             let ready = (0..self.splits.len()).filter(|&j| matches!(s.slots[j], Slot::Waiting)).find_map(|j| {
-                if self.settled(j) {
+                if self.dropped(j) {
                     Some((j, None))
                 } else {
                     self.warm_for(&s, done, j).map(|w| (j, w))
@@ -320,7 +320,7 @@ impl<'p> Board<'p> {
         let s = self.state.into_inner().unwrap_or_else(|e| e.into_inner());
         let mut kept = done;
         for (j, slot) in s.slots.into_iter().enumerate() {
-            if !board_settled(mode, first, done_feasible, j) {
+            if !dropped(mode, first, done_feasible, j) {
                 match slot {
                     Slot::Done(Some(r)) => kept.push(*r),
                     _ => unreachable!("a split before the first feasible one is never dropped"),
@@ -694,14 +694,14 @@ impl Ctx<'_> {
                 }
                 Task::Decide(j, warm) => {
                     let (np, nq) = board.splits[j];
-                    let r = if board.settled(j) {
+                    let r = if board.dropped(j) {
                         None
                     } else if dominated(np, nq) {
                         // Implied by a certified infeasible split that dominates it.
                         Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
                     } else {
                         let warm = warm.as_ref().or_else(|| nearest_warm(np, &[], prev));
-                        let cancelled = || board.settled(j);
+                        let cancelled = || board.dropped(j);
                         Some(fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled))
                     };
                     self.progress.event(ProgressEvent::SplitDone);
@@ -710,6 +710,7 @@ impl Ctx<'_> {
             }
         }
     }
+
     /// One given split (`SearchMode::Split`).
     pub fn one_split(&self, prep: &Prepared, np: usize, nq: usize) -> Searched {
         let dt = self.s.tolerance.dt;
@@ -933,16 +934,16 @@ mod tests {
 
     #[test]
     fn a_verdict_run_drops_what_a_batch_by_batch_run_drops() {
-        assert!(!board_settled(SizeMode::Full, 0, true, 20));
+        assert!(!dropped(SizeMode::Full, 0, true, 20));
         // After the first feasible split, in any batch.
-        assert!(!board_settled(SizeMode::Verdict, 3, false, 3));
-        assert!(board_settled(SizeMode::Verdict, 3, false, 4));
-        assert!(board_settled(SizeMode::Verdict, 3, false, SPLIT_BATCH + 1));
+        assert!(!dropped(SizeMode::Verdict, 3, false, 3));
+        assert!(dropped(SizeMode::Verdict, 3, false, 4));
+        assert!(dropped(SizeMode::Verdict, 3, false, SPLIT_BATCH + 1));
         // With a feasible split in hand, the first batch runs, up to its
         // own first feasible split.
-        assert!(!board_settled(SizeMode::Verdict, usize::MAX, true, SPLIT_BATCH - 1));
-        assert!(board_settled(SizeMode::Verdict, usize::MAX, true, SPLIT_BATCH));
-        assert!(board_settled(SizeMode::Verdict, 2, true, 5));
+        assert!(!dropped(SizeMode::Verdict, usize::MAX, true, SPLIT_BATCH - 1));
+        assert!(dropped(SizeMode::Verdict, usize::MAX, true, SPLIT_BATCH));
+        assert!(dropped(SizeMode::Verdict, 2, true, 5));
     }
 
     #[test]
