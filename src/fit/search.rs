@@ -33,7 +33,7 @@ use super::split::{
 };
 use rayon::prelude::*;
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex, MutexGuard};
 use std::time::Instant;
 
@@ -140,16 +140,30 @@ fn dropped(mode: SizeMode, first: usize, done_feasible: bool, j: usize) -> bool 
     mode == SizeMode::Verdict && (first < j || (done_feasible && j >= SPLIT_BATCH))
 }
 
-/// The shared state of the workers of [`Ctx::run_splits`].
-struct Board<'p> {
-    splits: Vec<(usize, usize)>,
+/// The shared state of the workers of [`Ctx::run_splits`]: the list of
+/// splits (`splits`, after the results given in advance, `done`) and
+/// where each stands.
+///
+/// Workers wait on `changed` inside the pool's threads. That is safe
+/// because every worker is one of the scope's tasks and a split's fit runs
+/// no pool work of its own: a waiting worker holds up no job it would
+/// have to run.
+struct Board<'b, 'p> {
+    splits: &'b [(usize, usize)],
+    done: &'b [SplitResult],
     mode: SizeMode,
+    /// Whether feasible splits are probed for the L2 polish (only in
+    /// [`SizeMode::Full`], where every split is kept).
     probing: bool,
     /// Whether the results given in advance hold a feasible split.
     done_feasible: bool,
     /// The lowest index of a feasible split decided so far (`usize::MAX`:
     /// none), read without the lock by the splits' cancellation checks.
     first_feasible: AtomicUsize,
+    /// Set when a task panicked: the workers stop taking tasks, the splits
+    /// being fitted stop at their next round, and the pool's scope hands
+    /// the panic on.
+    failed: AtomicBool,
     state: Mutex<BoardState<'p>>,
     changed: Condvar,
 }
@@ -173,42 +187,45 @@ struct BoardState<'p> {
     probed: Vec<Probed<'p>>,
     /// Tasks being run.
     running: usize,
-    /// Set when a task panicked: the workers stop taking tasks, and the
-    /// pool's scope hands the panic on.
-    failed: bool,
 }
 
 /// Held while a worker runs a task of a [`Board`]: if the task unwinds, the
 /// board is marked failed and the waiting workers wake, so that none waits
 /// for a decision that will never come.
-struct TaskGuard<'b, 'p>(&'b Board<'p>);
+struct TaskGuard<'g, 'b, 'p>(&'g Board<'b, 'p>);
 
-impl Drop for TaskGuard<'_, '_> {
+impl Drop for TaskGuard<'_, '_, '_> {
     fn drop(&mut self) {
         if std::thread::panicking() {
-            self.0.lock().failed = true;
+            // Under the lock, so that no worker misses the wake-up between
+            // its check and its wait.
+            let _s = self.0.lock();
+            self.0.failed.store(true, Ordering::Relaxed);
             self.0.changed.notify_all();
         }
     }
 }
 
-impl<'p> Board<'p> {
-    fn new(splits: &[(usize, usize)], done: &[SplitResult], mode: SizeMode, probing: bool) -> Self {
+impl<'b, 'p> Board<'b, 'p> {
+    /// `probing` applies in [`SizeMode::Full`] only.
+    fn new(splits: &'b [(usize, usize)], done: &'b [SplitResult], mode: SizeMode, probing: bool) -> Self {
+        let probing = probing && mode == SizeMode::Full;
         let feasible = |r: &&SplitResult| r.status == SplitStatus::Feasible;
         let to_probe =
             if probing { done.iter().filter(feasible).map(|r| Box::new(r.clone())).collect() } else { VecDeque::new() };
         Board {
-            splits: splits.to_vec(),
+            splits,
+            done,
             mode,
             probing,
             done_feasible: done.iter().any(|r| feasible(&r)),
             first_feasible: AtomicUsize::new(usize::MAX),
+            failed: AtomicBool::new(false),
             state: Mutex::new(BoardState {
                 slots: splits.iter().map(|_| Slot::Waiting).collect(),
                 to_probe,
                 probed: vec![],
                 running: 0,
-                failed: false,
             }),
             changed: Condvar::new(),
         }
@@ -219,24 +236,36 @@ impl<'p> Board<'p> {
         dropped(self.mode, self.first_feasible.load(Ordering::Relaxed), self.done_feasible, j)
     }
 
+    /// Whether the fit of split `j` should stop at its next round: it is
+    /// dropped, or a task panicked.
+    fn cancelled(&self, j: usize) -> bool {
+        self.dropped(j) || self.failed.load(Ordering::Relaxed)
+    }
+
+    /// Workers worth starting, with `threads` in the pool: no more than
+    /// there are tasks at the start.
+    fn workers(&self, threads: usize) -> usize {
+        threads.min(self.splits.len() + self.lock().to_probe.len()).max(1)
+    }
+
     fn lock(&self) -> MutexGuard<'_, BoardState<'p>> {
         self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// The warm start of split `j` once it is settled: that of the nearest
     /// split (by `np`, ties to the smaller) with a working set among `done`
-    /// and the splits of earlier batches, which is what [`nearest_warm`]
-    /// picks once those batches have ended; `Some(None)` if there is none
+    /// and the splits of earlier batches, which is what a batch-by-batch
+    /// run picks once those batches have ended; `Some(None)` if there is none
     /// (the previous size's is used then), `None` while a split nearer
     /// than the one found is still undecided. A split of an earlier batch
     /// that was dropped counts as without a working set: `j` is then
     /// dropped too, as its index is larger.
-    fn warm_for<'a>(&self, s: &'a BoardState, done: &'a [SplitResult], j: usize) -> Option<Option<WarmStart>> {
+    fn warm_for<'a>(&'a self, s: &'a BoardState, j: usize) -> Option<Option<WarmStart>> {
         let np = self.splits[j].0;
         // Per candidate: its `np`, and `None` while it is undecided, else
         // its working set if it has one.
         let warm = |r: &'a SplitResult| Some(Some(&r.warm).filter(|w| !w.is_empty()));
-        let mut near: Vec<(usize, Option<Option<&WarmStart>>)> = done.iter().map(|r| (r.np, warm(r))).collect();
+        let mut near: Vec<(usize, Option<Option<&WarmStart>>)> = self.done.iter().map(|r| (r.np, warm(r))).collect();
         for i in 0..j - j % SPLIT_BATCH {
             let w = match &s.slots[i] {
                 Slot::Waiting | Slot::Running => None,
@@ -255,20 +284,21 @@ impl<'p> Board<'p> {
         Some(None)
     }
 
-    /// The next task, waiting while every remaining one waits for a split
-    /// being decided; `None` when nothing is left. Splits come first, in
-    /// priority order (the search's critical path), then probes.
-    fn next(&self, done: &[SplitResult]) -> Option<Task> {
+    /// The next task, waiting while every remaining one waits for a task
+    /// being run; `None` when nothing is left (or a task panicked). Splits
+    /// come first, in priority order (the search's critical path), then
+    /// probes.
+    fn next(&self) -> Option<Task> {
         let mut s = self.lock();
         loop {
-            if s.failed {
+            if self.failed.load(Ordering::Relaxed) {
                 return None;
             }
             let ready = (0..self.splits.len()).filter(|&j| matches!(s.slots[j], Slot::Waiting)).find_map(|j| {
                 if self.dropped(j) {
                     Some((j, None))
                 } else {
-                    self.warm_for(&s, done, j).map(|w| (j, w))
+                    self.warm_for(&s, j).map(|w| (j, w))
                 }
             });
             if let Some((j, warm)) = ready {
@@ -292,7 +322,7 @@ impl<'p> Board<'p> {
         let mut s = self.lock();
         if let Some(r) = r.as_ref().filter(|r| r.status == SplitStatus::Feasible) {
             self.first_feasible.fetch_min(j, Ordering::Relaxed);
-            if self.probing && self.mode == SizeMode::Full {
+            if self.probing {
                 s.to_probe.push_back(Box::new(r.clone()));
             }
         }
@@ -313,12 +343,12 @@ impl<'p> Board<'p> {
         self.changed.notify_all();
     }
 
-    /// The results kept, after `done`, in list order, and the probes.
-    fn into_results(self, done: Vec<SplitResult>) -> (Vec<SplitResult>, Vec<Probed<'p>>) {
+    /// The results of the list kept, in list order, and the probes.
+    fn into_results(self) -> (Vec<SplitResult>, Vec<Probed<'p>>) {
         let first = self.first_feasible.load(Ordering::Relaxed);
         let (mode, done_feasible) = (self.mode, self.done_feasible);
         let s = self.state.into_inner().unwrap_or_else(|e| e.into_inner());
-        let mut kept = done;
+        let mut kept = vec![];
         for (j, slot) in s.slots.into_iter().enumerate() {
             if !dropped(mode, first, done_feasible, j) {
                 match slot {
@@ -352,13 +382,12 @@ fn split_order(n: usize, (kp, kq): (usize, usize), np_ref: Option<usize>) -> Vec
     splits
 }
 
-/// The finished split nearest to `np` with a working set to share (ties:
-/// the smaller `np`), from this size's earlier batches, else from `prev`.
-fn nearest_warm<'r>(np: usize, done: &'r [SplitResult], prev: &'r [SplitResult]) -> Option<&'r WarmStart> {
-    let pick = |rs: &'r [SplitResult]| {
-        rs.iter().filter(|r| !r.warm.is_empty()).min_by_key(|r| (r.np.abs_diff(np), r.np)).map(|r| &r.warm)
-    };
-    pick(done).or_else(|| pick(prev))
+/// The working set of the split of `prev` (the previous size's or
+/// tolerance's) nearest to `np` that has one (ties: the smaller `np`): the
+/// seed of a split that no split of its own size can seed
+/// ([`Board::warm_for`]).
+fn nearest_prev(np: usize, prev: &[SplitResult]) -> Option<&WarmStart> {
+    prev.iter().filter(|r| !r.warm.is_empty()).min_by_key(|r| (r.np.abs_diff(np), r.np)).map(|r| &r.warm)
 }
 
 impl Ctx<'_> {
@@ -633,7 +662,7 @@ impl Ctx<'_> {
     ///
     /// What each split is given is fixed by the batches: the warm start of
     /// the nearest split finished in an earlier batch (or in `done`, else
-    /// in `prev`, [`nearest_warm`]), and in [`SizeMode::Verdict`] whether
+    /// in `prev`, [`nearest_prev`]), and in [`SizeMode::Verdict`] whether
     /// it is kept: the splits after the first feasible one in priority
     /// order are dropped (and abandoned at their next round), and so are
     /// all but the first batch's when `done` holds a feasible split. That
@@ -662,31 +691,26 @@ impl Ctx<'_> {
     ) -> Vec<SplitResult> {
         let probing = probes.is_some() && self.s.qp.objective == Objective::L2;
         let board = Board::new(splits, &done, mode, probing);
-        let workers = self.pool.current_num_threads().min(splits.len() + done.len()).max(1);
+        let workers = board.workers(self.pool.current_num_threads());
         self.pool.scope(|scope| {
             for _ in 0..workers {
-                scope.spawn(|_| self.work(prep, &board, &done, known, prev));
+                scope.spawn(|_| self.work(prep, &board, known, prev));
             }
         });
-        let (kept, probed) = board.into_results(done);
+        let (kept, probed) = board.into_results();
         if let Some(out) = probes {
             out.extend(probed);
         }
-        kept
+        let mut results = done;
+        results.extend(kept);
+        results
     }
 
     /// One worker of [`Ctx::run_splits`]: takes tasks from `board` until
     /// none is left.
-    fn work<'p>(
-        &self,
-        prep: &'p Prepared,
-        board: &Board<'p>,
-        done: &[SplitResult],
-        known: &[(usize, usize)],
-        prev: &[SplitResult],
-    ) {
+    fn work<'p>(&self, prep: &'p Prepared, board: &Board<'_, 'p>, known: &[(usize, usize)], prev: &[SplitResult]) {
         let dominated = |np: usize, nq: usize| known.iter().any(|&(a, b)| np <= a && nq <= b);
-        while let Some(task) = board.next(done) {
+        while let Some(task) = board.next() {
             let _guard = TaskGuard(board);
             match task {
                 Task::Probe(r) => {
@@ -700,8 +724,8 @@ impl Ctx<'_> {
                         // Implied by a certified infeasible split that dominates it.
                         Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
                     } else {
-                        let warm = warm.as_ref().or_else(|| nearest_warm(np, &[], prev));
-                        let cancelled = || board.dropped(j);
+                        let warm = warm.as_ref().or_else(|| nearest_prev(np, prev));
+                        let cancelled = || board.cancelled(j);
                         Some(fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled))
                     };
                     self.progress.event(ProgressEvent::SplitDone);
@@ -918,18 +942,24 @@ mod tests {
         let splits: Vec<(usize, usize)> = (1..=10).map(|np| (np, 11 - np)).collect();
         let board = Board::new(&splits, &[], SizeMode::Full, false);
         let mut s = board.lock();
-        assert!((0..SPLIT_BATCH).all(|j| board.warm_for(&s, &[], j) == Some(None)));
-        assert_eq!(board.warm_for(&s, &[], 8), None, "np 8 is not decided yet");
-        for j in 0..SPLIT_BATCH {
-            s.slots[j] = Slot::Done(Some(Box::new(decided(j + 1, j != 7))));
-        }
+        assert!((0..SPLIT_BATCH).all(|j| board.warm_for(&s, j) == Some(None)));
+        assert_eq!(board.warm_for(&s, 8), None, "np 8 is not decided yet");
+        let first_batch = |s: &mut BoardState| {
+            for j in 0..SPLIT_BATCH {
+                s.slots[j] = Slot::Done(Some(Box::new(decided(j + 1, j != 7))));
+            }
+        };
+        first_batch(&mut s);
         // np 8 has no working set: np 7 (ties go to the smaller np).
-        assert_eq!(board.warm_for(&s, &[], 8), Some(Some(WarmStart::of_samples(vec![(7, true)]))));
+        assert_eq!(board.warm_for(&s, 8), Some(Some(WarmStart::of_samples(vec![(7, true)]))));
         s.slots[6] = Slot::Running;
-        assert_eq!(board.warm_for(&s, &[], 8), None, "np 7 is being decided");
+        assert_eq!(board.warm_for(&s, 8), None, "np 7 is being decided");
         // A result given in advance that is nearer wins.
         let given = [decided(9, true)];
-        assert_eq!(board.warm_for(&s, &given, 9), Some(Some(WarmStart::of_samples(vec![(9, true)]))));
+        let board = Board::new(&splits, &given, SizeMode::Full, false);
+        let mut s = board.lock();
+        first_batch(&mut s);
+        assert_eq!(board.warm_for(&s, 9), Some(Some(WarmStart::of_samples(vec![(9, true)]))));
     }
 
     #[test]
@@ -951,7 +981,7 @@ mod tests {
         let splits: Vec<(usize, usize)> = (1..=10).map(|np| (np, 11 - np)).collect();
         let board = Board::new(&splits, &[], SizeMode::Full, true);
         let mut order = vec![];
-        while let Some(task) = board.next(&[]) {
+        while let Some(task) = board.next() {
             match task {
                 Task::Decide(j, _) => {
                     order.push(j);
@@ -968,7 +998,7 @@ mod tests {
         // The probes of the feasible splits (j = 0, 3, 6, 9) wait for
         // every split to be decided.
         assert_eq!(order, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 101, 104, 107, 110]);
-        let (kept, probed) = board.into_results(vec![]);
+        let (kept, probed) = board.into_results();
         assert_eq!(kept.iter().map(|r| r.np).collect::<Vec<_>>(), (1..=10).collect::<Vec<_>>());
         assert_eq!(probed.len(), 4);
     }
