@@ -7,7 +7,7 @@ use ratbrdf::{
     ChannelStatus, DegreeCaps, FitReport, FitSettings, Parametrization, Prefactor, SearchMode, SizeVerdict, Tolerance,
     ToleranceKind,
 };
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// SplitMix64: small, deterministic, good enough for sample placement.
 pub struct Rng(u64);
@@ -199,4 +199,23 @@ pub fn default_job() -> (Dataset, FitSettings) {
     s.tolerance.dt = 1.5;
     s.selection.retro_half = true;
     (data, s)
+}
+
+/// The data file of a fixture row: the bundled copy of the sparse yellow
+/// file, the others from ../shared/data when it is there.
+pub fn data_file(name: &str) -> Option<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let bundled = root.join("data").join(format!("{name}.dat"));
+    let shared = root.join("../shared/data").join(format!("{name}.dat"));
+    [bundled, shared].into_iter().find(|p| p.exists())
+}
+
+/// The yellow dense file (`../shared/data`), or `None` (with a note on
+/// stderr) when it is missing: the tests that need it are then skipped.
+pub fn dense_yellow() -> Option<Dataset> {
+    let Some(path) = data_file("retro-3M-jaune-dense") else {
+        eprintln!("skipping: retro-3M-jaune-dense.dat not in data/ or ../shared/data");
+        return None;
+    };
+    Some(ratbrdf::data::read_alta(&path).unwrap())
 }

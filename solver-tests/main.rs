@@ -147,12 +147,7 @@ fn l2_objective_recovers_the_rational_inside_a_wide_band() {
 #[test]
 #[ignore]
 fn l2_fit_of_the_dense_file_at_100_meets_the_target() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/retro-3M-jaune-dense.dat");
-    if !path.exists() {
-        eprintln!("skipping: {} not found", path.display());
-        return;
-    }
-    let data = ratbrdf::data::read_alta(&path).unwrap();
+    let Some(data) = dense_yellow() else { return };
     // The CLI's defaults (`fit FILE --param back --retro-half --dt 0.5
     // --coeffs 100 --np 53`).
     let mut s = ratbrdf::FitSettings {
@@ -444,6 +439,39 @@ fn thread_count_does_not_change_an_early_stopping_search() {
         assert_eq!(r.model, runs[0].model);
         assert_eq!(splits(r), splits(&runs[0]));
     }
+}
+
+/// The yellow dense retro half (from `../shared/data`; skipped without it)
+/// in back coordinates at dt 0.5, the search of issue 10: the bisection's
+/// answer (N = 65) is lowered to 64 by a cold recheck of the split 22/42,
+/// which runs side by side with the completion of N = 65 and the solve
+/// ahead of N = 63's pruned splits (`Ctx::recheck_below`; measured
+/// 2026-12-23, `docs/benchmarks.md`). 1 and 2 threads
+/// give the same model and the same per-split statuses and rounds. Takes
+/// about 70 s in release mode: run on demand with
+/// `cargo test --release --test solver -- --ignored thread_count`.
+#[test]
+#[ignore]
+fn thread_count_does_not_change_a_search_lowered_by_a_recheck() {
+    let Some(data) = dense_yellow() else { return };
+    let mut s = ratbrdf::FitSettings { parametrization: Parametrization::Back, ..ratbrdf::FitSettings::default() };
+    s.tolerance.dt = 0.5;
+    s.selection.retro_half = true;
+    let splits = |r: &ratbrdf::FitReport| -> Vec<(usize, usize, SplitStatus, usize)> {
+        r.channels[0].sizes.iter().flat_map(|z| z.splits.iter().map(move |x| (z.n, x.np, x.status, x.rounds))).collect()
+    };
+    let mut runs = vec![];
+    for t in [1, 2] {
+        s.threads = t;
+        runs.push(fit(&data, &s, &NoProgress).unwrap());
+    }
+    assert_verified(&runs[0]);
+    // The answers fixture's bound (a change may lower it; the path above
+    // is the one of 2026-12-23).
+    let n = runs[0].model.as_ref().unwrap().channels[0].coeff_count();
+    assert!(n <= 64, "N = {n}:\n{}", summary(&runs[0]));
+    assert_eq!(runs[1].model, runs[0].model);
+    assert_eq!(splits(&runs[1]), splits(&runs[0]));
 }
 
 /// The bundled default job: the answer's note says what the infeasibility

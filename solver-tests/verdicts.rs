@@ -15,11 +15,12 @@
 //! few minimal-count searches answer; a change may make them smaller, never
 //! larger (see `replay_answers` for why the verdicts alone do not suffice).
 
+use crate::common::data_file;
 use ratbrdf::data::read_alta;
 use ratbrdf::fit::SplitStatus;
 use ratbrdf::{fit, FitSettings, NoProgress, Parametrization, SearchMode};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// `(data, dt, n)` -> `np` -> recorded verdict.
 type Fixture = BTreeMap<(String, String, usize), BTreeMap<usize, String>>;
@@ -66,15 +67,6 @@ fn thin_feasible() -> BTreeMap<(String, String, usize, usize), f64> {
         .into_iter()
         .map(|f| ((f[0].clone(), f[1].clone(), f[2].parse().unwrap(), f[3].parse().unwrap()), f[4].parse().unwrap()))
         .collect()
-}
-
-/// The data file of a fixture row: the bundled copy of the sparse yellow
-/// file, the others from ../shared/data when it is there.
-fn data_file(name: &str) -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let bundled = root.join("data").join(format!("{name}.dat"));
-    let shared = root.join("../shared/data").join(format!("{name}.dat"));
-    [bundled, shared].into_iter().find(|p| p.exists())
 }
 
 fn verdict(s: SplitStatus) -> &'static str {

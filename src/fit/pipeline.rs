@@ -42,7 +42,7 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
     let mut fitted = vec![];
     let mut domain = None;
     for c in 0..sel.data.nout {
-        let ctx = Ctx { s: settings, pool: &pool, progress, deadline, channel: c };
+        let ctx = Ctx { s: settings, pool: &pool, progress, deadline, channel: c, give_up: None };
         let ch = if settings.term_search.is_empty() {
             fit_channel(&ctx, data, &sel, c)?
         } else {
@@ -305,7 +305,7 @@ fn search_families(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Resul
             sf.max_coeffs = n;
         }
         let ch = fit_channel(
-            &Ctx { s: &sf, pool: ctx.pool, progress: ctx.progress, deadline: ctx.deadline, channel: c },
+            &Ctx { s: &sf, pool: ctx.pool, progress: ctx.progress, deadline: ctx.deadline, channel: c, give_up: None },
             data,
             sel,
             c,

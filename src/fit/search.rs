@@ -25,7 +25,7 @@
 //! precision.
 use super::outcome::{SizeReport, SizeVerdict};
 use super::prepared::Prepared;
-use super::progress::{Progress, ProgressEvent};
+use super::progress::{NoProgress, Progress, ProgressEvent};
 use super::settings::FitSettings;
 use super::settings::Objective;
 use super::split::{
@@ -55,6 +55,46 @@ pub(crate) struct Ctx<'a> {
     pub progress: &'a dyn Progress,
     pub deadline: Deadline,
     pub channel: usize,
+    /// Set: the search no longer needs this context's work, whose splits
+    /// stop at their next round (work done ahead of need, see
+    /// [`Ctx::recheck_below`]). `None` everywhere else.
+    pub give_up: Option<&'a AtomicBool>,
+}
+
+/// The feasible splits of `report`, as `(np, nq)`.
+fn feasible_splits(report: &SizeReport) -> Vec<(usize, usize)> {
+    report.splits.iter().filter(|r| r.status == SplitStatus::Feasible).map(|r| (r.np, r.nq)).collect()
+}
+
+/// Which size of `sizes` the bisection takes next if the size `n` turns
+/// out feasible: the largest size below `n` not known feasible, if it is
+/// `n - 1` (else the bisection probes sizes between them first).
+fn next_below(sizes: &[SizeReport], n: usize) -> Option<usize> {
+    let lo = sizes.iter().filter(|r| r.n < n && r.verdict != SizeVerdict::Feasible).map(|r| r.n).max()?;
+    sizes.iter().rposition(|r| r.n == lo && r.n + 1 == n)
+}
+
+/// A size's pruned splits solved ahead of need ([`Ctx::solve_pruned`] on
+/// a copy of `sizes[index]`, with no progress events), for the
+/// bisection's next round.
+struct Ahead {
+    index: usize,
+    report: SizeReport,
+    /// How many pruned splits it solved (0: nothing was announced).
+    todo: usize,
+    feasible: bool,
+}
+
+/// Mutable references to two different entries `i != j` of `v`.
+fn two_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    assert_ne!(i, j, "two_mut needs two different entries");
+    if i < j {
+        let (a, b) = v.split_at_mut(j);
+        (&mut a[i], &mut b[0])
+    } else {
+        let (a, b) = v.split_at_mut(i);
+        (&mut b[0], &mut a[j])
+    }
 }
 
 /// The verdict over one size's splits: feasible if any is, infeasible only
@@ -507,11 +547,76 @@ impl Ctx<'_> {
         self.reclose(report, start)
     }
 
+    /// The recheck below the answer (`sizes[j]`, size `h`) of the size
+    /// `sizes[i]` (`h - 1`, whose pruned splits are solved): returns
+    /// whether it found a fit, and the next size's pruned splits if they
+    /// were solved ahead.
+    ///
+    /// The splits below the answer's feasible splits known so far are
+    /// rechecked while the answer is completed: a cold recheck depends on
+    /// nothing the completion changes, and it is often one long split that
+    /// leaves the other cores idle. Once the completion is done, the next
+    /// size down (`h - 2`, if probed) has its pruned splits solved, which
+    /// the bisection's next round needs first if the recheck finds a fit;
+    /// they too depend on nothing else. If the recheck ends without one,
+    /// that solve is given up (its splits stop at their next round) and
+    /// dropped. Then the splits below the feasible splits the completion
+    /// added are rechecked. See `docs/method.md` section 7.
+    fn recheck_below(
+        &self,
+        prep: &Prepared,
+        sizes: &mut [SizeReport],
+        i: usize,
+        j: usize,
+        n: usize,
+        known: &[(usize, usize)],
+    ) -> (bool, Option<Ahead>) {
+        let known_above = feasible_splits(&sizes[j]);
+        let next = next_below(sizes, n).map(|k| (k, sizes[k].clone()));
+        let give_up = AtomicBool::new(false);
+        let quiet = Ctx { progress: &NoProgress, give_up: Some(&give_up), ..*self };
+        let (below, answer) = two_mut(sizes, i, j);
+        let (early, solved) = self.pool.join(
+            || {
+                let found = self.recheck_cold(prep, below, &known_above, &[]);
+                give_up.store(!found, Ordering::Relaxed);
+                found
+            },
+            || {
+                self.complete(prep, answer, known);
+                next.filter(|_| !give_up.load(Ordering::Relaxed)).and_then(|(k, mut report)| {
+                    let todo = report.splits.iter().filter(|r| pruned(r)).count();
+                    let feasible = quiet.solve_pruned(prep, &mut report);
+                    // Given up while it ran: some splits stopped early.
+                    (!give_up.load(Ordering::Relaxed)).then_some(Ahead { index: k, report, todo, feasible })
+                })
+            },
+        );
+        let above = feasible_splits(answer);
+        let late = !self.deadline.passed()
+            && above.len() > known_above.len()
+            && self.recheck_cold(prep, below, &above, &known_above);
+        (early || late, solved)
+    }
+
+    /// Takes `ahead`'s solve of `report`'s pruned splits, announcing it as
+    /// [`Ctx::solve_pruned`] would have; returns its verdict.
+    fn adopt(&self, report: &mut SizeReport, ahead: Ahead) -> bool {
+        *report = ahead.report;
+        if ahead.todo > 0 {
+            let (n, dt) = (report.n, report.dt);
+            self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: ahead.todo });
+            self.progress.event(ProgressEvent::SizeDone { n, verdict: report.verdict });
+        }
+        ahead.feasible
+    }
+
     /// Solves once more, from a cold start (no warm rows), the splits of
     /// `report` certified infeasible that are one term short of a feasible
-    /// split of the next size (`above`: `(np + 1, nq)` or `(np, nq + 1)`),
-    /// and returns true if one of them is feasible (it then replaces its
-    /// certificate in `report`).
+    /// split of the next size (`above`: `(np + 1, nq)` or `(np, nq + 1)`)
+    /// and not of one in `rechecked` (whose splits an earlier call
+    /// rechecked), and returns true if the size is now feasible (a feasible
+    /// split replaces its certificate in `report`).
     ///
     /// `report` is the size just below the answer. Next to the minimal size
     /// a split can have fits of margin 1e-8 while its certificate, proving
@@ -524,12 +629,20 @@ impl Ctx<'_> {
     /// splits a feasible split contains are where such fits are likely, and
     /// there are at most two per feasible split known, so the second opinion
     /// costs a split or two.
-    fn recheck_cold(&self, prep: &Prepared, report: &mut SizeReport, above: &[(usize, usize)]) -> bool {
-        let contained = |r: &SplitResult| above.iter().any(|&f| f == (r.np + 1, r.nq) || f == (r.np, r.nq + 1));
+    fn recheck_cold(
+        &self,
+        prep: &Prepared,
+        report: &mut SizeReport,
+        above: &[(usize, usize)],
+        rechecked: &[(usize, usize)],
+    ) -> bool {
+        let within = |r: &SplitResult, set: &[(usize, usize)]| {
+            set.iter().any(|&f| f == (r.np + 1, r.nq) || f == (r.np, r.nq + 1))
+        };
         let todo: Vec<(usize, usize)> = report
             .splits
             .iter()
-            .filter(|r| r.status == SplitStatus::Infeasible && !pruned(r) && contained(r))
+            .filter(|r| r.status == SplitStatus::Infeasible && !pruned(r) && within(r, above) && !within(r, rechecked))
             .map(|r| (r.np, r.nq))
             .collect();
         if todo.is_empty() {
@@ -725,7 +838,7 @@ impl Ctx<'_> {
                         Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
                     } else {
                         let warm = warm.as_ref().or_else(|| nearest_prev(np, prev));
-                        let cancelled = || board.cancelled(j);
+                        let cancelled = || board.cancelled(j) || self.given_up();
                         Some(fit_split_until(prep, np, nq, &self.s.qp, self.deadline, warm, &cancelled))
                     };
                     self.progress.event(ProgressEvent::SplitDone);
@@ -733,6 +846,11 @@ impl Ctx<'_> {
                 }
             }
         }
+    }
+
+    /// True once this context's work is no longer needed ([`Ctx::give_up`]).
+    fn given_up(&self) -> bool {
+        self.give_up.is_some_and(|g| g.load(Ordering::Relaxed))
     }
 
     /// One given split (`SearchMode::Split`).
@@ -787,6 +905,8 @@ impl Ctx<'_> {
         }
         // Bisect.
         let mut best = None;
+        // The next size's pruned splits, solved ahead (see below).
+        let mut ahead: Option<Ahead> = None;
         if let Some(mut h) = hi_ok {
             loop {
                 while h - lo_bad > 1 && !self.deadline.passed() {
@@ -808,18 +928,17 @@ impl Ctx<'_> {
                 if self.deadline.passed() {
                     break;
                 }
-                if !self.solve_pruned(prep, &mut sizes[i]) {
+                let feasible = match ahead.take() {
+                    Some(a) if a.index == i => self.adopt(&mut sizes[i], a),
+                    _ => self.solve_pruned(prep, &mut sizes[i]),
+                };
+                if !feasible {
                     let Some(j) = sizes.iter().position(|r| r.n == h && r.verdict == SizeVerdict::Feasible) else {
                         break;
                     };
-                    self.complete(prep, &mut sizes[j], &known);
-                    let above: Vec<(usize, usize)> = sizes[j]
-                        .splits
-                        .iter()
-                        .filter(|r| r.status == SplitStatus::Feasible)
-                        .map(|r| (r.np, r.nq))
-                        .collect();
-                    if self.deadline.passed() || !self.recheck_cold(prep, &mut sizes[i], &above) {
+                    let (found, next) = self.recheck_below(prep, &mut sizes, i, j, lo_bad, &known);
+                    ahead = next;
+                    if !found {
                         break;
                     }
                 }
@@ -922,6 +1041,35 @@ mod tests {
         assert_eq!(split_order(6, (3, 3), Some(1)), vec![(3, 3)]);
         assert!(split_order(10, (12, 12), Some(40)).iter().all(|&(np, nq)| np + nq == 10));
         assert_eq!(split_order(10, (12, 12), Some(40))[0], (9, 1));
+    }
+
+    fn size(n: usize, verdict: SizeVerdict) -> SizeReport {
+        SizeReport { n, dt: 0.5, verdict, splits: vec![], seconds: 0.0 }
+    }
+
+    #[test]
+    fn the_size_solved_ahead_is_the_one_the_bisection_takes_next() {
+        use SizeVerdict::{Feasible, Infeasible, Undecided};
+        // Probed in this order: 33 feasible, then 17, 25, 21, 23, 22.
+        let sizes = [(33, Feasible), (17, Infeasible), (25, Feasible), (21, Infeasible), (23, Infeasible)];
+        let mut sizes: Vec<SizeReport> = sizes.iter().map(|&(n, v)| size(n, v)).collect();
+        // If 23 turns feasible, the next round bisects between 21 and 23
+        // first: nothing to solve ahead.
+        assert_eq!(next_below(&sizes, 23), None);
+        sizes.push(size(22, Infeasible));
+        // If 23 turns feasible, 22 (the last report of it) is next.
+        assert_eq!(next_below(&sizes, 23), Some(5));
+        sizes.push(size(22, Undecided));
+        assert_eq!(next_below(&sizes, 23), Some(6));
+        // Below the smallest size probed there is nothing.
+        assert_eq!(next_below(&sizes, 17), None);
+        // A feasible size is never the one below.
+        // Below 26 the largest size not feasible is 23, not 25.
+        assert_eq!(next_below(&sizes, 26), None);
+        let mut v = vec![1, 2, 3];
+        let (a, b) = two_mut(&mut v, 2, 0);
+        std::mem::swap(a, b);
+        assert_eq!(v, vec![3, 2, 1]);
     }
 
     /// A decided split `np / 10 - np` whose working set names sample `np`
