@@ -447,7 +447,7 @@ fn thread_count_does_not_change_an_early_stopping_search() {
 /// which runs side by side with the completion of N = 65 and the solve
 /// ahead of N = 63's pruned splits (`Ctx::recheck_below`; measured
 /// 2026-12-23, `docs/benchmarks.md`). 1 and 2 threads
-/// give the same model and the same per-split statuses and rounds. Takes
+/// give the same model, size verdicts and per-split statuses and rounds. Takes
 /// about 70 s in release mode: run on demand with
 /// `cargo test --release --test solver -- --ignored thread_count`.
 #[test]
@@ -466,10 +466,18 @@ fn thread_count_does_not_change_a_search_lowered_by_a_recheck() {
         runs.push(fit(&data, &s, &NoProgress).unwrap());
     }
     assert_verified(&runs[0]);
-    // The answers fixture's bound (a change may lower it; the path above
-    // is the one of 2026-12-23).
+    // The path this test is about: the bisection found N = 65 feasible,
+    // and the recheck of N = 64 lowered the answer to it. A change that
+    // lowers the answer further (the answers fixture allows it) takes
+    // another path: then this test needs another search a recheck lowers.
     let n = runs[0].model.as_ref().unwrap().channels[0].coeff_count();
-    assert!(n <= 64, "N = {n}:\n{}", summary(&runs[0]));
+    let sizes = &runs[0].channels[0].sizes;
+    let found = |n: usize| sizes.iter().any(|z| z.n == n && z.verdict == SizeVerdict::Feasible);
+    assert!(n == 64 && found(65), "not the path of 2026-12-23 (N = {n}):\n{}", summary(&runs[0]));
+    let verdicts = |r: &ratbrdf::FitReport| -> Vec<(usize, SizeVerdict)> {
+        r.channels[0].sizes.iter().map(|z| (z.n, z.verdict)).collect()
+    };
+    assert_eq!(verdicts(&runs[1]), verdicts(&runs[0]));
     assert_eq!(runs[1].model, runs[0].model);
     assert_eq!(splits(&runs[1]), splits(&runs[0]));
 }

@@ -80,7 +80,7 @@ fn next_below(sizes: &[SizeReport], n: usize) -> Option<usize> {
 struct Ahead {
     index: usize,
     report: SizeReport,
-    /// How many pruned splits it solved (0: nothing was announced).
+    /// How many pruned splits it solved (at least 1).
     todo: usize,
     feasible: bool,
 }
@@ -187,7 +187,11 @@ fn dropped(mode: SizeMode, first: usize, done_feasible: bool, j: usize) -> bool 
 /// Workers wait on `changed` inside the pool's threads. That is safe
 /// because every worker is one of the scope's tasks and a split's fit runs
 /// no pool work of its own: a waiting worker holds up no job it would
-/// have to run.
+/// have to run. It waits only for a split that another worker is fitting,
+/// which needs nothing from the pool to finish. This holds too when a
+/// board runs beside other pool work ([`Ctx::recheck_below`]'s join): a
+/// worker taken up by a thread inside that join delays the join's frame,
+/// never the board.
 struct Board<'b, 'p> {
     splits: &'b [(usize, usize)],
     done: &'b [SplitResult],
@@ -548,9 +552,9 @@ impl Ctx<'_> {
     }
 
     /// The recheck below the answer (`sizes[j]`, size `h`) of the size
-    /// `sizes[i]` (`h - 1`, whose pruned splits are solved): returns
-    /// whether it found a fit, and the next size's pruned splits if they
-    /// were solved ahead.
+    /// `sizes[i]` (`h - 1`, whose pruned splits are solved already):
+    /// returns whether the size below is now feasible, and the pruned
+    /// splits of the next size down if they were solved ahead.
     ///
     /// The splits below the answer's feasible splits known so far are
     /// rechecked while the answer is completed: a cold recheck depends on
@@ -561,29 +565,32 @@ impl Ctx<'_> {
     /// they too depend on nothing else. If the recheck ends without one,
     /// that solve is given up (its splits stop at their next round) and
     /// dropped. Then the splits below the feasible splits the completion
-    /// added are rechecked. See `docs/method.md` section 7.
+    /// added are rechecked; if only they give a fit, the next round solves
+    /// the next size's pruned splits itself. See `docs/method.md` section 7.
     fn recheck_below(
         &self,
         prep: &Prepared,
         sizes: &mut [SizeReport],
         i: usize,
         j: usize,
-        n: usize,
-        known: &[(usize, usize)],
+        known_infeasible: &[(usize, usize)],
     ) -> (bool, Option<Ahead>) {
-        let known_above = feasible_splits(&sizes[j]);
-        let next = next_below(sizes, n).map(|k| (k, sizes[k].clone()));
+        let feasible_before = feasible_splits(&sizes[j]);
+        // Only a size with pruned splits has anything to solve ahead.
+        let next = next_below(sizes, sizes[i].n)
+            .filter(|&k| sizes[k].splits.iter().any(pruned))
+            .map(|k| (k, sizes[k].clone()));
         let give_up = AtomicBool::new(false);
         let quiet = Ctx { progress: &NoProgress, give_up: Some(&give_up), ..*self };
         let (below, answer) = two_mut(sizes, i, j);
         let (early, solved) = self.pool.join(
             || {
-                let found = self.recheck_cold(prep, below, &known_above, &[]);
+                let found = self.recheck_cold(prep, below, &feasible_before, &[]);
                 give_up.store(!found, Ordering::Relaxed);
                 found
             },
             || {
-                self.complete(prep, answer, known);
+                self.complete(prep, answer, known_infeasible);
                 next.filter(|_| !give_up.load(Ordering::Relaxed)).and_then(|(k, mut report)| {
                     let todo = report.splits.iter().filter(|r| pruned(r)).count();
                     let feasible = quiet.solve_pruned(prep, &mut report);
@@ -594,8 +601,8 @@ impl Ctx<'_> {
         );
         let above = feasible_splits(answer);
         let late = !self.deadline.passed()
-            && above.len() > known_above.len()
-            && self.recheck_cold(prep, below, &above, &known_above);
+            && above.len() > feasible_before.len()
+            && self.recheck_cold(prep, below, &above, &feasible_before);
         (early || late, solved)
     }
 
@@ -603,11 +610,9 @@ impl Ctx<'_> {
     /// [`Ctx::solve_pruned`] would have; returns its verdict.
     fn adopt(&self, report: &mut SizeReport, ahead: Ahead) -> bool {
         *report = ahead.report;
-        if ahead.todo > 0 {
-            let (n, dt) = (report.n, report.dt);
-            self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: ahead.todo });
-            self.progress.event(ProgressEvent::SizeDone { n, verdict: report.verdict });
-        }
+        let (n, dt) = (report.n, report.dt);
+        self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits: ahead.todo });
+        self.progress.event(ProgressEvent::SizeDone { n, verdict: report.verdict });
         ahead.feasible
     }
 
@@ -646,7 +651,7 @@ impl Ctx<'_> {
             .map(|r| (r.np, r.nq))
             .collect();
         if todo.is_empty() {
-            return false;
+            return report.verdict == SizeVerdict::Feasible;
         }
         let start = self.reopen(report, todo.len());
         let cold: Vec<SplitResult> = self.pool.install(|| {
@@ -833,6 +838,9 @@ impl Ctx<'_> {
                     let (np, nq) = board.splits[j];
                     let r = if board.dropped(j) {
                         None
+                    } else if self.given_up() {
+                        // The work is no longer needed: not started.
+                        Some(SplitResult::empty(np, nq, SplitStatus::TimeLimit))
                     } else if dominated(np, nq) {
                         // Implied by a certified infeasible split that dominates it.
                         Some(SplitResult::empty(np, nq, SplitStatus::Infeasible))
@@ -936,7 +944,7 @@ impl Ctx<'_> {
                     let Some(j) = sizes.iter().position(|r| r.n == h && r.verdict == SizeVerdict::Feasible) else {
                         break;
                     };
-                    let (found, next) = self.recheck_below(prep, &mut sizes, i, j, lo_bad, &known);
+                    let (found, next) = self.recheck_below(prep, &mut sizes, i, j, &known);
                     ahead = next;
                     if !found {
                         break;
@@ -1050,26 +1058,30 @@ mod tests {
     #[test]
     fn the_size_solved_ahead_is_the_one_the_bisection_takes_next() {
         use SizeVerdict::{Feasible, Infeasible, Undecided};
-        // Probed in this order: 33 feasible, then 17, 25, 21, 23, 22.
-        let sizes = [(33, Feasible), (17, Infeasible), (25, Feasible), (21, Infeasible), (23, Infeasible)];
-        let mut sizes: Vec<SizeReport> = sizes.iter().map(|&(n, v)| size(n, v)).collect();
-        // If 23 turns feasible, the next round bisects between 21 and 23
-        // first: nothing to solve ahead.
-        assert_eq!(next_below(&sizes, 23), None);
-        sizes.push(size(22, Infeasible));
-        // If 23 turns feasible, 22 (the last report of it) is next.
-        assert_eq!(next_below(&sizes, 23), Some(5));
-        sizes.push(size(22, Undecided));
-        assert_eq!(next_below(&sizes, 23), Some(6));
+        let sizes = |v: &[(usize, SizeVerdict)]| v.iter().map(|&(n, v)| size(n, v)).collect::<Vec<_>>();
+        // A gallop to 33, then the bisection 25, 21, 23, 24: the answer is
+        // 24 and 23 is rechecked. If 23 turns feasible, the next round
+        // bisects between 21 and 23 first: nothing to solve ahead.
+        let gap = sizes(&[(17, Infeasible), (33, Feasible), (25, Feasible), (21, Infeasible), (23, Infeasible)]);
+        assert_eq!(next_below(&gap, 23), None);
+        // The bisection 25, 21, 23, 22: the answer is 23 and 22 is
+        // rechecked. If 22 turns feasible, 21 (index 3) is next.
+        let mut next = sizes(&[(17, Infeasible), (33, Feasible), (25, Feasible), (21, Infeasible), (23, Feasible)]);
+        next.push(size(22, Infeasible));
+        assert_eq!(next_below(&next, 22), Some(3));
+        // An undecided size is not feasible either.
+        next[3].verdict = Undecided;
+        assert_eq!(next_below(&next, 22), Some(3));
         // Below the smallest size probed there is nothing.
-        assert_eq!(next_below(&sizes, 17), None);
-        // A feasible size is never the one below.
-        // Below 26 the largest size not feasible is 23, not 25.
-        assert_eq!(next_below(&sizes, 26), None);
+        assert_eq!(next_below(&next, 17), None);
         let mut v = vec![1, 2, 3];
         let (a, b) = two_mut(&mut v, 2, 0);
         std::mem::swap(a, b);
         assert_eq!(v, vec![3, 2, 1]);
+        let (a, b) = two_mut(&mut v, 0, 1);
+        *a += 10;
+        *b += 20;
+        assert_eq!(v, vec![13, 22, 1]);
     }
 
     /// A decided split `np / 10 - np` whose working set names sample `np`
