@@ -507,13 +507,50 @@ fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
         .expect("static settings are valid")
 }
 
-/// Assembles `A` of Clarabel's `A z + s = b` from triplets (sprs sums and
-/// sorts them), then hands the CSC arrays to Clarabel's own type.
+/// Assembles `A` of Clarabel's `A z + s = b` in Clarabel's CSC type from
+/// triplets.
+///
+/// The triplets are bucketed by column in one counting pass (they come row
+/// by row, so each column's rows are already in order; a column that is
+/// not is sorted), and duplicates are summed in the order they were added.
+/// `sprs`' own conversion (`TriMat::to_csc`) sorts all the triplets: about
+/// 2% of the time of the 47 splits of `N = 48` on the yellow dense file
+/// (2026-12-23, `perf`). For triplets without duplicates both give the
+/// same arrays (a test checks it).
 fn to_clarabel(tri: sprs::TriMat<f64>) -> CscMatrix<f64> {
     let (m, n) = tri.shape();
-    let csc: sprs::CsMat<f64> = tri.to_csc();
-    let (indptr, indices, data) = csc.into_raw_storage();
-    CscMatrix::new(m, n, indptr, indices, data)
+    let (rows, cols, vals) = (tri.row_inds(), tri.col_inds(), tri.data());
+    let mut colptr = vec![0usize; n + 1];
+    for &c in cols {
+        colptr[c + 1] += 1;
+    }
+    for j in 0..n {
+        colptr[j + 1] += colptr[j];
+    }
+    let mut next = colptr.clone();
+    let mut entries = vec![(0usize, 0.0f64); vals.len()];
+    for ((&r, &c), &v) in rows.iter().zip(cols).zip(vals) {
+        entries[next[c]] = (r, v);
+        next[c] += 1;
+    }
+    let (mut rowval, mut nzval) = (Vec::with_capacity(entries.len()), Vec::with_capacity(entries.len()));
+    let mut out_ptr = vec![0usize; n + 1];
+    for j in 0..n {
+        let col = &mut entries[colptr[j]..colptr[j + 1]];
+        if !col.is_sorted_by_key(|e| e.0) {
+            col.sort_by_key(|e| e.0);
+        }
+        for &(r, v) in col.iter() {
+            if rowval.len() > out_ptr[j] && rowval.last() == Some(&r) {
+                *nzval.last_mut().expect("one value per row index") += v;
+            } else {
+                rowval.push(r);
+                nzval.push(v);
+            }
+        }
+        out_ptr[j + 1] = rowval.len();
+    }
+    CscMatrix::new(m, n, out_ptr, rowval, nzval)
 }
 
 /// `-R` for the rows (the block of `r_i . z >= m_i`), plus room for more.
@@ -855,6 +892,48 @@ fn max_margin(rows: &Rows, limits: Limits, stats: &mut Stats) -> MarginOutcome {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    proptest! {
+        /// The counting conversion gives `sprs`' arrays for triplets
+        /// without duplicates, in any order, and sums duplicates.
+        #[test]
+        fn csc_assembly_matches_sprs(
+            cells in proptest::collection::btree_set((0usize..7, 0usize..5), 0..30),
+            order in any::<u64>(),
+            twice in 0usize..4,
+        ) {
+            let cells: Vec<(usize, usize)> = cells.into_iter().collect();
+            // A fixed shuffle of the cells by `order`.
+            let mut shuffled = cells.clone();
+            shuffled.sort_by_key(|&(r, c)| (r as u64 * 31 + c as u64).wrapping_mul(order | 1) % 1009);
+            let value = |r: usize, c: usize| (r * 5 + c) as f64 + 0.5;
+            let triplets = || {
+                let mut tri = sprs::TriMat::new((7, 5));
+                for &(r, c) in &shuffled {
+                    tri.add_triplet(r, c, value(r, c));
+                }
+                tri
+            };
+            let theirs: sprs::CsMat<f64> = triplets().to_csc();
+            let (indptr, indices, data) = theirs.into_raw_storage();
+            let ours = to_clarabel(triplets());
+            let mut tri = triplets();
+            prop_assert_eq!(&ours.colptr, &indptr);
+            prop_assert_eq!(&ours.rowval, &indices);
+            prop_assert_eq!(&ours.nzval, &data);
+            // The first `twice` cells once more: their values double.
+            for &(r, c) in shuffled.iter().take(twice) {
+                tri.add_triplet(r, c, value(r, c));
+            }
+            let doubled = to_clarabel(tri);
+            prop_assert_eq!(&doubled.rowval, &indices);
+            for (k, (&r, &v)) in doubled.rowval.iter().zip(&doubled.nzval).enumerate() {
+                let c = (0..5).find(|&c| doubled.colptr[c] <= k && k < doubled.colptr[c + 1]).unwrap();
+                let times = if shuffled.iter().take(twice).any(|&x| x == (r, c)) { 2.0 } else { 1.0 };
+                prop_assert_eq!(v, times * value(r, c));
+            }
+        }
+    }
     use ratbrdf_eval::basis::Tables;
 
     /// 2-D terms, total degree 2 in both parts: pairs along coordinate 0
