@@ -219,3 +219,13 @@ pub fn dense_yellow() -> Option<Dataset> {
     };
     Some(ratbrdf::data::read_alta(&path).unwrap())
 }
+
+/// Per size of channel 0's search, in the order probed: `(N, verdict)`.
+pub fn size_verdicts(r: &FitReport) -> Vec<(usize, SizeVerdict)> {
+    r.channels[0].sizes.iter().map(|z| (z.n, z.verdict)).collect()
+}
+
+/// Per split of channel 0's search: `(N, np, status, rounds)`.
+pub fn split_outcomes(r: &FitReport) -> Vec<(usize, usize, SplitStatus, usize)> {
+    r.channels[0].sizes.iter().flat_map(|z| z.splits.iter().map(move |x| (z.n, x.np, x.status, x.rounds))).collect()
+}

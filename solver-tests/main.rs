@@ -410,10 +410,7 @@ fn thread_count_does_not_change_the_model() {
     assert_verified(&two);
     eprintln!("{}", summary(&one));
     assert_eq!(one.model, two.model);
-    let verdicts = |r: &ratbrdf::FitReport| -> Vec<(usize, SizeVerdict)> {
-        r.channels[0].sizes.iter().map(|z| (z.n, z.verdict)).collect()
-    };
-    assert_eq!(verdicts(&one), verdicts(&two));
+    assert_eq!(size_verdicts(&one), size_verdicts(&two));
 }
 
 /// The bundled sparse yellow retro half at dt 1.5 (the default job): sizes
@@ -424,9 +421,6 @@ fn thread_count_does_not_change_the_model() {
 #[test]
 fn thread_count_does_not_change_an_early_stopping_search() {
     let (data, mut s) = default_job();
-    let splits = |r: &ratbrdf::FitReport| -> Vec<(usize, usize, SplitStatus, usize)> {
-        r.channels[0].sizes.iter().flat_map(|z| z.splits.iter().map(move |x| (z.n, x.np, x.status, x.rounds))).collect()
-    };
     let mut runs = vec![];
     for t in [1, 2, 3] {
         s.threads = t;
@@ -437,7 +431,7 @@ fn thread_count_does_not_change_an_early_stopping_search() {
     assert!(runs[0].channels[0].sizes.iter().any(|z| z.splits.len() < z.n - 1), "{}", summary(&runs[0]));
     for r in &runs[1..] {
         assert_eq!(r.model, runs[0].model);
-        assert_eq!(splits(r), splits(&runs[0]));
+        assert_eq!(split_outcomes(r), split_outcomes(&runs[0]));
     }
 }
 
@@ -457,9 +451,6 @@ fn thread_count_does_not_change_a_search_lowered_by_a_recheck() {
     let mut s = ratbrdf::FitSettings { parametrization: Parametrization::Back, ..ratbrdf::FitSettings::default() };
     s.tolerance.dt = 0.5;
     s.selection.retro_half = true;
-    let splits = |r: &ratbrdf::FitReport| -> Vec<(usize, usize, SplitStatus, usize)> {
-        r.channels[0].sizes.iter().flat_map(|z| z.splits.iter().map(move |x| (z.n, x.np, x.status, x.rounds))).collect()
-    };
     let mut runs = vec![];
     for t in [1, 2] {
         s.threads = t;
@@ -474,12 +465,9 @@ fn thread_count_does_not_change_a_search_lowered_by_a_recheck() {
     let sizes = &runs[0].channels[0].sizes;
     let found = |n: usize| sizes.iter().any(|z| z.n == n && z.verdict == SizeVerdict::Feasible);
     assert!(n == 64 && found(65), "not the path of 2026-12-23 (N = {n}):\n{}", summary(&runs[0]));
-    let verdicts = |r: &ratbrdf::FitReport| -> Vec<(usize, SizeVerdict)> {
-        r.channels[0].sizes.iter().map(|z| (z.n, z.verdict)).collect()
-    };
-    assert_eq!(verdicts(&runs[1]), verdicts(&runs[0]));
+    assert_eq!(size_verdicts(&runs[1]), size_verdicts(&runs[0]));
     assert_eq!(runs[1].model, runs[0].model);
-    assert_eq!(splits(&runs[1]), splits(&runs[0]));
+    assert_eq!(split_outcomes(&runs[1]), split_outcomes(&runs[0]));
 }
 
 /// The bundled default job: the answer's note says what the infeasibility

@@ -902,9 +902,8 @@ mod tests {
             order in any::<u64>(),
             twice in 0usize..4,
         ) {
-            let cells: Vec<(usize, usize)> = cells.into_iter().collect();
             // A fixed shuffle of the cells by `order`.
-            let mut shuffled = cells.clone();
+            let mut shuffled: Vec<(usize, usize)> = cells.into_iter().collect();
             shuffled.sort_by_key(|&(r, c)| (r as u64 * 31 + c as u64).wrapping_mul(order | 1) % 1009);
             let value = |r: usize, c: usize| (r * 5 + c) as f64 + 0.5;
             let triplets = || {
