@@ -37,6 +37,23 @@ use ratbrdf_eval::Poly;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+/// Witness rounds of a split's decision loop after which its certificate
+/// witnesses are also descended ([`ActiveSet::deepened`]), as in the L2
+/// steps. A witness is where the certificate first saw `Q` too low, so a
+/// row there lets the dip move next door, and a thin split can creep after
+/// it one round at a time: the yellow dense split 5/43 of `N = 48` at
+/// dt 1.0 took 38 rounds, 30 of them witness rounds adding 1-16 pole rows
+/// each (2.8 s of one core). From the fourth witness round on it took 19
+/// rounds (1.2 s), and the 47 splits 11,305 interior-point iterations
+/// against 11,971 with the same best fit (28/20, L2 0.1033); only 5/43 and
+/// 6/42 of them have more than 3 witness rounds. Descending in every
+/// witness round moved the best fit to L2 0.1074 (2026-12-23); from the
+/// second on, it changed the paths of 13 splits, from the third (2) on
+/// those of 5/43 and 6/42 only, but 5/43 took 28 rounds. The dt 0.5
+/// search's answer stayed N = 64 (14,088 iterations against 14,998).
+/// 2026-12-24.
+const DEEPEN_AFTER_WITNESS_ROUNDS: usize = 3;
+
 /// Grid points that fail the check and join the pole rows per round.
 const POLE_BATCH: usize = 64;
 
@@ -673,8 +690,9 @@ struct ActiveSet<'a> {
     env: (f64, f64),
     /// Whether certificate witnesses join with their [`descend`]ed points
     /// too: set for the L2 steps (`L2Polish`), whose rows decide the fit's
-    /// error but no verdict; the decision loop adds the witnesses alone
-    /// (see `ActiveSet::deepened`).
+    /// error but no verdict, and in the decision loop from its
+    /// [`DEEPEN_AFTER_WITNESS_ROUNDS`]th witness round on (see
+    /// `ActiveSet::deepened`).
     deepen_witnesses: bool,
 }
 
@@ -823,11 +841,12 @@ impl<'a> ActiveSet<'a> {
     /// `deepen_witnesses`, by the point a [`descend`] from each reaches
     /// where that is new. A witness is where the certificate first saw
     /// `poly` too low, not where it is lowest: a row there leaves the dip
-    /// free to move next door. In the decision loop the same points would
-    /// change the paths of splits whose fits are thinnest: with them there
-    /// too, the yellow dense 47 splits of `N = 48` at dt 1.0 took 0.90x
-    /// the time but their best fit ended at L2 0.1074, not 0.1033
-    /// (2026-12-23).
+    /// free to move next door. In every round of the decision loop the
+    /// same points would change the paths of splits whose fits are
+    /// thinnest: with them there too, the yellow dense 47 splits of
+    /// `N = 48` at dt 1.0 took 0.90x the time but their best fit ended at
+    /// L2 0.1074, not 0.1033 (2026-12-23); past a few witness rounds only
+    /// ([`DEEPEN_AFTER_WITNESS_ROUNDS`]) they keep it.
     fn deepened(&self, mut points: Vec<Vec<f64>>, poly: &Poly) -> Vec<Vec<f64>> {
         if self.deepen_witnesses {
             for i in 0..points.len() {
@@ -1400,6 +1419,9 @@ fn exact_fit(
     let mut qp_converges = true;
     let mut last: Option<Optimum> = None;
     let mut seed = Seed::All;
+    // Witness rounds so far: from DEEPEN_AFTER_WITNESS_ROUNDS on, the
+    // certificate's witnesses are descended too.
+    let mut witness_rounds = 0;
     for round in 0..qs.max_rounds {
         result.rounds = round + 1;
         if deadline.passed() || cancelled() {
@@ -1447,6 +1469,7 @@ fn exact_fit(
                 break;
             }
         };
+        set.deepen_witnesses = witness_rounds >= DEEPEN_AFTER_WITNESS_ROUNDS;
         match set.check_and_grow(&z, qs, &mut result) {
             RoundEnd::Verified(c) => {
                 accept(&mut result, c, &z, np);
@@ -1468,6 +1491,7 @@ fn exact_fit(
                 last = Some(objective);
             }
             RoundEnd::Witnessed => {
+                witness_rounds += 1;
                 // Every sample fits: from here on only pole rows are added,
                 // and the rows that do not bind can go (see `ActiveSet::prune`).
                 if qs.prune_rows && objective.improves_on(last) {
