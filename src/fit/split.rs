@@ -574,14 +574,21 @@ const WORST_SHARE: usize = 4;
 
 /// Orders violated sample sides `(violation, sample, upper)` for a batch
 /// of `batch`: most violated first (ties by sample, then side); after the
-/// first `batch / WORST_SHARE`, the rest sorted again, stably, by their
-/// rank within their cell of a [`SPREAD_BINS`]-per-dimension grid over the
-/// mapped box (`u`, row-major, `dim` per sample), so that each cell gives
-/// its most violated side before any cell gives its second. Deterministic:
-/// the cells depend only on the samples' coordinates.
+/// first `batch / WORST_SHARE`, the rest spread over the domain
+/// ([`spread_by_cell`]). Deterministic: the cells depend only on the
+/// samples' coordinates.
 fn batch_order(u: &[f64], dim: usize, viol: &mut Vec<(f64, usize, bool)>, batch: usize) {
     viol.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
-    let mut rest = viol.split_off((batch / WORST_SHARE).min(viol.len()));
+    spread_by_cell(u, dim, viol, batch / WORST_SHARE, |v| v.1);
+}
+
+/// Keeps the first `keep` of `items` (most violated first) where they are
+/// and sorts the rest again, stably, by their rank within their cell of a
+/// [`SPREAD_BINS`]-per-dimension grid over the mapped box, so that each
+/// cell gives its most violated item before any cell gives its second.
+/// `point(item)` is the item's point in `u` (row-major, `dim` per point).
+fn spread_by_cell<T>(u: &[f64], dim: usize, items: &mut Vec<T>, keep: usize, point: impl Fn(&T) -> usize) {
+    let mut rest = items.split_off(keep.min(items.len()));
     let cell_of = |i: usize| {
         u[i * dim..(i + 1) * dim].iter().fold(0usize, |c, &x| {
             let b = ((x + 1.0) * 0.5 * SPREAD_BINS as f64).clamp(0.0, (SPREAD_BINS - 1) as f64) as usize;
@@ -589,16 +596,16 @@ fn batch_order(u: &[f64], dim: usize, viol: &mut Vec<(f64, usize, bool)>, batch:
         })
     };
     let mut seen: std::collections::HashMap<usize, usize> = Default::default();
-    let mut ranked: Vec<(usize, (f64, usize, bool))> = rest
+    let mut ranked: Vec<(usize, T)> = rest
         .drain(..)
         .map(|v| {
-            let r = seen.entry(cell_of(v.1)).or_insert(0);
+            let r = seen.entry(cell_of(point(&v))).or_insert(0);
             *r += 1;
             (*r, v)
         })
         .collect();
     ranked.sort_by_key(|&(r, _)| r);
-    viol.extend(ranked.into_iter().map(|(_, v)| v));
+    items.extend(ranked.into_iter().map(|(_, v)| v));
 }
 
 /// Initial active set: `count` samples evenly spread over the data order
@@ -888,7 +895,8 @@ impl<'a> ActiveSet<'a> {
 
     /// The most violated new rows join: up to `batch` sample sides (the
     /// worst `batch / WORST_SHARE` first, then the others spread over the
-    /// domain, [`batch_order`]) and [`POLE_BATCH`] fine-grid points, in a total
+    /// domain, [`batch_order`]) and [`POLE_BATCH`] fine-grid points of each
+    /// kind ([`ActiveSet::add_grid`], spread the same way), in a total
     /// order (violation, then index, then side, then cell rank), so the
     /// path does not depend on anything else.
     fn grow(
@@ -911,10 +919,21 @@ impl<'a> ActiveSet<'a> {
         added + self.add_grid(gviol, Origin::Fine) + self.add_grid(nviol, Origin::NumFine)
     }
 
-    /// Up to [`POLE_BATCH`] of the lowest failing grid points `(value, g)`
-    /// join as the rows `origin(g)`, in a total order (value, then index).
+    /// Up to [`POLE_BATCH`] of the failing grid points `(value, g)` join as
+    /// the rows `origin(g)`: the `POLE_BATCH / WORST_SHARE` lowest, then
+    /// the others spread over the box ([`spread_by_cell`]), in a total
+    /// order (value, then index, then cell rank). The lowest points of a
+    /// dip sit side by side, and a batch of them only pinned that dip: on
+    /// the 47 splits of the yellow dense `N = 48` at dt 1.0 the points
+    /// where `P < 0` ran into the thousands and left at 64 a round (rounds
+    /// that added nothing else), and with the batch spread the splits took
+    /// 9,599 interior-point iterations against 11,305, on final sets 11%
+    /// smaller (2026-12-24). Spread for `P`'s points alone, the dt 0.5
+    /// search lost its thin fit at N = 64 (answer 65); spread for both, it
+    /// kept it.
     fn add_grid(&mut self, mut viol: Vec<(f64, usize)>, origin: fn(usize) -> Origin) -> usize {
         viol.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        spread_by_cell(&self.prep.pole_fine_u, self.prep.dim, &mut viol, POLE_BATCH / WORST_SHARE, |v| v.1);
         let mut added = 0;
         for &(_, g) in viol.iter() {
             if added >= POLE_BATCH {
@@ -1973,6 +1992,59 @@ mod tests {
         let mut t = vec![(1.0, 3, true), (1.0, 3, false), (1.0, 1, true)];
         batch_order(&[-0.9, -0.9, -0.9, -0.9], 1, &mut t, 100);
         assert_eq!(t, vec![(1.0, 1, true), (1.0, 3, false), (1.0, 3, true)]);
+    }
+
+    /// A grid batch takes the lowest `POLE_BATCH / WORST_SHARE` points as
+    /// they are, then one point per cell of the box before any cell's
+    /// second, whatever the values of the points of a crowded cell.
+    #[test]
+    fn grid_batch_keeps_the_lowest_then_spreads_by_cell() {
+        // A 20^3 verification grid: 8,000 points in 8^3 cells.
+        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
+        let qs = QpSettings { pole_grid: 3, verify_grid: 20, ..QpSettings::default() };
+        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
+        let y = vec![1.0; 20];
+        let (lo, hi) = (vec![0.5; 20], vec![1.5; 20]);
+        let p = Prepared::new(
+            Parametrization::Native,
+            Basis::Monomial,
+            Prefactor::None,
+            x,
+            y,
+            lo,
+            hi,
+            vec![0, 4, 0],
+            idx,
+            &qs,
+        );
+        let mut set = ActiveSet::seed(&p, 2, 2, &qs, vec![]);
+        let dim = p.dim;
+        let cell = |g: usize| {
+            p.pole_fine_u[g * dim..(g + 1) * dim]
+                .iter()
+                .map(|&x| ((x + 1.0) * 0.5 * SPREAD_BINS as f64).clamp(0.0, (SPREAD_BINS - 1) as f64) as usize)
+                .collect::<Vec<_>>()
+        };
+        let n = p.fine_len();
+        assert_eq!(n, 8000);
+        // Every point fails, the lower the smaller its index: by value
+        // alone a batch would take points 0-63, all in a few cells.
+        let viol: Vec<(f64, usize)> = (0..n).map(|g| (-1.0 / (1.0 + g as f64), g)).collect();
+        assert_eq!(set.add_grid(viol, Origin::Fine), POLE_BATCH);
+        let taken: Vec<usize> = (0..n).filter(|&g| set.fine[g].active).collect();
+        let keep = POLE_BATCH / WORST_SHARE;
+        assert_eq!(&taken[..keep], &(0..keep).collect::<Vec<_>>()[..], "the lowest share as it is");
+        // The rest: one point from each of POLE_BATCH - keep cells, the
+        // lowest of its cell among the points not kept.
+        let mut per_cell: std::collections::BTreeMap<Vec<usize>, Vec<usize>> = Default::default();
+        for &g in &taken[keep..] {
+            per_cell.entry(cell(g)).or_default().push(g);
+        }
+        assert_eq!(per_cell.len(), POLE_BATCH - keep, "{per_cell:?}");
+        for (c, gs) in &per_cell {
+            let lowest = (keep..n).find(|&g| cell(g) == *c).unwrap();
+            assert_eq!(gs, &vec![lowest]);
+        }
     }
 
     #[test]
