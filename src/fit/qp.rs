@@ -429,6 +429,11 @@ pub(crate) enum Precision {
     Screen(f64),
     /// Clarabel's default tolerances ([`TOL_FULL`]).
     Full,
+    /// Gap (absolute and relative) and feasibility tolerance `tol`, below
+    /// [`TOL_FULL`] ([`Precision::tight`]): for a split whose margin is so
+    /// thin that a point within Clarabel's default tolerances can miss the
+    /// rows it was given. Trusted like `Full`.
+    Tight(f64),
 }
 
 impl Precision {
@@ -445,6 +450,29 @@ impl Precision {
         }
     }
 }
+
+impl Precision {
+    /// The precision for a solve of a split whose last max-margin optimum
+    /// `t_prev` is below ten times [`TOL_FULL`], after a point missed its
+    /// own rows at `Full` (refined too): the tolerance `t_prev / 10`, at
+    /// least [`TOL_TIGHT_MIN`], as for [`Precision::screen`] (a point then
+    /// meets its rows to about a tenth of their margin); `Full` otherwise.
+    pub fn tight(t_prev: f64) -> Precision {
+        if t_prev / 10.0 < TOL_FULL {
+            Precision::Tight((t_prev / 10.0).max(TOL_TIGHT_MIN))
+        } else {
+            Precision::Full
+        }
+    }
+}
+
+/// Tightest gap and feasibility tolerance of a [`Precision::Tight`]
+/// solve: about 1e5 times double precision rounding, which Clarabel's
+/// refined solves of unit rows reach. On the bundled sparse yellow file
+/// (light-view, Legendre, dt 1.0) the split 22/27 of `N = 49` has margins
+/// of 5.5e-9 to 7.6e-9 in its last rounds, within `TOL_FULL`: its points
+/// missed one or two of their own sample rows, refined or not.
+const TOL_TIGHT_MIN: f64 = 1e-11;
 
 /// Smallest last max-margin optimum `t` at which a round is screened
 /// ([`Precision::screen`]). Clarabel stops once the gap is below the
@@ -491,6 +519,7 @@ fn settings(l: Limits) -> clarabel::solver::DefaultSettings<f64> {
     let (tol, kt) = match l.precision {
         Precision::Screen(tol) => (tol, KTRATIO_SCREEN),
         Precision::Full => (TOL_FULL, KTRATIO_FULL),
+        Precision::Tight(tol) => (tol, KTRATIO_FULL),
     };
     DefaultSettingsBuilder::default()
         .verbose(false)
@@ -934,6 +963,19 @@ mod tests {
         }
     }
     use ratbrdf_eval::basis::Tables;
+
+    /// A thin margin gets a tolerance of a tenth of it, floored; a margin
+    /// of ten times the default tolerance or more keeps the default.
+    #[test]
+    fn tight_precision_is_a_tenth_of_a_thin_margin() {
+        assert_eq!(Precision::tight(6e-9), Precision::Tight(6e-10));
+        assert_eq!(Precision::tight(0.0), Precision::Tight(TOL_TIGHT_MIN));
+        assert_eq!(Precision::tight(1e-13), Precision::Tight(TOL_TIGHT_MIN));
+        assert_eq!(Precision::tight(10.0 * TOL_FULL), Precision::Full);
+        assert_eq!(Precision::tight(1e-4), Precision::Full);
+        let Precision::Tight(t) = Precision::tight(9.99e-8) else { panic!("below 10 TOL_FULL") };
+        assert!(t < TOL_FULL);
+    }
 
     /// 2-D terms, total degree 2 in both parts: pairs along coordinate 0
     /// are the `P` and `Q` terms of equal degree in coordinate 1.

@@ -1430,6 +1430,9 @@ fn exact_fit(
     // screened solve gives anything but a point, or a point that misses its
     // own rows: from then on every solve is at full precision.
     let mut full = !screen;
+    // Whether solves run at `qp::Precision::tight`, once a refined point
+    // of a thin split missed its own rows.
+    let mut tight = false;
     let mut screened_any = false;
     // The last max-margin optimum, an upper bound on later rounds' (which
     // have more rows): what screening scales its tolerance by.
@@ -1448,10 +1451,11 @@ fn exact_fit(
             break;
         }
         limits.precision = match last_margin {
+            Some(t) if tight => Precision::tight(t),
             Some(t) if !full => Precision::screen(t),
             _ => Precision::Full,
         };
-        let screened = limits.precision != Precision::Full;
+        let screened = matches!(limits.precision, Precision::Screen(_));
         screened_any |= screened;
         let (z, objective) = match solve(&set.rows, qs.objective, round, &mut qp_converges, limits, &mut stats) {
             Outcome::Point(z, t) => {
@@ -1528,6 +1532,14 @@ fn exact_fit(
             RoundEnd::Stop(SplitStatus::Inaccurate) if !limits.refine => {
                 // The point missed its own rows: solve again, refined.
                 limits.refine = true;
+            }
+            RoundEnd::Stop(SplitStatus::Inaccurate)
+                if !tight && matches!(Precision::tight(last_margin.unwrap_or(0.0)), Precision::Tight(_)) =>
+            {
+                // Refined, it missed them again, and the margin is within
+                // the solver's default tolerance: from here on the
+                // tolerance is a tenth of the margin.
+                tight = true;
             }
             RoundEnd::Stop(status) => {
                 result.status = status;
