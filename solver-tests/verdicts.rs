@@ -259,9 +259,10 @@ fn replay_answers(tier: &str) -> (usize, Vec<String>) {
     (run, grew)
 }
 
-/// The quick searches of the answers fixture (the bundled default job and
-/// three dense configurations at dt 1.0, a few seconds each): no answer
-/// may grow.
+/// The quick searches of the answers fixture (the bundled default job, the
+/// bundled light-view Legendre search at dt 1.0, about 10-20 s, and three
+/// dense configurations at dt 1.0, a few seconds each): no answer may
+/// grow.
 #[test]
 fn search_answers_do_not_grow() {
     let (run, grew) = replay_answers("quick");

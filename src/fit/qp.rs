@@ -412,9 +412,10 @@ pub(crate) struct Limits {
     /// active-set loop turns it on for the rest of a split when a solve
     /// stalls or is inaccurate (`fit::split`).
     pub refine: bool,
-    /// Termination tolerances: [`Precision::Full`] (Clarabel's defaults) or
+    /// Termination tolerances: [`Precision::Full`] (Clarabel's defaults),
     /// the looser [`Precision::Screen`] of the active-set rounds that only
-    /// need a point to check.
+    /// need a point to check, or the tighter [`Precision::Tight`] of a thin
+    /// split whose points missed their own rows.
     pub precision: Precision,
 }
 
@@ -449,16 +450,14 @@ impl Precision {
             Precision::Full
         }
     }
-}
 
-impl Precision {
     /// The precision for a solve of a split whose last max-margin optimum
     /// `t_prev` is below ten times [`TOL_FULL`], after a point missed its
     /// own rows at `Full` (refined too): the tolerance `t_prev / 10`, at
     /// least [`TOL_TIGHT_MIN`], as for [`Precision::screen`] (a point then
     /// meets its rows to about a tenth of their margin); `Full` otherwise.
     pub fn tight(t_prev: f64) -> Precision {
-        if t_prev / 10.0 < TOL_FULL {
+        if t_prev < 10.0 * TOL_FULL {
             Precision::Tight((t_prev / 10.0).max(TOL_TIGHT_MIN))
         } else {
             Precision::Full
@@ -468,7 +467,9 @@ impl Precision {
 
 /// Tightest gap and feasibility tolerance of a [`Precision::Tight`]
 /// solve: about 1e5 times double precision rounding, which Clarabel's
-/// refined solves of unit rows reach. On the bundled sparse yellow file
+/// refined solves of unit rows reach. A guard only: a round has a point
+/// only when its optimum is above [`MIN_FEASIBLE_MARGIN`], so the
+/// tolerance of a split's next solve is at least a tenth of that. On the bundled sparse yellow file
 /// (light-view, Legendre, dt 1.0) the split 22/27 of `N = 49` has margins
 /// of 5.5e-9 to 7.6e-9 in its last rounds, within `TOL_FULL`: its points
 /// missed one or two of their own sample rows, refined or not.

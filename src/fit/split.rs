@@ -589,23 +589,27 @@ fn batch_order(u: &[f64], dim: usize, viol: &mut Vec<(f64, usize, bool)>, batch:
 /// `point(item)` is the item's point in `u` (row-major, `dim` per point).
 fn spread_by_cell<T>(u: &[f64], dim: usize, items: &mut Vec<T>, keep: usize, point: impl Fn(&T) -> usize) {
     let mut rest = items.split_off(keep.min(items.len()));
-    let cell_of = |i: usize| {
-        u[i * dim..(i + 1) * dim].iter().fold(0usize, |c, &x| {
-            let b = ((x + 1.0) * 0.5 * SPREAD_BINS as f64).clamp(0.0, (SPREAD_BINS - 1) as f64) as usize;
-            c * SPREAD_BINS + b
-        })
-    };
     let mut seen: std::collections::HashMap<usize, usize> = Default::default();
     let mut ranked: Vec<(usize, T)> = rest
         .drain(..)
         .map(|v| {
-            let r = seen.entry(cell_of(point(&v))).or_insert(0);
+            let r = seen.entry(spread_cell(u, dim, point(&v))).or_insert(0);
             *r += 1;
             (*r, v)
         })
         .collect();
     ranked.sort_by_key(|&(r, _)| r);
     items.extend(ranked.into_iter().map(|(_, v)| v));
+}
+
+/// The cell of point `i` of `u` (row-major, `dim` per point, in the mapped
+/// box `[-1, 1]^dim`) in the [`SPREAD_BINS`]-per-dimension grid of
+/// [`spread_by_cell`], as one row-major index.
+fn spread_cell(u: &[f64], dim: usize, i: usize) -> usize {
+    u[i * dim..(i + 1) * dim].iter().fold(0usize, |c, &x| {
+        let b = ((x + 1.0) * 0.5 * SPREAD_BINS as f64).clamp(0.0, (SPREAD_BINS - 1) as f64) as usize;
+        c * SPREAD_BINS + b
+    })
 }
 
 /// Initial active set: `count` samples evenly spread over the data order
@@ -697,8 +701,8 @@ struct ActiveSet<'a> {
     env: (f64, f64),
     /// Whether certificate witnesses join with their [`descend`]ed points
     /// too: set for the L2 steps (`L2Polish`), whose rows decide the fit's
-    /// error but no verdict, and in the decision loop from its
-    /// [`DEEPEN_AFTER_WITNESS_ROUNDS`]th witness round on (see
+    /// error but no verdict, and in the decision loop once it has had
+    /// [`DEEPEN_AFTER_WITNESS_ROUNDS`] witness rounds (see
     /// `ActiveSet::deepened`).
     deepen_witnesses: bool,
 }
@@ -897,8 +901,9 @@ impl<'a> ActiveSet<'a> {
     /// worst `batch / WORST_SHARE` first, then the others spread over the
     /// domain, [`batch_order`]) and [`POLE_BATCH`] fine-grid points of each
     /// kind ([`ActiveSet::add_grid`], spread the same way), in a total
-    /// order (violation, then index, then side, then cell rank), so the
-    /// path does not depend on anything else.
+    /// order (the first share by violation, then index, then side; the
+    /// rest by cell rank, then the same keys), so the path does not depend
+    /// on anything else.
     fn grow(
         &mut self,
         mut viol: Vec<(f64, usize, bool)>,
@@ -922,7 +927,10 @@ impl<'a> ActiveSet<'a> {
     /// Up to [`POLE_BATCH`] of the failing grid points `(value, g)` join as
     /// the rows `origin(g)`: the `POLE_BATCH / WORST_SHARE` lowest, then
     /// the others spread over the box ([`spread_by_cell`]), in a total
-    /// order (value, then index, then cell rank). The lowest points of a
+    /// order (the lowest share by value, then index; the rest by cell
+    /// rank, then value, then index). Points already active count in the
+    /// share and the ranks, as violated sample sides already active do in
+    /// [`batch_order`]. The lowest points of a
     /// dip sit side by side, and a batch of them only pinned that dip: on
     /// the 47 splits of the yellow dense `N = 48` at dt 1.0 the points
     /// where `P < 0` ran into the thousands and left at 64 a round (rounds
@@ -1428,10 +1436,11 @@ fn exact_fit(
     // Round 0, where most infeasible splits end, is solved at full
     // precision; later rounds screen (`qp::Precision::Screen`) until a
     // screened solve gives anything but a point, or a point that misses its
-    // own rows: from then on every solve is at full precision.
+    // own rows: from then on every solve is at full precision, or tighter.
     let mut full = !screen;
     // Whether solves run at `qp::Precision::tight`, once a refined point
-    // of a thin split missed its own rows.
+    // of a thin split missed its own rows. With the min-norm objective the
+    // margin it scales by is that of the split's last max-margin round.
     let mut tight = false;
     let mut screened_any = false;
     // The last max-margin optimum, an upper bound on later rounds' (which
@@ -1534,7 +1543,7 @@ fn exact_fit(
                 limits.refine = true;
             }
             RoundEnd::Stop(SplitStatus::Inaccurate)
-                if !tight && matches!(Precision::tight(last_margin.unwrap_or(0.0)), Precision::Tight(_)) =>
+                if !tight && last_margin.is_some_and(|t| matches!(Precision::tight(t), Precision::Tight(_))) =>
             {
                 // Refined, it missed them again, and the margin is within
                 // the solver's default tolerance: from here on the
@@ -2007,8 +2016,8 @@ mod tests {
     }
 
     /// A grid batch takes the lowest `POLE_BATCH / WORST_SHARE` points as
-    /// they are, then one point per cell of the box before any cell's
-    /// second, whatever the values of the points of a crowded cell.
+    /// they are, then the lowest point of each cell of the box, cells in
+    /// the order of their lowest points, before any cell's second.
     #[test]
     fn grid_batch_keeps_the_lowest_then_spreads_by_cell() {
         // A 20^3 verification grid: 8,000 points in 8^3 cells.
@@ -2030,33 +2039,33 @@ mod tests {
             &qs,
         );
         let mut set = ActiveSet::seed(&p, 2, 2, &qs, vec![]);
-        let dim = p.dim;
-        let cell = |g: usize| {
-            p.pole_fine_u[g * dim..(g + 1) * dim]
-                .iter()
-                .map(|&x| ((x + 1.0) * 0.5 * SPREAD_BINS as f64).clamp(0.0, (SPREAD_BINS - 1) as f64) as usize)
-                .collect::<Vec<_>>()
-        };
         let n = p.fine_len();
         assert_eq!(n, 8000);
-        // Every point fails, the lower the smaller its index: by value
-        // alone a batch would take points 0-63, all in a few cells.
-        let viol: Vec<(f64, usize)> = (0..n).map(|g| (-1.0 / (1.0 + g as f64), g)).collect();
+        // Every point fails, with values in a scrambled order (7919 is
+        // prime, so g -> 7919 g mod n is a permutation), some tied.
+        let value = |g: usize| -((((g * 7919) % n) / 2) as f64);
+        let viol: Vec<(f64, usize)> = (0..n).map(|g| (value(g), g)).collect();
         assert_eq!(set.add_grid(viol, Origin::Fine), POLE_BATCH);
-        let taken: Vec<usize> = (0..n).filter(|&g| set.fine[g].active).collect();
+        let taken: std::collections::BTreeSet<usize> = (0..n).filter(|&g| set.fine[g].active).collect();
+        // Expected, from the rule: by (value, index), the first share,
+        // then each cell's lowest remaining point, cells by that point.
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| value(a).total_cmp(&value(b)).then(a.cmp(&b)));
         let keep = POLE_BATCH / WORST_SHARE;
-        assert_eq!(&taken[..keep], &(0..keep).collect::<Vec<_>>()[..], "the lowest share as it is");
-        // The rest: one point from each of POLE_BATCH - keep cells, the
-        // lowest of its cell among the points not kept.
-        let mut per_cell: std::collections::BTreeMap<Vec<usize>, Vec<usize>> = Default::default();
-        for &g in &taken[keep..] {
-            per_cell.entry(cell(g)).or_default().push(g);
+        let mut expected: std::collections::BTreeSet<usize> = order[..keep].iter().copied().collect();
+        let mut cells_seen = std::collections::BTreeSet::new();
+        for &g in &order[keep..] {
+            if expected.len() == POLE_BATCH {
+                break;
+            }
+            if cells_seen.insert(spread_cell(&p.pole_fine_u, p.dim, g)) {
+                expected.insert(g);
+            }
         }
-        assert_eq!(per_cell.len(), POLE_BATCH - keep, "{per_cell:?}");
-        for (c, gs) in &per_cell {
-            let lowest = (keep..n).find(|&g| cell(g) == *c).unwrap();
-            assert_eq!(gs, &vec![lowest]);
-        }
+        assert_eq!(taken, expected);
+        // By value alone the batch would be the first POLE_BATCH of `order`.
+        let by_value: std::collections::BTreeSet<usize> = order[..POLE_BATCH].iter().copied().collect();
+        assert_ne!(taken, by_value);
     }
 
     #[test]
