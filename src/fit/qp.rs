@@ -469,10 +469,11 @@ impl Precision {
 /// solve: about 1e5 times double precision rounding, which Clarabel's
 /// refined solves of unit rows reach. A guard only: a round has a point
 /// only when its optimum is above [`MIN_FEASIBLE_MARGIN`], so the
-/// tolerance of a split's next solve is at least a tenth of that. On the bundled sparse yellow file
-/// (light-view, Legendre, dt 1.0) the split 22/27 of `N = 49` has margins
-/// of 5.5e-9 to 7.6e-9 in its last rounds, within `TOL_FULL`: its points
-/// missed one or two of their own sample rows, refined or not.
+/// tolerance of a split's next solve is at least a tenth of that. On the
+/// bundled sparse yellow file (light-view, Legendre, dt 1.0) the split
+/// 22/27 of `N = 49` has margins of 5.5e-9 to 7.6e-9 in its last rounds,
+/// within `TOL_FULL`: its points missed one or two of their own sample
+/// rows, refined or not.
 const TOL_TIGHT_MIN: f64 = 1e-11;
 
 /// Smallest last max-margin optimum `t` at which a round is screened

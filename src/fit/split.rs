@@ -930,15 +930,14 @@ impl<'a> ActiveSet<'a> {
     /// order (the lowest share by value, then index; the rest by cell
     /// rank, then value, then index). Points already active count in the
     /// share and the ranks, as violated sample sides already active do in
-    /// [`batch_order`]. The lowest points of a
-    /// dip sit side by side, and a batch of them only pinned that dip: on
-    /// the 47 splits of the yellow dense `N = 48` at dt 1.0 the points
-    /// where `P < 0` ran into the thousands and left at 64 a round (rounds
-    /// that added nothing else), and with the batch spread the splits took
-    /// 9,599 interior-point iterations against 11,305, on final sets 11%
-    /// smaller (2026-12-24). Spread for `P`'s points alone, the dt 0.5
-    /// search lost its thin fit at N = 64 (answer 65); spread for both, it
-    /// kept it.
+    /// [`batch_order`]. The lowest points of a dip sit side by side, and a
+    /// batch of them only pinned that dip: on the 47 splits of the yellow
+    /// dense `N = 48` at dt 1.0 the points where `P < 0` ran into the
+    /// thousands and left at 64 a round (rounds that added nothing else),
+    /// and with the batch spread the splits took 9,599 interior-point
+    /// iterations against 11,305, on final sets 11% smaller (2026-12-24).
+    /// Spread for `P`'s points alone, the dt 0.5 search lost its thin fit
+    /// at N = 64 (answer 65); spread for both, it kept it.
     fn add_grid(&mut self, mut viol: Vec<(f64, usize)>, origin: fn(usize) -> Origin) -> usize {
         viol.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
         spread_by_cell(&self.prep.pole_fine_u, self.prep.dim, &mut viol, POLE_BATCH / WORST_SHARE, |v| v.1);
@@ -1987,12 +1986,21 @@ mod tests {
     /// values `y` and segments `y -+ half`; monomial terms up to degree 3
     /// in that axis.
     fn line_prepared(y: Vec<f64>, half: f64) -> Prepared {
+        line_prepared_on(y, half, &line_settings(3))
+    }
+
+    /// The settings of [`line_prepared`] with a `verify_grid^3` fine grid.
+    fn line_settings(verify_grid: usize) -> QpSettings {
+        QpSettings { pole_grid: 3, verify_grid, ..QpSettings::default() }
+    }
+
+    /// [`line_prepared`] with the grids of `qs`.
+    fn line_prepared_on(y: Vec<f64>, half: f64, qs: &QpSettings) -> Prepared {
         let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
         let lo: Vec<f64> = y.iter().map(|v| v - half).collect();
         let hi: Vec<f64> = y.iter().map(|v| v + half).collect();
         let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
-        let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
-        Prepared::new(Parametrization::Native, Basis::Monomial, Prefactor::None, x, y, lo, hi, vec![0, 4, 0], idx, &qs)
+        Prepared::new(Parametrization::Native, Basis::Monomial, Prefactor::None, x, y, lo, hi, vec![0, 4, 0], idx, qs)
     }
 
     /// A batch takes the worst quarter as it is, then one side per cell
@@ -2021,23 +2029,8 @@ mod tests {
     #[test]
     fn grid_batch_keeps_the_lowest_then_spreads_by_cell() {
         // A 20^3 verification grid: 8,000 points in 8^3 cells.
-        let idx = multi_indices(3, &[0, 4, 0], false, 3).unwrap();
-        let qs = QpSettings { pole_grid: 3, verify_grid: 20, ..QpSettings::default() };
-        let x: Vec<f64> = (0..20).flat_map(|i| [0.5, 0.9 + 0.005 * i as f64, 0.0]).collect();
-        let y = vec![1.0; 20];
-        let (lo, hi) = (vec![0.5; 20], vec![1.5; 20]);
-        let p = Prepared::new(
-            Parametrization::Native,
-            Basis::Monomial,
-            Prefactor::None,
-            x,
-            y,
-            lo,
-            hi,
-            vec![0, 4, 0],
-            idx,
-            &qs,
-        );
+        let qs = line_settings(20);
+        let p = line_prepared_on(vec![1.0; 20], 0.5, &qs);
         let mut set = ActiveSet::seed(&p, 2, 2, &qs, vec![]);
         let n = p.fine_len();
         assert_eq!(n, 8000);
@@ -2136,7 +2129,7 @@ mod tests {
             })
             .collect();
         let p = line_prepared(y, 0.01);
-        let qs = QpSettings { pole_grid: 3, verify_grid: 3, ..QpSettings::default() };
+        let qs = line_settings(3);
         let (np, nq) = (3, 2);
         let set = ActiveSet::seed(&p, np, nq, &qs, vec![]);
         let z0 = [1.0, 0.0, 0.0, 1.0, 0.0];
