@@ -213,8 +213,20 @@ pub fn data_file(name: &str) -> Option<PathBuf> {
 /// The yellow dense file (`../shared/data`), or `None` (with a note on
 /// stderr) when it is missing: the tests that need it are then skipped.
 pub fn dense_yellow() -> Option<Dataset> {
-    let Some(path) = data_file("retro-3M-jaune-dense") else {
-        eprintln!("skipping: retro-3M-jaune-dense.dat not in data/ or ../shared/data");
+    shared_file("retro-3M-jaune-dense")
+}
+
+/// The gray tape dense file (`../shared/data`; `None`, with a note, when
+/// it is absent).
+pub fn dense_gray() -> Option<Dataset> {
+    shared_file("retro-gray-tape-dense")
+}
+
+/// The data file `stem.dat` from `data/` or `../shared/data`, read; `None`,
+/// with a note, when it is absent.
+fn shared_file(stem: &str) -> Option<Dataset> {
+    let Some(path) = data_file(stem) else {
+        eprintln!("skipping: {stem}.dat not in data/ or ../shared/data");
         return None;
     };
     Some(ratbrdf::data::read_alta(&path).unwrap())

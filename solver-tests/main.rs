@@ -163,6 +163,41 @@ fn l2_fit_of_the_dense_file_at_100_meets_the_target() {
     assert!(l2 <= 0.10, "L2 {l2}:\n{}", summary(&rep));
 }
 
+/// The gray tape's 15 degree incidence alone (from `../shared/data`;
+/// skipped without it), back coordinates, the degree in `tl` capped at 0
+/// by the single incidence: with `P` and `Q` complete in plane degree 9
+/// (55 terms each) no fit is within 0.5 (certified), while 35
+/// coefficients fit within 6.5. A 3-D fit restricted to that incidence is
+/// such a 2-D fit, so this is the README's reason why the file has no
+/// fit at dt 0.5 (`docs/benchmarks.md`, "the gray tape one incidence at
+/// a time"; measured 2026-12-24: plane degree 15 is certified
+/// infeasible too, and 6.06 is the smallest dt at 35).
+#[test]
+fn gray_tape_15_degree_incidence_needs_more_than_plane_degree_nine() {
+    let Some(data) = dense_gray() else { return };
+    let run = |dt: f64, np: usize, nq: usize| {
+        let mut s = ratbrdf::FitSettings {
+            parametrization: Parametrization::Back,
+            mode: SearchMode::Split(np, nq),
+            ..ratbrdf::FitSettings::default()
+        };
+        s.tolerance.dt = dt;
+        s.selection.retro_half = true;
+        s.selection.min = Some(vec![0.2, -9.0, -9.0]);
+        s.selection.max = Some(vec![0.3, 9.0, 9.0]);
+        fit(&data, &s, &NoProgress).unwrap()
+    };
+    // With `tl` capped at 0, the first 55 terms of the total-degree order
+    // are those of plane degree 9 or less.
+    let degree = |k: &Vec<u32>| k.iter().sum::<u32>();
+    let terms = multi_indices(3, &[0, 31, 31], false, 56).unwrap();
+    assert_eq!((degree(&terms[54]), degree(&terms[55])), (9, 10));
+    let rep = run(0.5, 55, 55);
+    assert_eq!(rep.channels[0].samples, 26_569, "{}", summary(&rep));
+    assert_all_infeasible(&rep);
+    assert_verified(&run(6.5, 12, 23));
+}
+
 /// The same samples with one coefficient fewer (`Fixed(10)`, all splits
 /// 1/9 .. 9/1): every split is certified infeasible (not undecided), the
 /// size verdict is infeasible and no model is returned.
