@@ -68,9 +68,13 @@ fn after(line: &str, prefix: &str) -> Vec<String> {
 }
 
 struct File {
-    /// Top-level module (`fit` for `src/fit/split.rs`, `io` for `src/io.rs`).
+    /// Top-level module (`fit` for `src/fit/search.rs` and for
+    /// `src/fit/split/check.rs`, `io` for `src/io.rs`).
     top: String,
-    /// File stem inside its folder (`split`), or the top-level name.
+    /// The folder below `src/` as a module path (`fit`, `fit::split`), or
+    /// the top-level name.
+    folder: String,
+    /// File stem inside its folder (`check`), or the top-level name.
     stem: String,
     lines: Vec<String>,
 }
@@ -86,16 +90,18 @@ fn files() -> Vec<(PathBuf, File)> {
             let rel = p.strip_prefix(&src).unwrap().to_path_buf();
             let parts: Vec<String> = rel.iter().map(|s| s.to_string_lossy().into_owned()).collect();
             let stem = |s: &str| s.trim_end_matches(".rs").to_string();
-            let (top, file_stem) = match parts.as_slice() {
-                [f] => (stem(f), stem(f)),
-                [d, f] => (d.clone(), stem(f)),
-                _ => panic!("{}: the layout has one folder level under src/", rel.display()),
+            let (top, folder, file_stem) = match parts.as_slice() {
+                [f] => (stem(f), stem(f), stem(f)),
+                [d, f] => (d.clone(), d.clone(), stem(f)),
+                // A file's own folder inside a layer (`fit/split/`).
+                [d, sub, f] => (d.clone(), format!("{d}::{sub}"), stem(f)),
+                _ => panic!("{}: the layout has at most two folder levels under src/", rel.display()),
             };
             if top == "lib" || top == "main" {
                 return None;
             }
             let text = std::fs::read_to_string(&p).unwrap();
-            Some((rel, File { top, stem: file_stem, lines: code_lines(&text) }))
+            Some((rel, File { top, folder, stem: file_stem, lines: code_lines(&text) }))
         })
         .collect()
 }
@@ -123,7 +129,9 @@ fn every_file_imports_only_its_folder_or_lower_layers() {
 #[test]
 fn files_of_a_folder_import_each_other_without_cycles() {
     // Graph per folder: file stem -> sibling stems it names through `super::`
-    // or `crate::<folder>::`. `mod.rs` only declares and re-exports.
+    // or `crate::<folder>::`. `mod.rs` only declares and re-exports. A
+    // folder inside a layer (`fit/split/`) is one node of its layer's graph
+    // (`split`), with the layer's files its files name as `crate::fit::x`.
     let mut graphs: BTreeMap<String, BTreeMap<String, BTreeSet<String>>> = BTreeMap::new();
     for (_, f) in files() {
         if f.stem == f.top || f.stem == "mod" {
@@ -132,10 +140,18 @@ fn files_of_a_folder_import_each_other_without_cycles() {
         let mut deps = BTreeSet::new();
         for line in &f.lines {
             deps.extend(after(line, "super::"));
-            deps.extend(after(line, &format!("crate::{}::", f.top)));
+            deps.extend(after(line, &format!("crate::{}::", f.folder)));
         }
         deps.remove(&f.stem);
-        graphs.entry(f.top.clone()).or_default().insert(f.stem.clone(), deps);
+        graphs.entry(f.folder.clone()).or_default().entry(f.stem.clone()).or_default().extend(deps);
+        if let Some(sub) = f.folder.strip_prefix(&format!("{}::", f.top)) {
+            let mut up = BTreeSet::new();
+            for line in &f.lines {
+                up.extend(after(line, &format!("crate::{}::", f.top)));
+            }
+            up.remove(sub);
+            graphs.entry(f.top.clone()).or_default().entry(sub.to_string()).or_default().extend(up);
+        }
     }
     assert!(graphs.len() >= 5, "folders found: {:?}", graphs.keys().collect::<Vec<_>>());
     for (folder, g) in &graphs {
@@ -171,7 +187,7 @@ fn files_of_a_folder_import_each_other_without_cycles() {
         let mut state = BTreeMap::new();
         for n in g.keys() {
             if let Some(c) = visit(n, g, &mut state, &mut vec![]) {
-                panic!("src/{folder}: import cycle {}", c.join(" -> "));
+                panic!("src/{}: import cycle {}", folder.replace("::", "/"), c.join(" -> "));
             }
         }
     }
