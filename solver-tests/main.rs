@@ -9,6 +9,7 @@
 //! are `#[ignore]`d and run with `--include-ignored`. Each test states its
 //! expected outcome in its doc comment.
 
+mod best_l2;
 mod common;
 mod verdicts;
 

@@ -484,3 +484,41 @@ fn term_families_and_pruning_from_the_command_line() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected 'all' or a number of terms >= 1"));
     assert!(!m2.exists());
 }
+
+/// Issue 40: `fit --coeffs N --dt none` writes the most accurate model of N
+/// coefficients, recorded as fitted without a tolerance, which `eval` reads
+/// back and passes (exit 0, every sample "inside"); a numeric `--dt` with
+/// the same size caps the error and gives an L2 no lower, to rounding (here a cap above the uncapped error); `--dt none`
+/// without a size, or an unknown word, is a one-line error (exit 2).
+#[test]
+fn dt_none_fits_the_most_accurate_model_of_a_size() {
+    let d = tmpdir();
+    let data = write(d.path(), "s.dat", &small_data());
+    let m = d.path().join("m.json");
+    let args = ["--coeffs", "6", "--prefactor", "none", "--report-json"];
+    let r_none = d.path().join("none.json");
+    let out = fit_to(&data, &m, &[&args[..], &[r_none.to_str().unwrap(), "--dt", "none"]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("dt =   none"), "{}", String::from_utf8_lossy(&out.stdout));
+    let model = std::fs::read_to_string(&m).unwrap();
+    assert!(model.contains("\"none\""), "the model records no tolerance: {model}");
+    let ev = bin().arg("eval").arg(&m).arg(&data).output().unwrap();
+    assert_eq!(ev.status.code(), Some(0), "{}", String::from_utf8_lossy(&ev.stderr));
+    let l2 = |p: &Path| -> f64 {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        v["channels"][0]["best"]["l2"].as_f64().unwrap()
+    };
+    let r_cap = d.path().join("cap.json");
+    let m2 = d.path().join("m2.json");
+    let out = fit_to(&data, &m2, &[&args[..], &[r_cap.to_str().unwrap(), "--dt", "0.2"]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Equal to rounding: above the uncapped fit's error the cap holds it, and
+    // the band's own polish may land on the same optimum a few ulps lower.
+    assert!(l2(&r_none) <= l2(&r_cap) * (1.0 + 1e-9), "no cap {} against cap 0.2 {}", l2(&r_none), l2(&r_cap));
+    let m3 = d.path().join("m3.json");
+    fails_cleanly(&fit_to(&data, &m3, &["--dt", "none"]), "--dt none (no tolerance) needs a size", &m3);
+    let bad = fit_to(&data, &m3, &["--dt", "nothing"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("expected a number or `none`, got `nothing`"));
+    assert!(!m3.exists());
+}

@@ -67,7 +67,13 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
             });
             if let Some(t) = meta("tolerance") {
                 let mut it = t.split_whitespace();
-                if it.next() == Some("relative") {
+                let kind = it.next();
+                if kind == Some("none") {
+                    // A most accurate model of its size, fitted without a
+                    // tolerance: no sample can be outside.
+                    s.tolerance.dt = f64::INFINITY;
+                }
+                if kind == Some("relative") {
                     s.tolerance.kind = ToleranceKind::Relative;
                 }
                 if let Some(dt) = it.next().and_then(|v| v.parse().ok()) {
@@ -76,7 +82,8 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
             }
         }
     }
-    if !(s.tolerance.dt.is_finite() && s.tolerance.dt > 0.0) {
+    // Infinite only from a model fitted without a tolerance (`--dt` takes numbers).
+    if !(s.tolerance.dt > 0.0) || (a.dt.is_some() && !s.tolerance.dt.is_finite()) {
         return Err(ratbrdf::Error::Settings(format!("--dt must be a finite number > 0, got {}", s.tolerance.dt)));
     }
     let sel = ratbrdf::fit::select(&data, &s)?;

@@ -20,8 +20,9 @@ pub struct FitArgs {
     /// Fitting parametrization [default: back; raw for a data file of raw coordinates].
     #[arg(long, value_enum)]
     param: Option<ParamArg>,
-    /// Tolerance: half width (absolute) or fraction (relative).
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    /// Tolerance: half width (absolute) or fraction (relative). `none`: no tolerance, with --coeffs N the
+    /// most accurate model of N coefficients (lowest L2); a number with --coeffs N caps its error.
+    #[arg(long, value_name = "DT|none", default_value = "0.5", value_parser = parse_dt, allow_negative_numbers = true)]
     dt: f64,
     /// Relative tolerance instead of absolute.
     #[arg(long)]
@@ -314,6 +315,17 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
 }
 
 /// `--max-outliers`: [`ratbrdf::OutlierBudget`]'s own parser.
+/// `--dt`: a number, or `none` (no tolerance: infinite).
+fn parse_dt(v: &str) -> Result<f64, String> {
+    if v.eq_ignore_ascii_case("none") {
+        return Ok(f64::INFINITY);
+    }
+    match v.parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(format!("expected a number or `none`, got `{v}`")),
+    }
+}
+
 fn parse_budget(v: &str) -> Result<ratbrdf::OutlierBudget, String> {
     v.parse().map_err(|e: ratbrdf::Error| e.to_string())
 }
@@ -321,18 +333,31 @@ fn parse_budget(v: &str) -> Result<ratbrdf::OutlierBudget, String> {
 /// Outliers printed per channel (the report JSON and the model list all).
 const OUTLIERS_SHOWN: usize = 10;
 
+/// A tolerance as the report prints it: four decimals, or `none`.
+struct Dt(f64);
+
+impl std::fmt::Display for Dt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0 == f64::INFINITY {
+            f.pad("none")
+        } else {
+            f.pad(&format!("{:.4}", self.0))
+        }
+    }
+}
+
 fn print_report(r: &FitReport) {
     out!("data: {}", r.source);
     for c in &r.channels {
         out!(
-            "channel {}: {:?} ({} samples, degree caps {:?}, {}dt {:.4}, {} QPs, {:.2} s)",
+            "channel {}: {:?} ({} samples, degree caps {:?}, {}dt {}, {} QPs, {:.2} s)",
             c.name,
             c.status,
             c.samples,
             c.degree_caps,
             // Without a fit, a smallest-tolerance search reports its starting dt.
             if c.best.is_none() && probes_several_dt(c) { "starting " } else { "" },
-            c.dt,
+            Dt(c.dt),
             c.qps,
             c.seconds
         );
@@ -352,9 +377,9 @@ fn print_report(r: &FitReport) {
             let proof = sz.splits.iter().map(|s| s.proof_margin).filter(|p| !p.is_nan()).fold(f64::NAN, f64::max);
             let proof = if proof.is_nan() { String::new() } else { format!("  proof margin <= {proof:.1e}") };
             out!(
-                "  N = {:3}  dt = {:.4}  {:10}  feasible {:2}  infeasible {:2}  undecided {:2}  {:.2} s{proof}",
+                "  N = {:3}  dt = {:>6}  {:10}  feasible {:2}  infeasible {:2}  undecided {:2}  {:.2} s{proof}",
                 sz.n,
-                sz.dt,
+                Dt(sz.dt),
                 format!("{:?}", sz.verdict),
                 count(&|s| s.status == ratbrdf::fit::SplitStatus::Feasible),
                 count(&|s| s.status == ratbrdf::fit::SplitStatus::Infeasible),

@@ -113,7 +113,8 @@ fn degenerate_warnings(
     let (max_lo, min_hi) = (lo.iter().copied().fold(f64::MIN, f64::max), hi.iter().copied().fold(f64::MAX, f64::min));
     let from_file = data.bounds.is_some() && s.tolerance.use_file_intervals;
     let min_dt_search = matches!(s.mode, SearchMode::MinDt(_) | SearchMode::MinDtSplit(_, _));
-    if max_lo <= min_hi && !min_dt_search {
+    // Without a tolerance (dt infinite) every segment holds everything, as asked.
+    if max_lo <= min_hi && !min_dt_search && s.tolerance.dt.is_finite() {
         let (ymin, ymax) = y.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
         w.push(format!(
             "the values span {ymin:.4e} to {ymax:.4e} and every segment contains {max_lo:.4e}: the {} are wider \
@@ -672,9 +673,17 @@ fn model_meta(data: &Dataset, settings: &FitSettings, dt: f64) -> Vec<(String, S
     let mut meta = vec![
         ("generator".to_string(), format!("ratbrdf {}", env!("CARGO_PKG_VERSION"))),
         ("source".to_string(), data.source.display().to_string()),
-        ("tolerance".to_string(), format!("{:?} {}", settings.tolerance.kind, dt).to_lowercase()),
+        // No tolerance (dt infinite) is written `none`, which `eval` reads back.
+        (
+            "tolerance".to_string(),
+            if dt.is_finite() { format!("{:?} {}", settings.tolerance.kind, dt) } else { "none".to_string() }
+                .to_lowercase(),
+        ),
         ("positive".to_string(), settings.tolerance.positive.to_string()),
-        ("file_intervals".to_string(), (data.bounds.is_some() && settings.tolerance.use_file_intervals).to_string()),
+        (
+            "file_intervals".to_string(),
+            (data.bounds.is_some() && settings.tolerance.use_file_intervals && dt.is_finite()).to_string(),
+        ),
         ("retro_half".to_string(), settings.selection.retro_half.to_string()),
         ("separable".to_string(), settings.separable.to_string()),
     ];

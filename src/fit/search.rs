@@ -27,9 +27,10 @@ use super::outcome::{SizeReport, SizeVerdict};
 use super::prepared::Prepared;
 use super::progress::{NoProgress, Progress, ProgressEvent};
 use super::settings::FitSettings;
-use super::settings::Objective;
+use super::settings::{Objective, Tolerance};
 use super::split::{
-    fit_split, fit_split_until, polish_l2_steps, Deadline, L2Polish, L2Steps, SplitResult, SplitStatus, WarmStart,
+    best_l2, fit_split, fit_split_until, polish_l2_steps, probe_l2, Deadline, L2Polish, L2Steps, SplitResult,
+    SplitStatus, WarmStart,
 };
 use rayon::prelude::*;
 use std::collections::VecDeque;
@@ -109,6 +110,14 @@ fn size_verdict(results: &[SplitResult]) -> SizeVerdict {
     }
 }
 
+/// Adds `other`'s solver counts and time to `r`'s.
+fn add_counts(r: &mut SplitResult, other: &SplitResult) {
+    r.qps += other.qps;
+    r.iterations += other.iterations;
+    r.rounds += other.rounds;
+    r.seconds += other.seconds;
+}
+
 /// True for a split marked infeasible by dominance pruning, without a
 /// solve of its own (0 QPs).
 fn pruned(r: &SplitResult) -> bool {
@@ -139,6 +148,11 @@ pub(crate) const GN_CANDIDATES: usize = 2;
 /// (2026-12-18); with the probe and 6 candidates it took 37 s, and its
 /// best fit had L2 0.1058 instead of 0.1060.
 pub(crate) const SK_CANDIDATES: usize = 6;
+
+/// Splits of a size that get the full best-L2 search ([`Ctx::most_accurate`]):
+/// those with the lowest L2 after the probe's Sanathanan-Koerner steps
+/// from `Q = 1` ([`probe_l2`]). See docs/benchmarks.md, "best L2 of a size".
+pub(crate) const BEST_L2_CANDIDATES: usize = 8;
 
 /// Largest step of the gallop. A size costs more the larger it is, and each
 /// size seeds the next one's splits: on the yellow dense retro half at
@@ -861,25 +875,122 @@ impl Ctx<'_> {
         self.give_up.is_some_and(|g| g.load(Ordering::Relaxed))
     }
 
-    /// One given split (`SearchMode::Split`).
+    /// One given split (`SearchMode::Split`); with the L2 objective its
+    /// most accurate fit ([`Ctx::most_accurate`]).
     pub fn one_split(&self, prep: &Prepared, np: usize, nq: usize) -> Searched {
         let dt = self.s.tolerance.dt;
-        let mut r = fit_split(prep, np, nq, &self.s.qp, self.deadline, None);
-        self.polish(prep, std::slice::from_mut(&mut r));
+        let start = Instant::now();
+        let mut r = if dt.is_finite() {
+            let mut r = fit_split(prep, np, nq, &self.s.qp, self.deadline, None);
+            self.polish(prep, std::slice::from_mut(&mut r));
+            r
+        } else {
+            SplitResult::empty(np, nq, SplitStatus::Unproven)
+        };
+        self.most_accurate(prep, std::slice::from_mut(&mut r));
         let verdict = size_verdict(std::slice::from_ref(&r));
         let feasible = verdict == SizeVerdict::Feasible;
-        let sizes = vec![SizeReport { n: np + nq, dt, verdict, seconds: r.seconds, splits: vec![r] }];
+        let seconds = start.elapsed().as_secs_f64();
+        let sizes = vec![SizeReport { n: np + nq, dt, verdict, seconds, splits: vec![r] }];
         Searched { sizes, best: feasible.then_some(0), dt }
     }
 
-    /// Every split of one size (`SearchMode::Fixed`).
+    /// Every split of one size (`SearchMode::Fixed`): each decided at the
+    /// tolerance and the feasible ones polished, then, with the L2
+    /// objective, each one's most accurate fit ([`Ctx::most_accurate`]).
+    /// Without a tolerance (`dt` infinite) there is nothing to decide, and
+    /// the most accurate fit of every split is the whole job.
     pub fn fixed(&self, prep: &Prepared, n: usize) -> Searched {
         let dt = self.s.tolerance.dt;
-        let mut probes = vec![];
-        let mut r = self.size_probing(prep, n, dt, &mut vec![], &[], SizeMode::Full, Some(&mut probes));
-        self.polish_probed(prep, &mut r.splits, probes);
+        let mut r = if dt.is_finite() {
+            let mut probes = vec![];
+            let mut r = self.size_probing(prep, n, dt, &mut vec![], &[], SizeMode::Full, Some(&mut probes));
+            self.polish_probed(prep, &mut r.splits, probes);
+            r
+        } else {
+            let mut splits: Vec<SplitResult> = split_order(n, (prep.kp(), prep.kq()), None)
+                .into_iter()
+                .map(|(np, nq)| SplitResult::empty(np, nq, SplitStatus::Unproven))
+                .collect();
+            splits.sort_by_key(|r| r.np);
+            SizeReport { n, dt, verdict: SizeVerdict::Undecided, splits, seconds: 0.0 }
+        };
+        let start = Instant::now();
+        if self.s.qp.objective == Objective::L2 {
+            let open = r.splits.iter().filter(|r| r.status != SplitStatus::Infeasible).count();
+            let splits = open.min(BEST_L2_CANDIDATES);
+            self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits });
+            self.most_accurate(prep, &mut r.splits);
+            r.verdict = size_verdict(&r.splits);
+            self.progress.event(ProgressEvent::SizeDone { n, verdict: r.verdict });
+        }
+        r.seconds += start.elapsed().as_secs_f64();
         let feasible = r.verdict == SizeVerdict::Feasible;
         Searched { sizes: vec![r], best: feasible.then_some(0), dt }
+    }
+
+    /// With the L2 objective, the most accurate fit of each split of
+    /// `splits` that is not certified infeasible ([`best_l2`], from `Q = 1`,
+    /// inside the segments where the tolerance is finite), in parallel. It
+    /// replaces a split's result when it is verified with a lower L2 (or
+    /// the result is not feasible); the solver counts and time of both add
+    /// up. Each split's fit depends only on the split, so the answer is the
+    /// same with any thread count. This is what makes the L2 of a size
+    /// fall, not rise, as its tolerance loosens: the band polish starts
+    /// from the max-margin point, which a loose band puts far from the data
+    /// (docs/method.md section 5b).
+    fn most_accurate(&self, prep: &Prepared, splits: &mut [SplitResult]) {
+        if self.s.qp.objective != Objective::L2 {
+            return;
+        }
+        let (qs, deadline) = (&self.s.qp, self.deadline);
+        // With a finite tolerance, the same channel without one: each split's
+        // fit without the cap comes first (`split::best_l2`).
+        let free = self.s.tolerance.dt.is_finite().then(|| {
+            let mut free = prep.clone();
+            let none = Tolerance { dt: f64::INFINITY, ..self.s.tolerance.clone() };
+            (free.lo, free.hi) = prep.y.iter().map(|&y| none.segment(y)).map(|[l, h]| (l, h)).unzip();
+            free
+        });
+        let open: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status != SplitStatus::Infeasible).collect();
+        // Every split's probe, then the full search for the best of them.
+        let probes: Vec<SplitResult> = self.pool.install(|| {
+            open.par_iter().map(|&i| probe_l2(prep, free.as_ref(), splits[i].np, splits[i].nq, qs, deadline)).collect()
+        });
+        let mut ranked: Vec<usize> = (0..open.len()).filter(|&j| probes[j].status == SplitStatus::Feasible).collect();
+        ranked.sort_by(|&a, &b| probes[a].l2.total_cmp(&probes[b].l2).then(probes[a].np.cmp(&probes[b].np)));
+        ranked.truncate(BEST_L2_CANDIDATES);
+        let mut todo: Vec<usize> = ranked.iter().map(|&j| open[j]).collect();
+        todo.sort_unstable();
+        for (j, p) in probes.into_iter().enumerate() {
+            let r = &mut splits[open[j]];
+            if free.is_none() && r.qps == 0 {
+                // No tolerance: the probe's verified fit is the split's
+                // result unless its full search does better.
+                *r = p;
+            } else {
+                add_counts(r, &p);
+            }
+        }
+        let found: Vec<SplitResult> = self.pool.install(|| {
+            todo.par_iter()
+                .map(|&i| {
+                    let r = best_l2(prep, free.as_ref(), Some(&splits[i]), splits[i].np, splits[i].nq, qs, deadline);
+                    self.progress.event(ProgressEvent::SplitDone);
+                    r
+                })
+                .collect()
+        });
+        for (&i, mut b) in todo.iter().zip(found) {
+            let r = &mut splits[i];
+            let better = b.status == SplitStatus::Feasible && (r.status != SplitStatus::Feasible || b.l2 < r.l2);
+            if better {
+                add_counts(&mut b, r);
+                *r = b;
+            } else {
+                add_counts(r, &b);
+            }
+        }
     }
 
     /// The smallest feasible size (`SearchMode::MinCoeffs`): gallop upwards

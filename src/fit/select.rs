@@ -107,15 +107,16 @@ pub fn segments(sel: &Dataset, c: usize, s: &FitSettings, dt: f64) -> (Vec<f64>,
     let mut lo = Vec::with_capacity(n);
     let mut hi = Vec::with_capacity(n);
     let tol = Tolerance { dt, ..s.tolerance.clone() };
-    let from_file = sel.bounds.is_some() && s.tolerance.use_file_intervals;
+    // Without a tolerance (dt infinite) the file's intervals do not apply either.
+    let from_file = sel.bounds.is_some() && s.tolerance.use_file_intervals && dt.is_finite();
     let noise = match (&s.tolerance.noise, from_file) {
         (Some(nw), false) => noise_widths(sel, c, nw),
         _ => vec![],
     };
     for i in 0..n {
-        let [l, h] = match (&sel.bounds, s.tolerance.use_file_intervals) {
+        let [l, h] = match &sel.bounds {
             // Intervals stored in the file are used as they are.
-            (Some(b), true) => b[i * sel.nout + c],
+            Some(b) if from_file => b[i * sel.nout + c],
             _ => tol.segment_at_least(sel.yi(i, c), noise.get(i).copied().unwrap_or(0.0)),
         };
         lo.push(l);

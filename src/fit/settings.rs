@@ -30,6 +30,10 @@ pub struct Tolerance {
     /// Absolute or relative. Default: absolute.
     pub kind: ToleranceKind,
     /// Half width (absolute) or fraction (relative). Default: 0.5.
+    /// `f64::INFINITY` is no tolerance (`--dt none`): every segment is
+    /// unbounded (`[0, inf)` with `positive`, file intervals ignored), for
+    /// the most accurate model of a fixed size ([`SearchMode::Fixed`] with
+    /// [`Objective::L2`]; [`FitSettings::validate`] refuses the rest).
     pub dt: f64,
     /// Optional cap on the half width. Default: none.
     pub dt_max: Option<f64>,
@@ -99,6 +103,9 @@ impl Tolerance {
     /// The segment of a value `y` with half width at least `w_min` (before
     /// the `dt_max` cap and the positive clamp): noise-aware segments.
     pub fn segment_at_least(&self, y: f64, w_min: f64) -> [f64; 2] {
+        if self.dt == f64::INFINITY {
+            return [if self.positive { 0.0 } else { f64::NEG_INFINITY }, f64::INFINITY];
+        }
         let mut w = match self.kind {
             ToleranceKind::Absolute => self.dt,
             ToleranceKind::Relative => self.dt * y.abs(),
@@ -497,6 +504,35 @@ impl FitSettings {
         self.tolerance.positive && self.qp.nonneg_proof
     }
 
+    /// The settings that go with no tolerance (`dt` infinite, `--dt none`):
+    /// the L2 objective at a fixed size or split, where the answer is the
+    /// most accurate model of that size; nothing that needs segments.
+    fn validate_no_tolerance(&self) -> Result<()> {
+        let bad = |m: &str| Err(Error::Settings(format!("--dt none (no tolerance) {m}")));
+        if !matches!(self.mode, SearchMode::Fixed(_) | SearchMode::Split(..)) {
+            return bad(
+                "needs a size, --coeffs N (the most accurate model of N coefficients): without a tolerance every \
+                 size fits, so there is no smallest one, and no smallest dt",
+            );
+        }
+        if self.qp.objective != Objective::L2 {
+            return bad("needs the L2 objective (--objective l2, the default)");
+        }
+        if self.max_outliers.is_some() {
+            return bad("has no segments to leave samples outside of: drop --max-outliers");
+        }
+        if self.tolerance.noise.is_some() {
+            return bad("has no segments to widen: drop --noise-aware");
+        }
+        if self.tolerance.dt_max.is_some() {
+            return bad("and --dt-max contradict each other: give --dt VALUE for a cap");
+        }
+        if !self.term_search.is_empty() || self.prune != Pruning::Off {
+            return bad("is for one term family and no pruning: drop --terms auto and --prune");
+        }
+        Ok(())
+    }
+
     /// Checks ranges and consistency; called once by [`crate::fit()`].
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Settings(m));
@@ -514,8 +550,11 @@ impl FitSettings {
                 return bad(format!("--max-outliers as a fraction must be in [0, 100%), got {}%", f * 100.0));
             }
         }
-        if !(t.dt.is_finite() && t.dt > 0.0) {
+        if !(t.dt > 0.0) {
             return bad(format!("tolerance dt must be > 0, got {}", t.dt));
+        }
+        if t.dt == f64::INFINITY {
+            self.validate_no_tolerance()?;
         }
         if let Some(m) = t.dt_max {
             if !(m.is_finite() && m > 0.0) {

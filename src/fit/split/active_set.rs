@@ -182,7 +182,26 @@ impl<'a> ActiveSet<'a> {
     /// Round 0's rows: both sides of a spread subset of samples and every
     /// coarse pole-grid point.
     pub(super) fn seed(prep: &'a Prepared, np: usize, nq: usize, qs: &QpSettings, skip: Vec<bool>) -> Self {
-        let (initial, lifted) = (qs.initial_active, qs.lifted_rows);
+        Self::with_samples(prep, np, nq, qs, skip, &initial_samples(prep, qs.initial_active))
+    }
+
+    /// Every coarse pole-grid point and no sample: the start of the best-L2
+    /// fit ([`super::best::best_l2`]), whose band rows join only where a
+    /// step leaves its segment.
+    pub(super) fn grid_only(prep: &'a Prepared, np: usize, nq: usize, qs: &QpSettings) -> Self {
+        Self::with_samples(prep, np, nq, qs, vec![], &[])
+    }
+
+    /// Both sides of the samples `samples`, then every coarse pole-grid point.
+    fn with_samples(
+        prep: &'a Prepared,
+        np: usize,
+        nq: usize,
+        qs: &QpSettings,
+        skip: Vec<bool>,
+        samples: &[usize],
+    ) -> Self {
+        let lifted = qs.lifted_rows;
         let n = prep.len();
         let mut set = ActiveSet {
             prep,
@@ -208,7 +227,7 @@ impl<'a> ActiveSet<'a> {
             .then(|| qp::Lift::new(&prep.p_indices[..np], &prep.q_indices[..nq], prep.lift_coordinate, prep.basis))
             .flatten()
             .map(std::sync::Arc::new);
-        for i in initial_samples(prep, initial) {
+        for &i in samples {
             set.add(Origin::Sample { i, upper: true });
             set.add(Origin::Sample { i, upper: false });
         }
@@ -246,13 +265,18 @@ impl<'a> ActiveSet<'a> {
                 let (lo, hi) =
                     if self.skip.get(i).copied().unwrap_or(false) { self.env } else { (prep.lo[i], prep.hi[i]) };
                 let bound = if upper { hi } else { lo };
+                let key = prep.sample_u[i * prep.dim + prep.lift_coordinate];
+                if !bound.is_finite() {
+                    // An unbounded side (no tolerance): the row's limit as
+                    // the bound grows, `Q(x_i) > 0`, a pole row at the sample.
+                    return self.add_row(o, |set| set.push_pole_values(prep.q_row(i), key));
+                }
                 for (rj, bj) in self.r[..np].iter_mut().zip(prep.p_row(i)) {
                     *rj = s * prep.c[i] * bj;
                 }
                 for (rj, bj) in self.r[np..np + nq].iter_mut().zip(prep.q_row(i)) {
                     *rj = -s * bound * bj;
                 }
-                let key = prep.sample_u[i * prep.dim + prep.lift_coordinate];
                 self.rows.push_keyed(&self.r, SAMPLE_MARGIN * relative_width(lo, hi), key)
             }
             Origin::Coarse(g) => {
@@ -274,8 +298,19 @@ impl<'a> ActiveSet<'a> {
                 self.push_num_values(&vals, key)
             }
         };
-        // A row of norm 0 constrains nothing; it counts as active so that it
-        // is not offered again.
+        self.mark_added(o, pushed)
+    }
+
+    /// [`ActiveSet::add`] of a row that `push` pushes (returns whether it did).
+    fn add_row(&mut self, o: Origin, push: impl FnOnce(&mut Self) -> bool) -> bool {
+        let pushed = push(self);
+        self.mark_added(o, pushed)
+    }
+
+    /// Records that the row of `o` was offered: active, and an origin when
+    /// `pushed`. A row of norm 0 constrains nothing; it counts as active so
+    /// that it is not offered again.
+    fn mark_added(&mut self, o: Origin, pushed: bool) -> bool {
         self.state(o).active = true;
         if pushed {
             self.origins.push(o);

@@ -22,7 +22,12 @@ pub(super) const MIN_RELATIVE_WIDTH: f64 = 1e-12;
 /// max-margin problem means "no fit uses more than 1e-9 of its segments'
 /// room" on tight and loose tolerances alike (with unit margins a provably
 /// feasible fit at dt = 1e-8 had margin 7e-11 and was called infeasible).
+/// An unbounded segment (no tolerance: `hi = +inf`, or `lo = -inf`
+/// without the positive clamp) has relative width 1.
 pub(super) fn relative_width(lo: f64, hi: f64) -> f64 {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return 1.0;
+    }
     ((hi - lo) / (hi.abs() + lo.abs() + f64::MIN_POSITIVE)).clamp(MIN_RELATIVE_WIDTH, 1.0)
 }
 
@@ -175,6 +180,7 @@ pub(super) fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], 
     // evaluation condition. Left at their initial values otherwise.
     if violations.is_empty() {
         let sample_norms = norms.samples(prep);
+        let span = value_span(prep);
         for (i, &(p, q)) in pq.iter().enumerate() {
             if skip.get(i).copied().unwrap_or(false) {
                 continue;
@@ -182,12 +188,16 @@ pub(super) fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], 
             let (p2, q2) = sample_norms[i];
             let m = SAMPLE_MARGIN * relative_width(prep.lo[i], prep.hi[i]) * zmax;
             for (bound, value) in [(prep.hi[i], prep.hi[i] * q - p), (prep.lo[i], p - prep.lo[i] * q)] {
+                // An unbounded side (no tolerance) has no row.
+                if !bound.is_finite() {
+                    continue;
+                }
                 let norm = (p2 + bound * bound * q2).sqrt();
                 if norm > 0.0 {
                     margin = margin.min(value / norm / m);
                 }
             }
-            cond = cond.max(condition_at(prep, i, a, b, (p, q)));
+            cond = cond.max(condition_at(prep, i, a, b, (p, q), span));
         }
     }
     let s_abs: f64 = b.iter().map(|v| v.abs()).sum();
@@ -254,11 +264,21 @@ pub(super) fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], 
 /// The evaluation condition of `c P / Q` at sample `i`, with `(p, q)` its
 /// values `(c P, Q)`: `(|c| sum|a_k B_k| + |f| sum|b_k B_k|) / (|Q| s)`,
 /// the relative error of evaluating `f` from rounded terms, `s` the larger
-/// of `|f|` and the segment's width.
-pub(super) fn condition_at(prep: &Prepared, i: usize, a: &[f64], b: &[f64], (p, q): (f64, f64)) -> f64 {
+/// of `|f|` and the segment's width; for an unbounded segment (no
+/// tolerance), of `|f|` and `span`, the largest `|y|` of the channel
+/// ([`value_span`]): without a tolerance the data's own range is the unit
+/// an error is read in.
+pub(super) fn condition_at(prep: &Prepared, i: usize, a: &[f64], b: &[f64], (p, q): (f64, f64), span: f64) -> f64 {
     let f = p / q;
     let pa: f64 = a.iter().zip(prep.p_row(i)).map(|(x, y)| (x * y).abs()).sum();
     let qa: f64 = b.iter().zip(prep.q_row(i)).map(|(x, y)| (x * y).abs()).sum();
-    let scale = f.abs().max(prep.hi[i] - prep.lo[i]).max(f64::MIN_POSITIVE);
+    let width = prep.hi[i] - prep.lo[i];
+    let scale = f.abs().max(if width.is_finite() { width } else { span }).max(f64::MIN_POSITIVE);
     (prep.c[i].abs() * pa + f.abs() * qa) / (q.abs() * scale)
+}
+
+/// The largest `|y|` of the channel's samples: the scale of the evaluation
+/// condition at a sample without a tolerance ([`condition_at`]).
+pub(super) fn value_span(prep: &Prepared) -> f64 {
+    prep.y.iter().fold(0.0, |m: f64, v| m.max(v.abs()))
 }

@@ -34,6 +34,7 @@
 //! | `active_set.rs` | `ActiveSet`: the rows and their origins; seed, warm start, growth (worst rows first, then spread over the box), pruning, certificate witnesses |
 //! | `check.rs` | `check_point`: a point against every sample and the pole grids; errors, condition, margin |
 //! | `budget.rs` | `fit_with_budget`: the L1 selection of outliers (`select_outliers`), then the exact fit without them |
+//! | `best.rs` | `best_l2`: the most accurate fit of a split, from `Q = 1`, with `Q > 0` and `P >= 0` and an optional cap |
 //! | `polish.rs` | [`polish_l2`], `L2Polish`: Sanathanan-Koerner then Gauss-Newton steps inside the band of a feasible split |
 //! | `outcome.rs` | [`SplitStatus`], [`SplitResult`], [`WarmStart`], [`Deadline`] |
 //!
@@ -47,6 +48,7 @@
 //! split's final rows.
 
 mod active_set;
+mod best;
 mod budget;
 mod check;
 mod entry;
@@ -56,6 +58,7 @@ mod polish;
 #[cfg(test)]
 mod tests;
 
+pub(crate) use best::{best_l2, probe_l2};
 pub use entry::fit_split;
 pub(crate) use entry::fit_split_until;
 pub use outcome::{Deadline, SplitResult, SplitStatus, WarmStart};

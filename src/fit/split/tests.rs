@@ -195,7 +195,7 @@ fn cancelling_coefficients_are_ill_conditioned() {
     let a = [1e12, -1e12 + 1.0];
     let (z, np) = ([a[0], a[1], 1.0], 2);
     let cond = (0..p.len())
-        .map(|i| condition_at(&p, i, &z[..np], &z[np..], p.parts(i, &z[..np], &z[np..])))
+        .map(|i| condition_at(&p, i, &z[..np], &z[np..], p.parts(i, &z[..np], &z[np..]), value_span(&p)))
         .fold(0.0, f64::max);
     assert!(cond > MAX_EVAL_CONDITION, "{cond}");
     // check_point computes it only for a point with every sample inside.
