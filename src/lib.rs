@@ -18,17 +18,51 @@
 //! | [`batch`] | material databases: manifests, content-addressed jobs, shards for Slurm and Kubernetes |
 //! | [`io`] | atomic file writes |
 //!
-//! ```no_run
-//! use ratbrdf::{data, fit, FitSettings, NoProgress};
-//! let samples = data::read_alta("data/retro-3M-jaune.dat")?;
-//! let mut settings = FitSettings::default();
-//! settings.selection.retro_half = true;
-//! let report = fit(&samples, &settings, &NoProgress)?;
-//! if let Some(model) = &report.model {
-//!     println!("{} coefficients", model.channels[0].coeff_count());
-//! }
-//! # Ok::<(), ratbrdf::Error>(())
+//! ## Fitting a file
+//!
+//! [`fit()`] takes the samples and the settings, and returns a report whose
+//! `model` is there only when a fit was found and verified. This is the
+//! command line's default job (`cargo run --release`): the bundled sparse
+//! file, its retro half, absolute tolerance 1.5. It takes about half a
+//! second in a release build.
+//!
 //! ```
+//! use ratbrdf::{data, fit, FitSettings, NoProgress};
+//! use std::path::Path;
+//!
+//! // Paths are relative to the working directory (the repository root here).
+//! let samples = data::read_data(Path::new("data/retro-3M-jaune.dat"))?; // any format, read by content
+//! let mut settings = FitSettings::default(); // back vector, Chebyshev, f >= 0 proven, L2 objective
+//! settings.selection.retro_half = true;
+//! settings.tolerance.dt = 1.5; // every sample within 1.5 (the data's unit)
+//! let report = fit(&samples, &settings, &NoProgress)?;
+//!
+//! let model = report.model.as_ref().expect("a verified fit");
+//! let channel = &report.channels[0];
+//! let best = channel.best.as_ref().unwrap();
+//! let n = model.channels[0].coeff_count();
+//! println!("N = {n} (np {}, nq {}), Linf {:.4}, L2 {:.4}", best.np, best.nq, best.linf, best.l2);
+//! assert!(best.linf <= 1.5);
+//! // Checked again after the solve, through the renderer's evaluator:
+//! let check = report.verification.as_ref().unwrap();
+//! assert_eq!(check.outside, 0);
+//!
+//! // Save it (the extension picks the format: .json, .rbrdf, .brdf/.func) ...
+//! let dir = tempfile::tempdir()?;
+//! let path = dir.path().join("tape.rbrdf");
+//! ratbrdf::output::models::save(model, &path)?;
+//! // ... and load it back as a renderer would, with the lean evaluator crate.
+//! let loaded = ratbrdf::eval::load(&path)?;
+//! let ev = loaded.evaluator();
+//! let t = 30f64.to_radians();
+//! let light = [t.sin(), 0.0, t.cos()];
+//! let fr = ev.eval(0, light, light); // f_r at the retro direction of the 30 degree incidence
+//! assert!(fr > 0.0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! The settings mirror `ratbrdf fit`'s options (`docs/reference.md`); the
+//! user guide (`docs/guide.md`) says which to choose.
 #![warn(missing_docs)]
 // `!(x >= t)` is used on purpose throughout: it is true for NaN, so a NaN
 // value fails a check instead of passing it.

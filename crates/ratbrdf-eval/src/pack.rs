@@ -3,14 +3,17 @@
 //! A renderer loads a pack once and looks materials up by name:
 //!
 //! ```
-//! # use ratbrdf_eval::pack::{decode, encode, Pack};
-//! # fn demo(m: ratbrdf_eval::Model) -> Result<(), ratbrdf_eval::pack::PackError> {
+//! use ratbrdf_eval::pack::{decode, encode, Pack};
+//! # let m = ratbrdf_eval::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference-model.rbrdf"))?;
+//! // `ratbrdf pack scene.toml -o scene.rbpack` writes one; `pack::load("scene.rbpack")` reads it.
 //! let pack = Pack::new(vec![("tape".to_string(), m)])?;
 //! let bytes = encode(&pack)?;
 //! let back = decode(&bytes)?;
 //! let tape = back.get("tape").expect("packed above");
 //! let fr = tape.evaluator().eval(0, [0.0, 0.0, 1.0], [0.3, 0.0, 0.954]);
-//! # let _ = fr; Ok(()) }
+//! assert!(fr.is_finite());
+//! assert_eq!(back.names().collect::<Vec<_>>(), ["tape"]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
 //! # Layout
