@@ -148,7 +148,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     }
     out!("total {:.1} s", report.seconds);
     // Exit 1 when rational fits were asked for and none was verified: the
-    // comparison then lacks the model it is about (README, exit codes).
+    // comparison then lacks the model it is about (docs/guide.md, exit codes).
     let rational: Vec<&ratbrdf::analysis::compare::RationalResult> = report
         .rows
         .iter()

@@ -125,7 +125,7 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     } else {
         print_verification(&v, &names);
     }
-    // Exit 1 when the check fails (README, exit codes): scripts must not
+    // Exit 1 when the check fails (docs/guide.md, exit codes): scripts must not
     // take a model that leaves samples outside or has an unproven Q > 0.
     // A model fitted with the non-negativity proof (meta `nonneg` =
     // "proven") promises f >= 0 on its box: P >= 0 must be proven too.
