@@ -14,7 +14,7 @@
 use super::compare::{paper_table1, PaperColumn};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::fit::{ChannelStatus, FitSettings, Progress, SearchMode, TermPair};
+use crate::fit::{ChannelStatus, FitSettings, Objective, Progress, SearchMode, TermPair, Tolerance};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -42,6 +42,16 @@ pub struct FrontierPoint {
     /// feasible tolerance, not the smallest one within the precision.
     #[serde(default = "yes")]
     pub complete: bool,
+    /// The most accurate model of this size (`fit --coeffs N --dt none`):
+    /// its L2, when asked for ([`frontier`]'s `best_l2`) and found.
+    #[serde(default)]
+    pub best_l2: Option<f64>,
+    /// That model's max error over the samples.
+    #[serde(default)]
+    pub best_l2_linf: Option<f64>,
+    /// That model's split `(np, nq)`.
+    #[serde(default)]
+    pub best_l2_split: Option<(usize, usize)>,
 }
 
 fn yes() -> bool {
@@ -68,6 +78,11 @@ pub struct Frontier {
 /// to each size). Single-channel data only: a frontier of several channels
 /// would need one table per channel.
 ///
+/// With `best_l2`, each point also has the most accurate model of its size
+/// and family without a tolerance (`SearchMode::Fixed(N)`, `dt` infinite,
+/// the L2 objective: `docs/method.md` section 5b), the curve of the lowest
+/// L2 per size beside that of the guaranteed max error.
+///
 /// `on_point` sees the frontier so far after every point: a long run can
 /// show and save what it has (the command line rewrites its files).
 pub fn frontier(
@@ -75,6 +90,7 @@ pub fn frontier(
     base: &FitSettings,
     sizes: &[usize],
     families: &[TermPair],
+    best_l2: bool,
     progress: &dyn Progress,
     on_point: &mut dyn FnMut(&Frontier) -> Result<()>,
 ) -> Result<Frontier> {
@@ -113,7 +129,7 @@ pub fn frontier(
             if best.is_some() {
                 dt = ch.dt;
             }
-            f.points.push(FrontierPoint {
+            let mut point = FrontierPoint {
                 family: fam.label(names),
                 n,
                 status: if best.is_some() { ChannelStatus::Fitted } else { ch.status },
@@ -123,22 +139,43 @@ pub fn frontier(
                 split: best.map(|b| (b.np, b.nq)),
                 seconds: ch.seconds,
                 complete: !(s.time_limit > 0.0 && ch.seconds >= s.time_limit),
-            });
+                best_l2: None,
+                best_l2_linf: None,
+                best_l2_split: None,
+            };
+            if best_l2 {
+                let mut s = FitSettings { mode: SearchMode::Fixed(n), max_outliers: None, ..s };
+                s.tolerance = Tolerance { dt: f64::INFINITY, dt_max: None, noise: None, ..s.tolerance };
+                s.qp.objective = Objective::L2;
+                let rep = crate::fit::fit(data, &s, progress)?;
+                let ch = &rep.channels[0];
+                if let Some(b) = ch.best.as_ref().filter(|_| rep.model.is_some()) {
+                    (point.best_l2, point.best_l2_linf, point.best_l2_split) =
+                        (Some(b.l2), Some(b.linf), Some((b.np, b.nq)));
+                }
+                point.seconds += ch.seconds;
+            }
+            f.points.push(point);
             on_point(&f)?;
         }
     }
     Ok(f)
 }
 
-/// The frontier as CSV: `family,n,status,dt,linf,l2,np,nq,seconds,complete`
-/// (empty fields where a size has no fit).
+/// The frontier as CSV:
+/// `family,n,status,dt,linf,l2,np,nq,seconds,complete,best_l2,best_l2_linf,best_np,best_nq`
+/// (empty fields where a size has no fit, or no best-L2 model was asked for).
 pub fn frontier_csv(f: &Frontier) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
-    let mut s = String::from("family,n,status,dt,linf,l2,np,nq,seconds,complete\n");
+    let split =
+        |s: Option<(usize, usize)>| s.map_or((String::new(), String::new()), |(a, b)| (a.to_string(), b.to_string()));
+    let mut s =
+        String::from("family,n,status,dt,linf,l2,np,nq,seconds,complete,best_l2,best_l2_linf,best_np,best_nq\n");
     for p in &f.points {
-        let (np, nq) = p.split.map_or((String::new(), String::new()), |(a, b)| (a.to_string(), b.to_string()));
+        let (np, nq) = split(p.split);
+        let (bnp, bnq) = split(p.best_l2_split);
         s += &format!(
-            "\"{}\",{},{:?},{},{},{},{np},{nq},{:.2},{}\n",
+            "\"{}\",{},{:?},{},{},{},{np},{nq},{:.2},{},{},{},{bnp},{bnq}\n",
             p.family,
             p.n,
             p.status,
@@ -146,7 +183,9 @@ pub fn frontier_csv(f: &Frontier) -> String {
             opt(p.linf),
             opt(p.l2),
             p.seconds,
-            p.complete
+            p.complete,
+            opt(p.best_l2),
+            opt(p.best_l2_linf),
         );
     }
     s
@@ -163,30 +202,38 @@ pub fn frontier_markdown(f: &Frontier) -> String {
     s += &format!(
         "Per coefficient count N: the smallest tolerance dt with a verified fit (every sample inside its segment, \
          Q > 0 proven; for an absolute tolerance, the guaranteed max error), found by bisection to a relative \
-         precision of {}, and the L2 of that fit over every selected sample. Split: np/nq of that fit.\n\n",
+         precision of {}, and the L2 of that fit over every selected sample. Split: np/nq of that fit. Best L2: \
+         the most accurate model of N coefficients without a tolerance (fit --coeffs N --dt none), its L2 and \
+         split.\n\n",
         f.settings.dt_precision
     );
     s += "| N |";
     for fam in &fams {
-        s += &format!(" {fam}: dt | L2 | split |");
+        s += &format!(" {fam}: dt | L2 | split | best L2 |");
     }
     s += "\n|---|";
     for _ in &fams {
-        s += "---|---|---|";
+        s += "---|---|---|---|";
     }
     s += "\n";
     for n in sizes {
         s += &format!("| {n} |");
         for fam in &fams {
             match f.points.iter().find(|p| p.n == n && p.family == *fam) {
-                Some(p) => match (p.dt, p.l2, p.split) {
-                    (Some(dt), Some(l2), Some((np, nq))) => {
-                        let mark = if p.complete { "" } else { " (time limit)" };
-                        s += &format!(" {dt:.4}{mark} | {l2:.4} | {np}/{nq} |")
+                Some(p) => {
+                    match (p.dt, p.l2, p.split) {
+                        (Some(dt), Some(l2), Some((np, nq))) => {
+                            let mark = if p.complete { "" } else { " (time limit)" };
+                            s += &format!(" {dt:.4}{mark} | {l2:.4} | {np}/{nq} |")
+                        }
+                        _ => s += &format!(" {:?} | | |", p.status),
                     }
-                    _ => s += &format!(" {:?} | | |", p.status),
-                },
-                None => s += " | | |",
+                    match (p.best_l2, p.best_l2_split) {
+                        (Some(l2), Some((np, nq))) => s += &format!(" {l2:.4} ({np}/{nq}) |"),
+                        _ => s += " |",
+                    }
+                }
+                None => s += " | | | |",
             }
         }
         s += "\n";
@@ -237,14 +284,21 @@ pub fn paper_max_error(p: &PaperColumn) -> f64 {
 }
 
 /// `frontier.svg`: per term family, the guaranteed max error (the smallest
-/// feasible `dt`, solid) and the L2 of that fit (dashed) against the
+/// feasible `dt`, solid), the L2 of that fit (dashed) and, where the
+/// frontier has them, the L2 of the most accurate model of each size
+/// (dotted, triangles) against the
 /// coefficient count, with the paper's Table 1 fit marked (a cross at its
 /// max error and a triangle at its L2) when the file names its material.
 pub fn plot_frontier(f: &Frontier) -> Result<String> {
     let fams = family_labels(f);
     let paper = paper_point(f).map(|(n, linf, l2)| (n as f64, linf, l2));
     let xs = f.points.iter().map(|p| p.n as f64).chain(paper.map(|p| p.0));
-    let ys = f.points.iter().flat_map(|p| [p.dt, p.l2]).flatten().chain(paper.into_iter().flat_map(|p| [p.1, p.2]));
+    let ys = f
+        .points
+        .iter()
+        .flat_map(|p| [p.dt, p.l2, p.best_l2])
+        .flatten()
+        .chain(paper.into_iter().flat_map(|p| [p.1, p.2]));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let y1 = ys.filter(|v| v.is_finite()).fold(0.0f64, f64::max);
     let (x0, x1) = if x0.is_finite() { (x0 - 2.0, x1 + 2.0) } else { (0.0, 1.0) };
@@ -289,6 +343,14 @@ pub fn plot_frontier(f: &Frontier) -> Result<String> {
                     .label(format!("{fam}: L2"))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2)));
                 chart.draw_series(l2.into_iter().map(|p| Circle::new(p, 3, color.stroke_width(1))))?;
+                let best = pts(|p| p.best_l2);
+                if !best.is_empty() {
+                    chart
+                        .draw_series(DashedLineSeries::new(best.clone(), 2, 3, color.stroke_width(2)))?
+                        .label(format!("{fam}: best L2 of N (no tolerance)"))
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 3, y)], color.stroke_width(2)));
+                    chart.draw_series(best.into_iter().map(|p| TriangleMarker::new(p, 4, color.stroke_width(1))))?;
+                }
             }
             if let Some((n, linf, l2)) = paper {
                 chart
@@ -352,7 +414,7 @@ mod tests {
         s.selection.retro_half = true;
         s.tolerance.dt = 1.5;
         let mut seen = 0;
-        let f = frontier(&data, &s, &[8, 12, 16], &[], &NoProgress, &mut |f| {
+        let f = frontier(&data, &s, &[8, 12, 16], &[], true, &NoProgress, &mut |f| {
             seen += 1;
             assert_eq!(f.points.len(), seen);
             Ok(())
@@ -368,17 +430,24 @@ mod tests {
             assert!(dt <= prev, "{p:?} after dt {prev}");
             prev = dt;
             assert_eq!(p.split.map(|(a, b)| a + b), Some(p.n));
+            // The most accurate model of the size is at least as accurate
+            // as the one with the guaranteed error, and its error not smaller.
+            let (best, best_linf) = (p.best_l2.unwrap(), p.best_l2_linf.unwrap());
+            assert!(best <= p.l2.unwrap() * (1.0 + 1e-9), "{p:?}");
+            assert!(best_linf >= linf * (1.0 - 1e-9) || best < p.l2.unwrap(), "{p:?}");
+            assert_eq!(p.best_l2_split.map(|(a, b)| a + b), Some(p.n));
         }
         assert_eq!(frontier_csv(&f).lines().count(), 4);
         let md = frontier_markdown(&f);
         assert!(md.contains("| 12 |") && md.contains("N = 48, max error 0.5, L2 0.092"), "{md}");
         let svg = plot_frontier(&f).unwrap();
         assert!(svg.contains("<svg") && svg.contains("paper Table 1"), "{}", &svg[..200.min(svg.len())]);
+        assert!(svg.contains("best L2 of N") && md.contains("best L2"), "the best-L2 curve and column");
         // Several channels are refused with the file's name.
         let mut two = data.clone();
         two.y = data.y.iter().flat_map(|&v| [v, v]).collect();
         two.nout = 2;
-        let e = frontier(&two, &s, &[8], &[], &NoProgress, &mut |_| Ok(())).unwrap_err().to_string();
+        let e = frontier(&two, &s, &[8], &[], false, &NoProgress, &mut |_| Ok(())).unwrap_err().to_string();
         assert!(e.contains("retro-3M-jaune.dat") && e.contains("one channel"), "{e}");
     }
 }

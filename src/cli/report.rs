@@ -87,6 +87,9 @@ pub struct Args {
     /// With --frontier: relative precision of each size's dt bisection.
     #[arg(long, default_value_t = 0.01, requires = "frontier")]
     frontier_precision: f64,
+    /// With --frontier: skip the most accurate model of each size (fit --coeffs N --dt none), the best-L2 curve.
+    #[arg(long, requires = "frontier")]
+    frontier_no_best_l2: bool,
     /// No progress bar and no per-configuration lines.
     #[arg(short, long)]
     quiet: bool,
@@ -283,6 +286,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
                 &settings,
                 sizes,
                 &families,
+                !a.frontier_no_best_l2,
                 &FrontierBar(&progress),
                 &mut save,
             )?;
