@@ -391,8 +391,9 @@ fn cli_without_a_model_exits_1_and_still_reports() {
 }
 
 /// `report --frontier`: one CSV row per (family, size), the Markdown table
-/// and the SVG plot, every fitted row's max error within its tolerance and
-/// the tolerance not growing with the size; a bad size list is a usage
+/// and the SVG plot, every fitted row's max error within its tolerance,
+/// the tolerance not growing with the size and the size's best L2 no worse
+/// than that fit's; a bad size list is a usage
 /// error that writes nothing.
 #[test]
 fn cli_frontier_writes_its_tables_and_plot() {
@@ -407,7 +408,10 @@ fn cli_frontier_writes_its_tables_and_plot() {
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let rows = csv(&out.join("frontier-chebyshev-back.csv"));
-    assert_eq!(rows[0].join(","), "family,n,status,dt,linf,l2,np,nq,seconds,complete");
+    assert_eq!(
+        rows[0].join(","),
+        "family,n,status,dt,linf,l2,np,nq,seconds,complete,best_l2,best_l2_linf,best_np,best_nq"
+    );
     assert_eq!(rows.len(), 1 + 3 * 3, "{rows:?}");
     for fam in ["\"total degree\"", "\"weights 2,1,1\"", "\"P: total degree; Q: weights 2,1,1\""] {
         assert_eq!(rows.iter().filter(|r| r[0] == fam).count(), 3, "{fam}: {rows:?}");
@@ -418,6 +422,9 @@ fn cli_frontier_writes_its_tables_and_plot() {
                 assert!(linf <= dt * (1.0 + 1e-6), "{r:?}");
                 assert!(dt <= prev, "{r:?}");
                 prev = dt;
+                // The most accurate model of the size: no worse an L2.
+                let (l2, best): (f64, f64) = (r[5].parse().unwrap(), r[10].parse().unwrap());
+                assert!(best <= l2 * (1.0 + 1e-9), "{r:?}");
             }
         }
     }
