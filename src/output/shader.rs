@@ -693,112 +693,146 @@ fn write_header(o: &mut Out, model: &Model, opts: &ExportOptions, chans: &[usize
 
 /// Steps 1-2: the signature, the below-surface test, normalised directions
 /// rotated to the light's azimuth (3-D isotropic maps).
-fn write_signature_and_directions(o: &mut Out, y: &Syn, _model: &Model, opts: &ExportOptions) {
-    match opts.lang {
-        ShaderLang::Glsl => o.open(&format!("vec3 {}(vec3 wi, vec3 wo) {{", opts.function_name)),
-        ShaderLang::Wgsl => o.open(&format!("fn {}(wi: vec3<f32>, wo: vec3<f32>) -> vec3<f32> {{", opts.function_name)),
-    }
+fn write_signature_and_directions(o: &mut Out, y: &Syn, model: &Model, opts: &ExportOptions) {
+    write_signature(o, opts);
     let zero3 = y.vec3("0.0", "0.0", "0.0");
     o.open("if (wi.z <= 0.0 || wo.z <= 0.0) {");
     o.line(&format!("return {zero3};"));
     o.close();
     o.line(&y.var_v("l", "normalize(wi)"));
     o.line(&y.var_v("v", "normalize(wo)"));
+    if model.parametrization != Parametrization::Cartesian {
+        write_azimuth_rotation(o, y);
+    }
 }
 
-/// Step 3: the coordinates of the model's parametrization.
-fn write_coordinates(o: &mut Out, y: &Syn, model: &Model) {
-    let dim = model.dim();
-    let one = "1.0";
-    let n3 = y.vec3("0.0", "0.0", one);
-    if model.parametrization != Parametrization::Cartesian {
-        o.line("// rotate about z so that l has azimuth 0");
-        o.line(&y.let_f("sl", "length(l.xy)"));
-        o.open("if (sl > 0.0) {");
-        o.line(&y.let_f("ca", "l.x / sl"));
-        o.line(&y.let_f("sa", "l.y / sl"));
-        o.line(&format!("v = {};", y.vec3("ca * v.x + sa * v.y", "-sa * v.x + ca * v.y", "v.z")));
-        o.line(&format!("l = {};", y.vec3("sl", "0.0", "l.z")));
-        o.close();
+/// Step 1: the function's first line, in the language's syntax (the
+/// module docs give both), which opens its body.
+fn write_signature(o: &mut Out, opts: &ExportOptions) {
+    match opts.lang {
+        ShaderLang::Glsl => o.open(&format!("vec3 {}(vec3 wi, vec3 wo) {{", opts.function_name)),
+        ShaderLang::Wgsl => o.open(&format!("fn {}(wi: vec3<f32>, wo: vec3<f32>) -> vec3<f32> {{", opts.function_name)),
     }
+}
+
+/// Step 2, for the isotropic maps (all but Cartesian): `l` and `v` rotated
+/// about the normal so that `l` has azimuth 0.
+fn write_azimuth_rotation(o: &mut Out, y: &Syn) {
+    o.line("// rotate about z so that l has azimuth 0");
+    o.line(&y.let_f("sl", "length(l.xy)"));
+    o.open("if (sl > 0.0) {");
+    o.line(&y.let_f("ca", "l.x / sl"));
+    o.line(&y.let_f("sa", "l.y / sl"));
+    o.line(&format!("v = {};", y.vec3("ca * v.x + sa * v.y", "-sa * v.x + ca * v.y", "v.z")));
+    o.line(&format!("l = {};", y.vec3("sl", "0.0", "l.z")));
+    o.close();
+}
+
+/// Step 3: the coordinates `x0..` of the model's parametrization, declared
+/// 0 and set by that parametrization's code from the rotated `l` and `v`.
+fn write_coordinates(o: &mut Out, y: &Syn, model: &Model) {
     o.line(&format!("// coordinates ({})", model.parametrization.coord_names().join(", ")));
-    for j in 0..dim {
+    for j in 0..model.dim() {
         o.line(&y.var_f(&format!("x{j}"), "0.0"));
     }
     match model.parametrization {
-        Parametrization::Native => {
-            o.line(&format!("x0 = {};", y.atan2("l.x", "l.z")));
-            o.line(&y.let_f("sv", "length(v.xy)"));
-            o.open("if (sv > 0.0) {");
-            o.line(&y.let_f("tv", &y.atan2("sv", "v.z")));
-            o.line("x1 = tv * v.x / sv;");
-            o.line("x2 = -(tv * v.y / sv);");
-            o.close();
-        }
-        Parametrization::Back => {
-            o.line(&format!("x0 = {};", y.atan2("l.x", "l.z")));
-            o.line(&y.var_v("b", &y.vec3("l.x - v.x", "l.y - v.y", "l.z + v.z")));
-            o.line(&y.let_f("bl", "length(b)"));
-            o.open("if (bl > 0.0) {");
-            o.line("b = b / bl;");
-            o.close();
-            o.open("else {");
-            o.line(&format!("b = {n3};"));
-            o.close();
-            o.line(&y.let_f("sb", "length(b.xy)"));
-            o.open("if (sb > 0.0) {");
-            o.line(&y.let_f("tb", &y.atan2("sb", "b.z")));
-            o.line("x1 = tb * b.x / sb;");
-            o.line("x2 = tb * b.y / sb;");
-            o.close();
-        }
-        Parametrization::LightView => {
-            o.line(&format!("x0 = {};", y.atan2("l.x", "l.z")));
-            o.line(&y.let_f("w1", "-l.z * v.x + l.x * v.z"));
-            o.line(&y.let_f("w2", "-v.y"));
-            o.line(&y.let_f("sp", &format!("length({})", y.vec2("w1", "w2"))));
-            o.line(&y.let_f("cv", "dot(l, v)"));
-            o.open("if (sp > 0.0) {");
-            o.line(&y.let_f("tvl", &y.atan2("sp", "cv")));
-            o.line("x1 = tvl * w1 / sp;");
-            o.line("x2 = tvl * w2 / sp;");
-            o.close();
-            o.open("else if (cv < 0.0) {");
-            o.line(&format!("x1 = {};", literal(std::f64::consts::PI)));
-            o.close();
-        }
-        Parametrization::Rusinkiewicz => {
-            o.line(&y.var_v("h", "l + v"));
-            o.line(&y.let_f("hl", "length(h)"));
-            o.open("if (hl > 0.0) {");
-            o.line("h = h / hl;");
-            o.close();
-            o.open("else {");
-            o.line(&format!("h = {n3};"));
-            o.close();
-            o.line(&y.let_f("sh", "length(h.xy)"));
-            o.line(&format!("x0 = {};", y.atan2("sh", "h.z")));
-            o.line(&y.var_f("cp", one));
-            o.line(&y.var_f("sp", "0.0"));
-            o.open("if (sh > 0.0) {");
-            o.line("cp = h.x / sh;");
-            o.line("sp = h.y / sh;");
-            o.close();
-            o.line(&y.let_f("d0", &format!("dot(l, {})", y.vec3("h.z * cp", "h.z * sp", "-sh"))));
-            o.line(&y.let_f("d1", &format!("dot(l, {})", y.vec3("-sp", "cp", "0.0"))));
-            o.line(&y.let_f("d2", "dot(l, h)"));
-            o.line(&y.let_f("sd", &format!("length({})", y.vec2("d0", "d1"))));
-            o.line(&format!("x1 = {};", y.atan2("sd", "d2")));
-            o.open("if (sd > 0.0) {");
-            o.line(&format!("x2 = {};", y.atan2("d1", "d0")));
-            o.close();
-        }
-        Parametrization::Cartesian => {
-            for (j, c) in ["l.x", "l.y", "l.z", "v.x", "v.y", "v.z"].iter().enumerate() {
-                o.line(&format!("x{j} = {c};"));
-            }
-        }
+        Parametrization::Native => write_native_coordinates(o, y),
+        Parametrization::Back => write_back_coordinates(o, y),
+        Parametrization::LightView => write_light_view_coordinates(o, y),
+        Parametrization::Rusinkiewicz => write_rusinkiewicz_coordinates(o, y),
+        Parametrization::Cartesian => write_cartesian_coordinates(o),
         Parametrization::Raw(_) => unreachable!("export_shader refuses raw models"),
+    }
+}
+
+/// Native (`ISOTROPIC_TL_TV_PROJ_DPHI`): `(tl, tv cos dphi, tv sin dphi)`,
+/// the signs of `ratbrdf_eval`'s `param` module.
+fn write_native_coordinates(o: &mut Out, y: &Syn) {
+    o.line(&format!("x0 = {};", y.atan2("l.x", "l.z")));
+    o.line(&y.let_f("sv", "length(v.xy)"));
+    o.open("if (sv > 0.0) {");
+    o.line(&y.let_f("tv", &y.atan2("sv", "v.z")));
+    o.line("x1 = tv * v.x / sv;");
+    o.line("x2 = -(tv * v.y / sv);");
+    o.close();
+}
+
+/// Back (`SCHLICK_TL_TK_PROJ_DPHI`): `(tl, tb cos pb, tb sin pb)` of the
+/// back vector `b = normalize(l + v')`, `v'` the mirror of `v` about the
+/// normal (the normal itself when that sum is 0).
+fn write_back_coordinates(o: &mut Out, y: &Syn) {
+    let n3 = y.vec3("0.0", "0.0", "1.0");
+    o.line(&format!("x0 = {};", y.atan2("l.x", "l.z")));
+    o.line(&y.var_v("b", &y.vec3("l.x - v.x", "l.y - v.y", "l.z + v.z")));
+    o.line(&y.let_f("bl", "length(b)"));
+    o.open("if (bl > 0.0) {");
+    o.line("b = b / bl;");
+    o.close();
+    o.open("else {");
+    o.line(&format!("b = {n3};"));
+    o.close();
+    o.line(&y.let_f("sb", "length(b.xy)"));
+    o.open("if (sb > 0.0) {");
+    o.line(&y.let_f("tb", &y.atan2("sb", "b.z")));
+    o.line("x1 = tb * b.x / sb;");
+    o.line("x2 = tb * b.y / sb;");
+    o.close();
+}
+
+/// Light-view (`RETRO_TL_TVL_PROJ_DPHI`): `(tl, tvl cos a, tvl sin a)`,
+/// `tvl` the angle between light and view (`x1 = pi` when they are
+/// opposite).
+fn write_light_view_coordinates(o: &mut Out, y: &Syn) {
+    o.line(&format!("x0 = {};", y.atan2("l.x", "l.z")));
+    o.line(&y.let_f("w1", "-l.z * v.x + l.x * v.z"));
+    o.line(&y.let_f("w2", "-v.y"));
+    o.line(&y.let_f("sp", &format!("length({})", y.vec2("w1", "w2"))));
+    o.line(&y.let_f("cv", "dot(l, v)"));
+    o.open("if (sp > 0.0) {");
+    o.line(&y.let_f("tvl", &y.atan2("sp", "cv")));
+    o.line("x1 = tvl * w1 / sp;");
+    o.line("x2 = tvl * w2 / sp;");
+    o.close();
+    o.open("else if (cv < 0.0) {");
+    o.line(&format!("x1 = {};", literal(std::f64::consts::PI)));
+    o.close();
+}
+
+/// Rusinkiewicz (`RUSIN_TH_TD_PD`): `(theta_h, theta_d, phi_d)` of the half
+/// vector `h = normalize(l + v)` (the normal when that sum is 0).
+fn write_rusinkiewicz_coordinates(o: &mut Out, y: &Syn) {
+    let one = "1.0";
+    let n3 = y.vec3("0.0", "0.0", one);
+    o.line(&y.var_v("h", "l + v"));
+    o.line(&y.let_f("hl", "length(h)"));
+    o.open("if (hl > 0.0) {");
+    o.line("h = h / hl;");
+    o.close();
+    o.open("else {");
+    o.line(&format!("h = {n3};"));
+    o.close();
+    o.line(&y.let_f("sh", "length(h.xy)"));
+    o.line(&format!("x0 = {};", y.atan2("sh", "h.z")));
+    o.line(&y.var_f("cp", one));
+    o.line(&y.var_f("sp", "0.0"));
+    o.open("if (sh > 0.0) {");
+    o.line("cp = h.x / sh;");
+    o.line("sp = h.y / sh;");
+    o.close();
+    o.line(&y.let_f("d0", &format!("dot(l, {})", y.vec3("h.z * cp", "h.z * sp", "-sh"))));
+    o.line(&y.let_f("d1", &format!("dot(l, {})", y.vec3("-sp", "cp", "0.0"))));
+    o.line(&y.let_f("d2", "dot(l, h)"));
+    o.line(&y.let_f("sd", &format!("length({})", y.vec2("d0", "d1"))));
+    o.line(&format!("x1 = {};", y.atan2("sd", "d2")));
+    o.open("if (sd > 0.0) {");
+    o.line(&format!("x2 = {};", y.atan2("d1", "d0")));
+    o.close();
+}
+
+/// Cartesian: the six components of `l` and `v`, unrotated.
+fn write_cartesian_coordinates(o: &mut Out) {
+    for (j, c) in ["l.x", "l.y", "l.z", "v.x", "v.y", "v.z"].iter().enumerate() {
+        o.line(&format!("x{j} = {c};"));
     }
 }
 
