@@ -13,7 +13,8 @@ use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use ratbrdf::{
-    Basis, FitSettings, Objective, Parametrization, Prefactor, Progress, ProgressEvent, SearchMode, ToleranceKind,
+    Basis, FitSettings, Objective, Parametrization, Prefactor, Progress, ProgressEvent, QpSettings, SearchMode,
+    Selection, TermPair, Tolerance, ToleranceKind,
 };
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -565,20 +566,77 @@ fn fit(
     terms: &str,
     prune: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<FitReport> {
-    let ds = match data.downcast::<Dataset>() {
+    let ds = dataset_of(data, input_param)?;
+    // The command line's mapping of options to settings (src/cli/fit.rs,
+    // `settings_of`), one helper per group of options, called in the order
+    // that decides which of several invalid arguments is reported.
+    let parametrization = parametrization_of(param, ds.param)?;
+    let prefactor = prefactor_of(prefactor, parametrization)?;
+    let basis = basis_of(basis)?;
+    let qp = qp_of(objective, nonneg_proof)?;
+    let tolerance = tolerance_of(
+        dt,
+        relative,
+        dt_max,
+        positive,
+        ignore_file_intervals,
+        noise_aware,
+        noise_neighbours,
+        noise_factor,
+    );
+    let max_outliers = outlier_budget_of(max_outliers)?;
+    let (term_pair, term_search) = terms_of(terms, term_weights, even, q_weights, q_even, parametrization.dim())?;
+    let prune = pruning_of(prune)?;
+    let mode = mode_of(coeffs, np, min_dt)?;
+    let mut s = FitSettings {
+        parametrization,
+        basis,
+        prefactor,
+        separable,
+        terms: term_pair,
+        term_search,
+        prune,
+        tolerance,
+        selection: Selection { retro_half, min, max },
+        mode,
+        min_coeffs,
+        max_coeffs,
+        threads,
+        time_limit,
+        max_outliers,
+        qp,
+        ..FitSettings::default()
+    };
+    if let Some(c) = degree_caps {
+        s.degree_caps = ratbrdf::DegreeCaps::Manual(c);
+    }
+    if let Some(n) = coeffs {
+        s.max_coeffs = s.max_coeffs.max(n);
+        s.min_coeffs = s.min_coeffs.min(n);
+    }
+    s.validate().map_err(py_err)?;
+    Ok(FitReport { inner: run_fit(py, &ds, &s, progress)? })
+}
+
+/// `data`: a Dataset as it is, or a path read as `read_data` reads it.
+fn dataset_of(data: &Bound<'_, PyAny>, input_param: Option<&str>) -> PyResult<ratbrdf::data::Dataset> {
+    Ok(match data.downcast::<Dataset>() {
         Ok(d) => d.get().inner.clone(),
         Err(_) => {
             let path: PathBuf = data.extract()?;
             read_data(path, input_param)?.inner
         }
-    };
-    // The command line's mapping of options to settings (src/cli/fit.rs,
-    // `settings_of`): raw data is fitted as raw, without a prefactor.
-    let raw = ds.param.is_raw();
-    let parametrization = match param {
-        None if raw => ds.param,
+    })
+}
+
+/// `param`: raw data (`data_param` raw) is fitted as raw unless another
+/// parametrization is named; other data default to `back`.
+fn parametrization_of(param: Option<&str>, data_param: Parametrization) -> PyResult<Parametrization> {
+    let raw = data_param.is_raw();
+    Ok(match param {
+        None if raw => data_param,
         None => Parametrization::Back,
-        Some(p) if p.eq_ignore_ascii_case("raw") && raw => ds.param,
+        Some(p) if p.eq_ignore_ascii_case("raw") && raw => data_param,
         Some(p) => enum_arg(
             "param",
             p,
@@ -590,8 +648,13 @@ fn fit(
                 ("raw", Parametrization::Raw(0)),
             ],
         )?,
-    };
-    let prefactor = match prefactor {
+    })
+}
+
+/// `prefactor`: by default none for a raw parametrization, `cos-l-cos-v`
+/// otherwise.
+fn prefactor_of(prefactor: Option<&str>, parametrization: Parametrization) -> PyResult<Prefactor> {
+    Ok(match prefactor {
         Some(p) => enum_arg(
             "prefactor",
             p,
@@ -599,40 +662,58 @@ fn fit(
         )?,
         None if parametrization.is_raw() => Prefactor::None,
         None => Prefactor::CosLCosV,
-    };
-    let basis = enum_arg(
+    })
+}
+
+/// `basis`: the polynomial basis by name.
+fn basis_of(basis: &str) -> PyResult<Basis> {
+    enum_arg(
         "basis",
         basis,
         &[("chebyshev", Basis::Chebyshev), ("legendre", Basis::Legendre), ("monomial", Basis::Monomial)],
-    )?;
-    let mut s = FitSettings {
-        parametrization,
-        basis,
-        prefactor,
-        separable,
-        min_coeffs,
-        max_coeffs,
-        threads,
-        time_limit,
-        ..FitSettings::default()
-    };
-    s.qp.objective = enum_arg(
+    )
+}
+
+/// `objective` and `nonneg_proof` (`--objective`, `--no-nonneg-proof`) on
+/// the default QP settings.
+fn qp_of(objective: &str, nonneg_proof: bool) -> PyResult<QpSettings> {
+    let objective = enum_arg(
         "objective",
         objective,
         &[("l2", Objective::L2), ("min-norm", Objective::MinNorm), ("max-margin", Objective::MaxMargin)],
     )?;
-    s.tolerance.dt = dt;
-    s.tolerance.kind = if relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
-    s.tolerance.dt_max = dt_max;
-    s.tolerance.positive = positive;
-    s.tolerance.use_file_intervals = !ignore_file_intervals;
-    // `--no-nonneg-proof`, `--noise-aware --noise-neighbours K --noise-factor A`.
-    s.qp.nonneg_proof = nonneg_proof;
-    if noise_aware {
-        s.tolerance.noise = Some(ratbrdf::NoiseWidth { neighbours: noise_neighbours, factor: noise_factor });
+    Ok(QpSettings { objective, nonneg_proof, ..QpSettings::default() })
+}
+
+/// The segments: `dt`, `relative`, `dt_max`, `positive`,
+/// `ignore_file_intervals`, and the noise-aware widening (`--noise-aware
+/// --noise-neighbours K --noise-factor A`) when `noise_aware`.
+#[allow(clippy::too_many_arguments)]
+fn tolerance_of(
+    dt: f64,
+    relative: bool,
+    dt_max: Option<f64>,
+    positive: bool,
+    ignore_file_intervals: bool,
+    noise_aware: bool,
+    noise_neighbours: usize,
+    noise_factor: f64,
+) -> Tolerance {
+    let noise = noise_aware.then_some(ratbrdf::NoiseWidth { neighbours: noise_neighbours, factor: noise_factor });
+    Tolerance {
+        kind: if relative { ToleranceKind::Relative } else { ToleranceKind::Absolute },
+        dt,
+        dt_max,
+        positive,
+        use_file_intervals: !ignore_file_intervals,
+        noise,
     }
-    // `--max-outliers K` or `"P%"`: an int or the command line's text.
-    s.max_outliers = match max_outliers {
+}
+
+/// `max_outliers` (`--max-outliers K` or `"P%"`): an int or the command
+/// line's text.
+fn outlier_budget_of(max_outliers: Option<&Bound<'_, PyAny>>) -> PyResult<Option<ratbrdf::OutlierBudget>> {
+    Ok(match max_outliers {
         None => None,
         Some(v) => Some(match v.extract::<usize>() {
             Ok(k) => ratbrdf::OutlierBudget::Count(k),
@@ -642,33 +723,45 @@ fn fit(
                 text.parse().map_err(|e: ratbrdf::Error| value_err(e.to_string()))?
             }
         }),
-    };
-    s.selection.retro_half = retro_half;
-    s.selection.min = min;
-    s.selection.max = max;
-    if let Some(c) = degree_caps {
-        s.degree_caps = ratbrdf::DegreeCaps::Manual(c);
-    }
-    // `--term-weights`, `--even`, `--q-weights`, `--q-even`, `--terms`, `--prune [K|all]`.
+    })
+}
+
+/// `term_weights`, `even`, `q_weights`, `q_even`, `terms` (`--term-weights`,
+/// `--even`, `--q-weights`, `--q-even`, `--terms`): the term families, and
+/// with `terms='auto'` the candidate pairs searched for a model of `dim`
+/// coordinates (none with `'given'`).
+fn terms_of(
+    terms: &str,
+    term_weights: Option<Vec<f64>>,
+    even: Option<Vec<usize>>,
+    q_weights: Option<Vec<f64>>,
+    q_even: Option<Vec<usize>>,
+    dim: usize,
+) -> PyResult<(TermPair, Vec<TermPair>)> {
     let family = |w: &Option<Vec<f64>>, e: &Option<Vec<usize>>| ratbrdf::TermFamily {
         weights: w.clone().unwrap_or_default(),
         even: e.clone().unwrap_or_default(),
     };
-    s.terms.p = family(&term_weights, &even);
+    let mut pair = TermPair { p: family(&term_weights, &even), ..TermPair::default() };
     if q_weights.is_some() || q_even.is_some() {
-        s.terms.q = Some(family(
+        pair.q = Some(family(
             if q_weights.is_some() { &q_weights } else { &term_weights },
             if q_even.is_some() { &q_even } else { &even },
         ));
     }
-    match enum_arg("terms", terms, &[("given", false), ("auto", true)])? {
+    let search = match enum_arg("terms", terms, &[("given", false), ("auto", true)])? {
         true if term_weights.is_some() || even.is_some() || q_weights.is_some() || q_even.is_some() => {
             return Err(value_err("terms='auto' searches its own families: no term_weights, even, q_weights, q_even"))
         }
-        true => s.term_search = ratbrdf::TermPair::auto_candidates(s.parametrization.dim()),
-        false => {}
-    }
-    s.prune = match prune {
+        true => TermPair::auto_candidates(dim),
+        false => vec![],
+    };
+    Ok((pair, search))
+}
+
+/// `prune` (`--prune [K|all]`): off, a number of terms per step, or `'all'`.
+fn pruning_of(prune: Option<&Bound<'_, PyAny>>) -> PyResult<ratbrdf::Pruning> {
+    Ok(match prune {
         None => ratbrdf::Pruning::Off,
         Some(v) => match v.extract::<usize>() {
             Ok(k) => ratbrdf::Pruning::Smallest(k),
@@ -677,36 +770,45 @@ fn fit(
                 _ => return Err(value_err("prune: a number of terms per step, or 'all'")),
             },
         },
-    };
+    })
+}
+
+/// The search: `coeffs`, `np` and `min_dt` (`--coeffs N`, `--np`,
+/// `--min-dt`); the smallest size by default.
+fn mode_of(coeffs: Option<usize>, np: Option<usize>, min_dt: bool) -> PyResult<SearchMode> {
     if np.is_some() && coeffs.is_none() {
         return Err(value_err("np needs coeffs"));
     }
-    s.mode = match (coeffs, np, min_dt) {
+    Ok(match (coeffs, np, min_dt) {
         (Some(n), Some(np), true) => SearchMode::MinDtSplit(np, n.saturating_sub(np)),
         (Some(n), None, true) => SearchMode::MinDt(n),
         (Some(n), Some(np), false) => SearchMode::Split(np, n.saturating_sub(np)),
         (Some(n), None, false) => SearchMode::Fixed(n),
         (None, _, true) => return Err(value_err("min_dt needs coeffs")),
         (None, _, false) => SearchMode::MinCoeffs,
-    };
-    if let Some(n) = coeffs {
-        s.max_coeffs = s.max_coeffs.max(n);
-        s.min_coeffs = s.min_coeffs.min(n);
-    }
-    s.validate().map_err(py_err)?;
-    let report = match progress {
-        None => py.allow_threads(|| ratbrdf::fit(&ds, &s, &ratbrdf::NoProgress)),
+    })
+}
+
+/// Runs the fit with the GIL released, reporting to `progress` if given; an
+/// exception the callback raised is raised in place of the fit's outcome.
+fn run_fit(
+    py: Python<'_>,
+    ds: &ratbrdf::data::Dataset,
+    s: &FitSettings,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<ratbrdf::FitReport> {
+    match progress {
+        None => py.allow_threads(|| ratbrdf::fit(ds, s, &ratbrdf::NoProgress)),
         Some(cb) => {
             let p = PyProgress { callback: cb, error: Mutex::new(None) };
-            let r = py.allow_threads(|| ratbrdf::fit(&ds, &s, &p));
+            let r = py.allow_threads(|| ratbrdf::fit(ds, s, &p));
             if let Some(e) = p.error.into_inner().unwrap_or_else(|p| p.into_inner()) {
                 return Err(e);
             }
             r
         }
     }
-    .map_err(py_err)?;
-    Ok(FitReport { inner: report })
+    .map_err(py_err)
 }
 
 /// The native module.
