@@ -533,8 +533,18 @@ impl FitSettings {
         Ok(())
     }
 
-    /// Checks ranges and consistency; called once by [`crate::fit()`].
+    /// Checks ranges and consistency; called once by [`crate::fit()`]. The
+    /// checks run in this order, so the first error is always the same.
     pub fn validate(&self) -> Result<()> {
+        self.validate_tolerance()?;
+        self.validate_sizes()?;
+        self.validate_parametrization()?;
+        self.validate_terms()?;
+        self.validate_solver()
+    }
+
+    /// The tolerance: noise-aware widths, the outlier budget, `dt` (infinite: no tolerance, `validate_no_tolerance`) and `dt_max`.
+    fn validate_tolerance(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Settings(m));
         let t = &self.tolerance;
         if let Some(nw) = &t.noise {
@@ -561,6 +571,12 @@ impl FitSettings {
                 return bad(format!("dt-max must be > 0, got {m}"));
             }
         }
+        Ok(())
+    }
+
+    /// The coefficient counts, the search mode and the `dt` bisection's precision.
+    fn validate_sizes(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Settings(m));
         if self.min_coeffs < 2 {
             return bad(format!(
                 "min-coeffs must be at least 2 (one numerator and one denominator term), got {}",
@@ -582,6 +598,12 @@ impl FitSettings {
         if !(self.dt_precision > 0.0 && self.dt_precision < 1.0) {
             return bad(format!("dt precision must be in (0, 1), got {}", self.dt_precision));
         }
+        Ok(())
+    }
+
+    /// The fitting parametrization (raw coordinates, no Cartesian) and the selection box in it.
+    fn validate_parametrization(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Settings(m));
         if self.parametrization == Parametrization::Cartesian {
             return bad("fitting in the 6-D Cartesian parametrization is not supported (its pole grid alone would hold 7^6 rows): fit in back, light-view, native or rusinkiewicz; Cartesian is for conversion".into());
         }
@@ -614,6 +636,13 @@ impl FitSettings {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The term families, the family search, pruning and the degree caps.
+    fn validate_terms(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Settings(m));
+        let dim = self.parametrization.dim();
         for t in std::iter::once(&self.terms).chain(&self.term_search) {
             for f in std::iter::once(&t.p).chain(&t.q) {
                 if let Err(e) = f.validate(dim) {
@@ -659,6 +688,13 @@ impl FitSettings {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// The thread count, the active-set and grid settings and the time limits.
+    fn validate_solver(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Settings(m));
+        let dim = self.parametrization.dim();
         if self.threads > MAX_THREADS {
             return bad(format!("--threads {} is more than {MAX_THREADS}", self.threads));
         }
