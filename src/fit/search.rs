@@ -916,7 +916,7 @@ impl Ctx<'_> {
             SizeReport { n, dt, verdict: SizeVerdict::Undecided, splits, seconds: 0.0 }
         };
         let start = Instant::now();
-        if self.s.qp.objective == Objective::L2 {
+        if self.s.qp.objective == Objective::L2 && prep.max_outliers == 0 {
             let open = r.splits.iter().filter(|r| r.status != SplitStatus::Infeasible).count();
             let splits = open.min(BEST_L2_CANDIDATES);
             self.progress.event(ProgressEvent::SizeStarted { channel: self.channel, n, dt, splits });
@@ -940,7 +940,9 @@ impl Ctx<'_> {
     /// from the max-margin point, which a loose band puts far from the data
     /// (docs/method.md section 5b).
     fn most_accurate(&self, prep: &Prepared, splits: &mut [SplitResult]) {
-        if self.s.qp.objective != Objective::L2 {
+        // With an outlier budget a split's L2 is over the samples it keeps,
+        // which the best-L2 search (over every sample) does not choose.
+        if self.s.qp.objective != Objective::L2 || prep.max_outliers > 0 {
             return;
         }
         let (qs, deadline) = (&self.s.qp, self.deadline);
