@@ -269,7 +269,8 @@ impl<'a> ActiveSet<'a> {
                 if !bound.is_finite() {
                     // An unbounded side (no tolerance): the row's limit as
                     // the bound grows, `Q(x_i) > 0`, a pole row at the sample.
-                    return self.add_row(o, |set| set.push_pole_values(prep.q_row(i), key));
+                    let pushed = self.push_pole_values(prep.q_row(i), key);
+                    return self.mark_added(o, pushed);
                 }
                 for (rj, bj) in self.r[..np].iter_mut().zip(prep.p_row(i)) {
                     *rj = s * prep.c[i] * bj;
@@ -298,12 +299,6 @@ impl<'a> ActiveSet<'a> {
                 self.push_num_values(&vals, key)
             }
         };
-        self.mark_added(o, pushed)
-    }
-
-    /// [`ActiveSet::add`] of a row that `push` pushes (returns whether it did).
-    fn add_row(&mut self, o: Origin, push: impl FnOnce(&mut Self) -> bool) -> bool {
-        let pushed = push(self);
         self.mark_added(o, pushed)
     }
 
