@@ -1,7 +1,8 @@
-//! Speed targets (issues 2 and 10): one feasible split at 48 coefficients on
+//! Speed targets (issues 2, 10 and 42): one feasible split at 48 coefficients on
 //! the yellow dense file (dt 1.0, np 19) under 0.5 s; all 47 splits of that
 //! size under 10 s on 2 cores; the minimal-count search; model evaluation
-//! throughput. The dense cases read ../shared/data and fall back to the
+//! throughput; the outlier budget on the planted-spike fixture. The dense
+//! cases read ../shared/data and fall back to the
 //! bundled sparse file. Figures are recorded in docs/benchmarks.md.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -170,5 +171,29 @@ fn certificate(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, assembly, fixed_split, dense_sizes, full_search, evaluation, certificate);
+/// Issue 42's target: the budgeted minimal-count search on the planted-spike
+/// fixture (`solver-tests/fixtures/planted-spikes.dat`: 2,644 samples, 5%
+/// noise, 14 spikes; its spike-free twin needs N = 34 at dt 0.3) finds a
+/// verified fit with the spikes left out, in under 30 s. The exact search
+/// of the same file (no fit up to 60) beside it, for the ratio.
+fn outlier_budget(c: &mut Criterion) {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("solver-tests/fixtures/planted-spikes.dat");
+    let data = read_alta(file).expect("planted-spike fixture");
+    let mut s = settings(SearchMode::MinCoeffs);
+    s.tolerance.dt = 0.3;
+    s.max_coeffs = 60;
+    let mut g = c.benchmark_group("outliers");
+    g.sample_size(10);
+    g.bench_function("exact search N <= 60, planted spikes, dt 0.3 (no fit)", |b| {
+        b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap()))
+    });
+    let mut budget = s.clone();
+    budget.max_outliers = Some(ratbrdf::OutlierBudget::Count(20));
+    g.bench_function("budgeted search N <= 60, planted spikes, dt 0.3, --max-outliers 20 (target < 30 s)", |b| {
+        b.iter(|| black_box(fit(&data, &budget, &NoProgress).unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, assembly, fixed_split, dense_sizes, full_search, evaluation, certificate, outlier_budget);
 criterion_main!(benches);

@@ -11,6 +11,7 @@
 
 mod best_l2;
 mod common;
+mod spikes;
 mod verdicts;
 
 use common::*;

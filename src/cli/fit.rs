@@ -53,8 +53,9 @@ pub struct FitArgs {
     #[arg(long, default_value_t = 1.0, requires = "noise_aware")]
     noise_factor: f64,
     /// Outlier budget: at most K samples per channel (`--max-outliers 20`) or a share of them
-    /// (`--max-outliers 0.5%`) may be left outside their segments, chosen by the solver (an
-    /// L1-slack selection, then the exact fit on the rest). The report and the model list them;
+    /// (`--max-outliers 0.5%`) may be left outside their segments, chosen by the solver (the
+    /// samples that stand off their neighbours, then those its infeasibility certificates name,
+    /// else an L1-slack selection; then the exact fit on the rest). The report and the model list them;
     /// `eval` leaves the same samples out. See docs/method.md, section 9.
     #[arg(long, value_name = "K|P%", value_parser = parse_budget)]
     max_outliers: Option<ratbrdf::OutlierBudget>,

@@ -7,8 +7,8 @@ use super::outcome::{ChannelReport, ChannelStatus, FamilyOutcome, FitReport, Out
 use super::prepared::{Prepared, TermLists};
 use super::progress::Progress;
 use super::search::{Ctx, Searched};
-use super::select::{caps_for, channel_name, segments, select, Selected};
-use super::settings::{FitSettings, Pruning, SearchMode};
+use super::select::{caps_for, channel_name, noise_widths, segments, select, Selected};
+use super::settings::{FitSettings, NoiseWidth, Pruning, SearchMode};
 use super::split::{Deadline, SplitResult, SplitStatus};
 use super::tolerances::MAX_EVAL_CONDITION;
 use super::verify::verify_excluding;
@@ -385,6 +385,9 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     }
     let mut prep = prepare_channel(sel, c, s, &mut notes);
     prep.max_outliers = s.max_outliers.map_or(0, |b| b.count(prep.len()));
+    if prep.max_outliers > 0 {
+        prep.outlier_deviation = noise_widths(&sel.data, c, &NoiseWidth::default());
+    }
     if s.max_outliers.is_some() && prep.max_outliers == 0 {
         notes.push(format!("the outlier budget is 0 of {} samples: every sample must fit", prep.len()));
     }
@@ -540,14 +543,14 @@ fn outlier_note(
     let worst = outliers.iter().map(|o| o.distance).fold(0.0, f64::max);
     Some(match best {
         Some(_) => format!(
-            "outlier budget {}: the fit leaves {} of {} samples outside their segments (largest distance {worst:.4}; listed in the report and the model); the guarantee holds on the other {} samples, and Linf and L2 are over those. Sizes without a fit within the budget are not certified: which samples to leave out is chosen by an L1 selection, not by an exhaustive search ({over} splits over budget)",
+            "outlier budget {}: the fit leaves {} of {} samples outside their segments (largest distance {worst:.4}; listed in the report and the model); the guarantee holds on the other {} samples, and Linf and L2 are over those. Sizes without a fit within the budget are not certified: which samples to leave out is chosen by their neighbours and the certificates, then an L1 selection, not by an exhaustive search ({over} splits over budget)",
             prep.max_outliers,
             outliers.len(),
             prep.len(),
             prep.len() - outliers.len()
         ),
         None => format!(
-            "outlier budget {}: no fit found within it ({over} splits over budget); not a certificate (the outliers are chosen by an L1 selection)",
+            "outlier budget {}: no fit found within it ({over} splits over budget); not a certificate (the outliers are chosen by a selection, not an exhaustive search)",
             prep.max_outliers
         ),
     })

@@ -70,10 +70,18 @@ pub struct Prepared {
     pub nonneg: bool,
     /// Outlier budget `K` (docs/method.md section 9): a split's fit may
     /// leave at most this many samples outside their segments, chosen by
-    /// the L1 selection of `fit::split`. 0 (the default of
+    /// the selection of `fit::split` (suspects, certificates, L1). 0 (the default of
     /// [`Prepared::new`]): every sample inside. The pipeline sets it from
     /// [`super::FitSettings::max_outliers`].
     pub max_outliers: usize,
+    /// With an outlier budget: per sample, its deviation from the local
+    /// linear fit through its nearest neighbours
+    /// ([`noise_widths`](super::noise_widths) with the default
+    /// [`NoiseWidth`](super::NoiseWidth), factor 1), which ranks the
+    /// samples the budget leaves out first. Empty (the default of
+    /// [`Prepared::new`]): no sample is suspect, the selection starts from
+    /// the certificates. The pipeline sets it with the budget.
+    pub outlier_deviation: Vec<f64>,
 }
 
 /// The term lists of a channel: `P`'s and `Q`'s multi-indices in their
@@ -174,6 +182,7 @@ impl Prepared {
             grids: (qp.pole_grid, qp.verify_grid),
             nonneg: false,
             max_outliers: 0,
+            outlier_deviation: vec![],
         };
         prep.tabulate(terms.p, terms.q);
         prep
@@ -209,6 +218,7 @@ impl Prepared {
             grids: self.grids,
             nonneg: self.nonneg,
             max_outliers: self.max_outliers,
+            outlier_deviation: self.outlier_deviation.clone(),
         };
         prep.tabulate(terms.p, terms.q);
         prep

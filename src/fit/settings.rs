@@ -336,7 +336,8 @@ impl Default for QpSettings {
 
 /// How many samples a fit may leave outside their segments
 /// ([`FitSettings::max_outliers`]): the outlier budget of docs/method.md
-/// section 9. The solver chooses which (an L1-slack LP), the report and the
+/// section 9. The solver chooses which (the samples that stand off their
+/// neighbours and its certificates name, else an L1-slack LP), the report and the
 /// model list them, and the guarantee becomes "inside its segment on all
 /// but K samples".
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,6 +1,8 @@
-//! The fit with an outlier budget (`docs/method.md` section 9): an L1
-//! selection of the samples to leave out ([`select_outliers`]), then the
-//! exact fit without them ([`fit_with_budget`]).
+//! The fit with an outlier budget (`docs/method.md` section 9)
+//! ([`fit_with_budget`]): the exact fit without the samples that stand off
+//! their neighbours ([`suspects`]), then without the most suspect samples
+//! of its infeasibility certificates, and as a fallback an L1 selection
+//! ([`select_outliers`]) and the exact fit without what it selects.
 
 use super::active_set::{mask, ActiveSet, Origin};
 use super::check::check_point;
@@ -21,21 +23,94 @@ pub(super) const REWEIGHT_STEPS: usize = 2;
 /// [`ELASTIC_NOISE`], so that noise-level rows keep their full weight.
 pub(super) const REWEIGHT_SCALE: f64 = 1e-4;
 
-/// Passes of [`fit_with_budget`] at most: an L1 selection then the exact
-/// fit without the selected samples; a pass whose exact fit is infeasible
-/// (rows the L1 problem did not hold: the fine grid, the certificates'
-/// witnesses) hands its rows to the next selection. On the shared files
-/// the first pass settled every split that fitted; 3 leaves room for
-/// certificate rows without letting an unlucky split run on.
+/// Passes of the L1 fallback of [`fit_with_budget`] at most: an L1
+/// selection then the exact fit without the selected samples; a pass whose
+/// exact fit is infeasible (rows the L1 problem did not hold: the fine
+/// grid, the certificates' witnesses) hands its rows to the next
+/// selection. On the shared files the first pass settled every split that
+/// fitted; 3 leaves room for certificate rows without letting an unlucky
+/// split run on.
 pub(super) const OUTLIER_PASSES: usize = 3;
 
+/// A sample is a suspect ([`suspects`]) when its deviation from its
+/// neighbours' local linear fit ([`Prepared::outlier_deviation`]) is more
+/// than this many times its segment's width `hi - lo`. A fit inside every
+/// segment is, next to a sample, close to a plane through its neighbours'
+/// segments, so within about half a width of their local fit; the sample's
+/// own segment reaches half a width further. A sample further off than one
+/// width cannot be met by a locally plane fit. On the planted-spike fixture
+/// (solver tests, dt 0.3) the 14 spikes are 3.8 to 7.9 widths off, and 5
+/// clean samples are suspects too (1.0 to 3.3 widths: the lobe's flanks),
+/// which the fit without them then meets (measured 2026-12-25).
+pub(super) const SUSPECT_WIDTHS: f64 = 1.0;
+
+/// Exact fits of [`fit_with_budget`]'s certificate-guided step at most,
+/// after the one without the suspects: each infeasible one names, through
+/// its certificate, the samples in conflict, and the most suspect of them
+/// leave. A size too small for any budget spends its steps (each a warm
+/// exact fit, milliseconds at a few thousand samples); 8 found every
+/// planted spike the suspects missed in the tests (solver tests).
+pub(super) const GREEDY_STEPS: usize = 8;
+
+/// Largest share of a channel's samples that may be suspects for the
+/// local test to count ([`suspects`]): beyond it the neighbours do not
+/// resolve the function at the scale of the segments, and a deviation says
+/// little about a sample. On the 7/4 rational of the solver tests (300
+/// scattered samples, relative tolerance 1e-3) 251 samples are suspects
+/// (84%) and a clean one ranks above a corrupted one; on the planted-spike
+/// fixture 19 of 2,644 are (0.7%), on the yellow dense retro half at dt 0.5
+/// 23 of 34,534 (measured 2026-12-25).
+pub(super) const SUSPECT_SHARE: f64 = 0.05;
+
+/// The samples of `prep` an outlier budget leaves out first: those more
+/// than [`SUSPECT_WIDTHS`] segment widths off their neighbours' local fit,
+/// most suspect first (ties by index), at most `prep.max_outliers`; `None`
+/// when more than [`SUSPECT_SHARE`] of the samples are suspects (the test
+/// does not tell them apart). Beside them, each sample's suspicion
+/// (deviation over width; 0 without deviations).
+pub(super) fn suspects(prep: &Prepared) -> (Option<Vec<usize>>, Vec<f64>) {
+    let score: Vec<f64> = (0..prep.len())
+        .map(|i| {
+            let (d, w) = (prep.outlier_deviation.get(i).copied().unwrap_or(0.0), prep.hi[i] - prep.lo[i]);
+            if w > 0.0 && w.is_finite() {
+                d / w
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let mut list: Vec<usize> = (0..prep.len()).filter(|&i| score[i] > SUSPECT_WIDTHS).collect();
+    if list.len() as f64 > SUSPECT_SHARE * prep.len() as f64 {
+        return (None, score);
+    }
+    list.sort_by(|&a, &b| score[b].total_cmp(&score[a]).then(a.cmp(&b)));
+    list.truncate(prep.max_outliers);
+    (Some(list), score)
+}
+
 /// The fit with an outlier budget `K = prep.max_outliers` (docs/method.md
-/// section 9): per pass, [`select_outliers`] finds the samples the L1
-/// problem leaves outside; more than `K` ends the split
-/// [`SplitStatus::OverBudget`]; else the exact active-set fit runs without
-/// them and its verdict is the split's (an infeasible one is only
-/// infeasible for that selection: the next pass selects again). A feasible
-/// result lists its outliers in [`SplitResult::outliers`].
+/// section 9), in two stages:
+///
+/// 1. *Suspects, then certificates* (when the local test counts,
+///    [`SUSPECT_SHARE`]): the exact fit without the
+///    [`suspects`]; while it is infeasible and the budget allows, the
+///    samples its infeasibility certificate rests on are ranked by their
+///    suspicion and the most suspect one leaves too (with every other
+///    certificate sample that is a suspect by [`SUSPECT_WIDTHS`]), for at
+///    most [`GREEDY_STEPS`] more exact fits, each seeded with the last
+///    one's rows.
+/// 2. *L1 fallback*, when stage 1 did not run or ran out of steps with
+///    budget left (a budget it used up ends the split): per
+///    pass, [`select_outliers`] finds the samples the L1 problem leaves
+///    outside; more than `K` ends the split [`SplitStatus::OverBudget`];
+///    else the exact fit runs without them.
+///
+/// A feasible result lists the left-out samples in
+/// [`SplitResult::outliers`]; the report keeps those its final fit really
+/// leaves outside their segments (a suspect the fit meets anyway is inside
+/// like any other). A split no stage fits within the budget
+/// is [`SplitStatus::OverBudget`], never infeasible: the selection is a
+/// heuristic, not a proof.
 pub(super) fn fit_with_budget(
     prep: &Prepared,
     np: usize,
@@ -48,25 +123,116 @@ pub(super) fn fit_with_budget(
     let start = Instant::now();
     let mut stats = qp::Stats::default();
     let mut rounds = 0;
+    let (list, score) = suspects(prep);
+    let local = list.is_some();
+    let mut left_out = list.unwrap_or_default();
+    // In index order from here on (the certificate step searches it).
+    left_out.sort_unstable();
     let mut seed = warm.cloned();
+    let mut out = SplitResult::empty(np, nq, SplitStatus::OverBudget);
+    out.warm = seed.clone().unwrap_or_default();
+    let mut settled = false;
+    // Without the local test, straight to the L1 selection.
+    let steps = if local { GREEDY_STEPS + 1 } else { 0 };
+    for _ in 0..steps {
+        let r = exact_fit(prep, np, nq, qs, deadline, seed.as_ref(), cancelled, mask(prep.len(), &left_out), true);
+        stats.solves += r.qps;
+        stats.iterations += r.iterations;
+        rounds += r.rounds;
+        out.outliers_wanted = left_out.len();
+        match r.status {
+            SplitStatus::Feasible => {
+                out = feasible_without(r, &left_out);
+                settled = true;
+                break;
+            }
+            SplitStatus::Infeasible => {
+                out.warm = r.warm.clone();
+                let culprits = certificate_culprits(&r.warm, &left_out, &score);
+                if culprits.is_empty() || left_out.len() >= prep.max_outliers {
+                    // Nothing left to leave out within the budget: the
+                    // fallback would only select more.
+                    settled = true;
+                    break;
+                }
+                let room = prep.max_outliers - left_out.len();
+                left_out.extend(culprits.into_iter().take(room));
+                left_out.sort_unstable();
+                left_out.dedup();
+                seed = Some(r.warm);
+            }
+            _ => {
+                out = SplitResult { outliers_wanted: left_out.len(), ..r };
+                settled = true;
+                break;
+            }
+        }
+    }
+    if !settled {
+        out = l1_fallback(prep, np, nq, qs, deadline, out.warm.clone(), cancelled, &mut stats, &mut rounds);
+    }
+    out.qps = stats.solves;
+    out.iterations = stats.iterations;
+    out.rounds = rounds;
+    out.proof_margin = f64::NAN;
+    out.seconds = start.elapsed().as_secs_f64();
+    out
+}
+
+/// The samples an infeasible exact fit's certificate rests on (its seed
+/// rows, [`SplitResult::warm`]), not yet left out: the most suspect one,
+/// then every other one that is a suspect by [`SUSPECT_WIDTHS`], most
+/// suspect first, ties by index.
+fn certificate_culprits(cert: &WarmStart, left_out: &[usize], score: &[f64]) -> Vec<usize> {
+    let mut c: Vec<usize> =
+        cert.samples.iter().map(|&(i, _)| i).filter(|i| left_out.binary_search(i).is_err()).collect();
+    c.sort_unstable();
+    c.dedup();
+    c.sort_by(|&a, &b| score[b].total_cmp(&score[a]).then(a.cmp(&b)));
+    let more = c.iter().skip(1).take_while(|&&i| score[i] > SUSPECT_WIDTHS).count();
+    c.truncate(1 + more);
+    c
+}
+
+/// A feasible exact fit without `left_out`, as the budget's result: they
+/// are its [`SplitResult::outliers`] (the pipeline lists those its final
+/// fit misses, `fit::pipeline::outliers_of`).
+fn feasible_without(r: SplitResult, left_out: &[usize]) -> SplitResult {
+    SplitResult { outliers_wanted: left_out.len(), outliers: left_out.to_vec(), ..r }
+}
+
+/// Stage 2 of [`fit_with_budget`]: up to [`OUTLIER_PASSES`] L1 selections,
+/// each followed by the exact fit without the selected samples.
+#[allow(clippy::too_many_arguments)]
+fn l1_fallback(
+    prep: &Prepared,
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    deadline: Deadline,
+    warm: WarmStart,
+    cancelled: &(dyn Fn() -> bool + Sync),
+    stats: &mut qp::Stats,
+    rounds: &mut usize,
+) -> SplitResult {
+    let mut seed = Some(warm);
     let mut tried: Vec<Vec<usize>> = vec![];
     let mut out = SplitResult::empty(np, nq, SplitStatus::OverBudget);
     for _ in 0..OUTLIER_PASSES {
         // After a pass whose exact fit failed, samples outside by less than
         // the noise level count too: that fit showed they do not fit.
         let strict = !tried.is_empty();
-        let (sel, warm) =
-            match select_outliers(prep, np, nq, qs, deadline, seed.as_ref(), cancelled, &mut stats, strict) {
-                (Ok(found), r) => {
-                    rounds += r;
-                    found
-                }
-                (Err(status), r) => {
-                    rounds += r;
-                    out.status = status;
-                    break;
-                }
-            };
+        let (sel, warm) = match select_outliers(prep, np, nq, qs, deadline, seed.as_ref(), cancelled, stats, strict) {
+            (Ok(found), r) => {
+                *rounds += r;
+                found
+            }
+            (Err(status), r) => {
+                *rounds += r;
+                out.status = status;
+                break;
+            }
+        };
         out.outliers_wanted = sel.len();
         if sel.len() > prep.max_outliers || tried.contains(&sel) {
             out.status = SplitStatus::OverBudget;
@@ -76,8 +242,7 @@ pub(super) fn fit_with_budget(
         let r = exact_fit(prep, np, nq, qs, deadline, Some(&warm), cancelled, mask(prep.len(), &sel), true);
         stats.solves += r.qps;
         stats.iterations += r.iterations;
-        rounds += r.rounds;
-        let wanted = sel.len();
+        *rounds += r.rounds;
         match r.status {
             SplitStatus::Infeasible => {
                 // Infeasible without this selection only: select again,
@@ -88,20 +253,15 @@ pub(super) fn fit_with_budget(
                 out.warm = r.warm;
             }
             SplitStatus::Feasible => {
-                out = SplitResult { outliers: sel, outliers_wanted: wanted, ..r };
+                out = feasible_without(r, &sel);
                 break;
             }
             _ => {
-                out = SplitResult { outliers_wanted: wanted, ..r };
+                out = SplitResult { outliers_wanted: sel.len(), ..r };
                 break;
             }
         }
     }
-    out.qps = stats.solves;
-    out.iterations = stats.iterations;
-    out.rounds = rounds;
-    out.proof_margin = f64::NAN;
-    out.seconds = start.elapsed().as_secs_f64();
     out
 }
 

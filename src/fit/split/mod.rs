@@ -33,7 +33,7 @@
 //! | `exact.rs` | `exact_fit`: the round loop (solve at the precision in force, check, grow or accept or stop), the seed it leaves |
 //! | `active_set.rs` | `ActiveSet`: the rows and their origins; seed, warm start, growth (worst rows first, then spread over the box), pruning, certificate witnesses |
 //! | `check.rs` | `check_point`: a point against every sample and the pole grids; errors, condition, margin |
-//! | `budget.rs` | `fit_with_budget`: the L1 selection of outliers (`select_outliers`), then the exact fit without them |
+//! | `budget.rs` | `fit_with_budget`: the exact fit without the samples that stand off their neighbours (`suspects`) and the most suspect ones of its certificates, else an L1 selection (`select_outliers`) and the exact fit without it |
 //! | `best.rs` | `best_l2`: the most accurate fit of a split, from `Q = 1`, with `Q > 0` and `P >= 0` and an optional cap |
 //! | `polish.rs` | [`polish_l2`], `L2Polish`: Sanathanan-Koerner then Gauss-Newton steps inside the band of a feasible split |
 //! | `outcome.rs` | [`SplitStatus`], [`SplitResult`], [`WarmStart`], [`Deadline`] |

@@ -44,10 +44,12 @@ pub enum SplitStatus {
     /// Every sample fits and `Q > 0` is proven, but evaluating the fit
     /// amplifies rounding beyond [`MAX_EVAL_CONDITION`](crate::fit::MAX_EVAL_CONDITION): not trustworthy.
     IllConditioned,
-    /// With an outlier budget: the L1 selection left more samples outside
-    /// than the budget allows, or the fit without the selected ones failed.
-    /// Not a certificate: which K samples to drop is a combinatorial choice
-    /// the L1 problem only approximates (docs/method.md section 9).
+    /// With an outlier budget: no selection within the budget gave a fit
+    /// (the suspects and certificates used it up, or the L1 selection left
+    /// more samples outside than it allows, or the fit without the selected
+    /// ones failed). Not a certificate: which K samples to drop is a
+    /// combinatorial choice the selection only approximates
+    /// (docs/method.md section 9).
     OverBudget,
 }
 
@@ -126,8 +128,9 @@ pub struct SplitResult {
     /// increasing order), at most the budget. Empty otherwise.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub outliers: Vec<usize>,
-    /// With an outlier budget: how many samples the last L1 selection left
-    /// outside (for [`SplitStatus::OverBudget`], more than the budget).
+    /// With an outlier budget: how many samples the last selection left out
+    /// (for [`SplitStatus::OverBudget`] after an L1 selection, more than
+    /// the budget).
     #[serde(default)]
     pub outliers_wanted: usize,
     /// Coefficients `(a, b)` of a feasible fit.
