@@ -183,6 +183,59 @@ fn alta_binary_data_reads_as_the_text_form() {
     assert!(e.contains("#VERSION 3 is not supported"), "{e}");
 }
 
+/// The binary form as the test file of ALTA's repository has it
+/// (`sources/tests/brdf_small_simu_two_layers_binary.alta`): the header
+/// between `#ALTA_BEGIN_HEADER` and `#ALTA_END_HEADER`, the doubles right
+/// after it, no `#BEGIN_STREAM` and no trailer; and the two other ends
+/// ALTA's header reader accepts, `#ALTA END HEADER` and none (the stream
+/// starts at the first line that is not a `#` line). Each reads as the
+/// text form, and the markers are not kept as metadata.
+#[test]
+fn alta_binary_data_with_alta_header_markers_reads_as_the_text_form() {
+    let text = read_data(&bundled_path()).unwrap();
+    let plain = alta_binary(&text, false, b"");
+    let head_len = plain.windows(14).position(|w| w == b"#BEGIN_STREAM\n").unwrap();
+    let (head, stream) = (&plain[..head_len], &plain[head_len + 14..]);
+    let dir = tempfile::tempdir().unwrap();
+    for (k, (begin, end)) in
+        [("#ALTA_BEGIN_HEADER\n", "#ALTA_END_HEADER\n"), ("#ALTA BEGIN HEADER\n", "#ALTA END HEADER\n"), ("", "")]
+            .into_iter()
+            .enumerate()
+    {
+        let mut bytes = begin.as_bytes().to_vec();
+        bytes.extend_from_slice(head);
+        bytes.extend_from_slice(end.as_bytes());
+        bytes.extend_from_slice(stream);
+        let p = dir.path().join(format!("two-layers-{k}.alta"));
+        std::fs::write(&p, &bytes).unwrap();
+        assert_eq!(DataFormat::detect(&p).unwrap(), DataFormat::AltaBinary, "{begin:?}");
+        let d = read_data(&p).unwrap();
+        assert_eq!((d.param, d.nout, d.len()), (text.param, 1, text.len()), "{begin:?}");
+        assert_eq!((&d.x, &d.y), (&text.x, &text.y), "{begin:?}");
+        assert!(d.meta.iter().all(|m| !m.to_ascii_uppercase().contains("HEADER")), "{:?}", d.meta);
+    }
+    // Header lines that never say #FORMAT binary are text, not binary.
+    let mut bytes = b"#ALTA_BEGIN_HEADER\n#DIM 3 1\n#ALTA_END_HEADER\n".to_vec();
+    bytes.extend_from_slice(stream);
+    let p = dir.path().join("no-format.alta");
+    std::fs::write(&p, &bytes).unwrap();
+    assert_ne!(DataFormat::detect(&p).unwrap(), DataFormat::AltaBinary);
+    // A header that ends before its stream's samples: the count is checked.
+    let mut short = b"#ALTA_BEGIN_HEADER\n".to_vec();
+    short.extend_from_slice(head);
+    short.extend_from_slice(b"#ALTA_END_HEADER\n");
+    short.extend_from_slice(&stream[..stream.len() - 8]);
+    let e = parse_alta_binary(&short, Path::new("t.alta"), None).unwrap_err().to_string();
+    assert!(e.contains("doubles need") && e.contains("the stream holds"), "{e}");
+    // The text twin of ALTA's test file, with the same markers: the markers
+    // are not metadata there either.
+    let twin =
+        "#ALTA_BEGIN_HEADER\n#DIM 3 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n#VS 0\n#ALTA_END_HEADER\n0.1 0.2 0.3 1.5\n";
+    let d = parse_alta(twin, Path::new("twin.alta"), None).unwrap();
+    assert_eq!(d.len(), 1);
+    assert!(d.meta.is_empty(), "{:?}", d.meta);
+}
+
 #[test]
 fn any_extension_is_read_by_its_content() {
     let dir = tempfile::tempdir().unwrap();

@@ -64,33 +64,60 @@ pub fn parse_alta(text: &str, path: &Path, input_param: Option<Parametrization>)
     r.finish()
 }
 
-/// The line that ends the header of ALTA's binary data form.
-const BEGIN_STREAM: &[u8] = b"#BEGIN_STREAM\n";
-
-/// True when `bytes` start like ALTA's binary data form: text header lines,
-/// one of them `#FORMAT binary`, before a `#BEGIN_STREAM` line.
-pub fn looks_like_alta_binary(bytes: &[u8]) -> bool {
-    let head = match find(bytes, BEGIN_STREAM) {
-        Some(i) => &bytes[..i],
-        None => return false,
-    };
-    head.split(|&b| b == b'\n').any(|l| {
-        let l = String::from_utf8_lossy(l);
-        let mut it = l.trim().trim_start_matches('#').split_whitespace();
-        l.trim().starts_with('#')
-            && it.next().is_some_and(|k| k.eq_ignore_ascii_case("FORMAT"))
-            && it.next().is_some_and(|v| v.eq_ignore_ascii_case("binary"))
-    })
+/// Where the header of ALTA's binary data form ends in `bytes`:
+/// `(header, stream)`, the end of the header's text and the first byte of
+/// the samples. The header is lines starting with `#`, one of them
+/// `#FORMAT binary`; it ends with the line `#BEGIN_STREAM` (ALTA's
+/// `save_data_as_binary`), `#ALTA_END_HEADER` (the binary test file of
+/// ALTA's repository, `sources/tests/brdf_small_simu_two_layers_binary.alta`)
+/// or `#ALTA END HEADER` (what ALTA's header reader, `arguments::parse_header`,
+/// stops at), or, as that reader does, just before the first line that does
+/// not start with `#`. `None` when the lines before that end do not say
+/// `#FORMAT binary`, or the header has no end within `bytes`.
+fn binary_header(bytes: &[u8]) -> Option<(usize, usize)> {
+    let mut pos = 0;
+    let mut binary = false;
+    while pos < bytes.len() {
+        if bytes[pos] != b'#' {
+            return binary.then_some((pos, pos));
+        }
+        let end = pos + bytes[pos..].iter().position(|&b| b == b'\n')?;
+        let line = String::from_utf8_lossy(&bytes[pos + 1..end]);
+        let words: Vec<String> = line.split_whitespace().map(|w| w.to_ascii_uppercase()).collect();
+        let word = |k: usize| words.get(k).map(String::as_str);
+        if matches!(word(0), Some("BEGIN_STREAM" | "ALTA_END_HEADER"))
+            || (word(0) == Some("ALTA") && word(1) == Some("END") && word(2) == Some("HEADER"))
+        {
+            return binary.then_some((pos, end + 1));
+        }
+        binary |= word(0) == Some("FORMAT") && word(1) == Some("BINARY");
+        pos = end + 1;
+    }
+    None
 }
 
-fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
-    hay.windows(needle.len()).position(|w| w == needle)
+/// True when `bytes` start like ALTA's binary data form ([`binary_header`]).
+pub fn looks_like_alta_binary(bytes: &[u8]) -> bool {
+    binary_header(bytes).is_some()
+}
+
+/// Whether a header line (without its `#`) only marks where ALTA's header
+/// begins or ends (`ALTA_BEGIN_HEADER`, `ALTA BEGIN HEADER`, and their
+/// `END` twins): no key, not kept as metadata.
+fn header_marker(h: &str) -> bool {
+    let w: Vec<String> = h.split_whitespace().map(|w| w.to_ascii_uppercase()).collect();
+    match w.as_slice() {
+        [one] => one == "ALTA_BEGIN_HEADER" || one == "ALTA_END_HEADER",
+        [alta, _, header] => alta == "ALTA" && header == "HEADER",
+        _ => false,
+    }
 }
 
 /// Parses ALTA's binary data form (ALTA's `save_data_as_binary`): header
 /// lines `#DIM`, `#PARAM_IN`, `#PARAM_OUT`, `#FORMAT binary`, `#VERSION 0`,
 /// `#PRECISION ieee754-double`, `#SAMPLE_COUNT n`, `#VS k`,
-/// `#ENDIAN little|big`, then the line `#BEGIN_STREAM` and `n` samples of
+/// `#ENDIAN little|big`, then the line `#BEGIN_STREAM` (or `#ALTA_END_HEADER`,
+/// or nothing: see [`binary_header`]) and `n` samples of
 /// `nin + nout * (1 + vs)` doubles each, in the header's byte order, laid
 /// out as the text form's columns (for `#VS 2` the lower and upper bound per
 /// output, for `#VS 1` the half width), then optionally `\n#END_STREAM\n`.
@@ -98,9 +125,14 @@ fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
 /// allocated for it. Samples are numbered from 1 in place of line numbers.
 pub fn parse_alta_binary(bytes: &[u8], path: &Path, input_param: Option<Parametrization>) -> Result<Dataset> {
     let data_err = |msg: String| Error::Data { path: path.into(), msg };
-    let start =
-        find(bytes, BEGIN_STREAM).ok_or_else(|| data_err("no #BEGIN_STREAM line: not ALTA binary data".into()))?;
-    let head = std::str::from_utf8(&bytes[..start]).map_err(|e| {
+    let (header_end, start) = binary_header(bytes).ok_or_else(|| {
+        data_err(
+            "not ALTA binary data: no #FORMAT binary line in a header of '#' lines ended by #BEGIN_STREAM, \
+             #ALTA_END_HEADER or the stream"
+                .into(),
+        )
+    })?;
+    let head = std::str::from_utf8(&bytes[..header_end]).map_err(|e| {
         let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
         Error::Parse { path: path.into(), line, msg: "header is not valid UTF-8 text".into() }
     })?;
@@ -121,6 +153,7 @@ pub fn parse_alta_binary(bytes: &[u8], path: &Path, input_param: Option<Parametr
         let key = it.next().unwrap_or("").to_ascii_uppercase();
         let value = it.collect::<Vec<_>>().join(" ");
         match key.as_str() {
+            _ if header_marker(h) => {}
             "FORMAT" => format = Some(value),
             "VERSION" => version = Some(value),
             "PRECISION" => precision = Some(value),
@@ -141,7 +174,7 @@ pub fn parse_alta_binary(bytes: &[u8], path: &Path, input_param: Option<Parametr
         match v {
             Some(v) if want.iter().any(|w| w.eq_ignore_ascii_case(v)) => Ok(()),
             Some(v) => Err(r.err(stream_line, format!("#{what} {v} is not supported (only {})", want.join(" or ")))),
-            None => Err(r.err(stream_line, format!("no #{what} line before #BEGIN_STREAM"))),
+            None => Err(r.err(stream_line, format!("no #{what} line before the stream"))),
         }
     };
     need("FORMAT", &format, &["binary"])?;
@@ -149,9 +182,9 @@ pub fn parse_alta_binary(bytes: &[u8], path: &Path, input_param: Option<Parametr
     need("PRECISION", &precision, &["ieee754-double"])?;
     need("ENDIAN", &endian, &["little", "big"])?;
     let big = endian.as_deref() == Some("big");
-    let count = count.ok_or_else(|| r.err(stream_line, "no #SAMPLE_COUNT line before #BEGIN_STREAM".into()))?;
+    let count = count.ok_or_else(|| r.err(stream_line, "no #SAMPLE_COUNT line before the stream".into()))?;
     let ncols = r.columns(stream_line)?;
-    let payload = &bytes[start + BEGIN_STREAM.len()..];
+    let payload = &bytes[start..];
     let len = count.checked_mul(ncols).and_then(|n| n.checked_mul(8));
     let len = match len {
         Some(n) if n <= payload.len() => n,
@@ -226,6 +259,9 @@ impl<'a> Reader<'a> {
 
     /// A header line `h` (without its `#`) at line `ln`.
     fn header(&mut self, ln: usize, h: &str) -> Result<()> {
+        if header_marker(h) {
+            return Ok(());
+        }
         if !self.lines.is_empty() {
             // Header lines after data are kept as metadata only.
             self.meta.push(h.trim().to_string());

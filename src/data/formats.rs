@@ -75,7 +75,8 @@ impl DataFormat {
 
 impl DataFormat {
     /// The form of an existing file, from its content: the `.rbdata` magic,
-    /// ALTA's binary header (`#FORMAT binary` before `#BEGIN_STREAM`), a MERL
+    /// ALTA's binary header (`#FORMAT binary` among `#` lines ended by
+    /// `#BEGIN_STREAM`, `#ALTA_END_HEADER` or the stream), a MERL
     /// file (three positive `i32` dimensions whose product, times 3 doubles,
     /// is the rest of the file), CSV (extension `.csv`, or a first line
     /// with commas that is not an ALTA header), else ALTA text. A `.binary`
