@@ -96,7 +96,9 @@ fn binary_header(bytes: &[u8]) -> Option<(usize, usize)> {
     None
 }
 
-/// True when `bytes` start like ALTA's binary data form ([`binary_header`]).
+/// True when `bytes` start like ALTA's binary data form: `#` lines, one of
+/// them `#FORMAT binary`, ended by `#BEGIN_STREAM`, `#ALTA_END_HEADER`,
+/// `#ALTA END HEADER` or the first line that is not a `#` line.
 pub fn looks_like_alta_binary(bytes: &[u8]) -> bool {
     binary_header(bytes).is_some()
 }
@@ -117,7 +119,7 @@ fn header_marker(h: &str) -> bool {
 /// lines `#DIM`, `#PARAM_IN`, `#PARAM_OUT`, `#FORMAT binary`, `#VERSION 0`,
 /// `#PRECISION ieee754-double`, `#SAMPLE_COUNT n`, `#VS k`,
 /// `#ENDIAN little|big`, then the line `#BEGIN_STREAM` (or `#ALTA_END_HEADER`,
-/// or nothing: see [`binary_header`]) and `n` samples of
+/// `#ALTA END HEADER`, or nothing: see [`looks_like_alta_binary`]) and `n` samples of
 /// `nin + nout * (1 + vs)` doubles each, in the header's byte order, laid
 /// out as the text form's columns (for `#VS 2` the lower and upper bound per
 /// output, for `#VS 1` the half width), then optionally `\n#END_STREAM\n`.
