@@ -288,3 +288,84 @@ fn wrong_magic_and_version_are_clear_errors() {
     assert!(String::from_utf8_lossy(&st.stderr).contains("nope.toml"));
     assert!(!none.exists());
 }
+
+/// `eval PACK DATA --material NAME` checks the material as `eval` checks a
+/// model: the tape (the reference model, one channel) says what `eval` of
+/// its model file says; the paint (channels b and r of an RGB model) is
+/// checked on the data's b and r only, so a wrong g column does not fail
+/// it and a wrong b column does. Without --material, with an unknown one,
+/// or with --material on a model file: exit 2 naming the way out.
+#[test]
+fn eval_checks_a_pack_material_on_the_channels_it_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = scene(dir.path(), "");
+    let pack = dir.path().join("scene.rbpack");
+    let run = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_ratbrdf")).args(args).output().unwrap();
+    let st = run(&["pack", manifest.to_str().unwrap(), "-o", pack.to_str().unwrap()]);
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (p, bundled) = (pack.to_str().unwrap(), root().join("data/retro-3M-jaune.dat"));
+    let bundled = bundled.to_str().unwrap();
+    // The tape, against its model file.
+    let reference = root().join("data/reference-model.json");
+    let a = run(&["eval", p, bundled, "--material", "tape", "--retro-half", "--json"]);
+    let b = run(&["eval", reference.to_str().unwrap(), bundled, "--retro-half", "--json"]);
+    assert_eq!(a.status.code(), b.status.code(), "{}", String::from_utf8_lossy(&a.stderr));
+    assert_eq!(String::from_utf8_lossy(&a.stdout), String::from_utf8_lossy(&b.stdout));
+    // The paint: RGB samples of its own model, then g and b spoiled.
+    let m = rgb_model();
+    let mut x = vec![];
+    let mut y = vec![];
+    for i in 0..200 {
+        let t = i as f64 / 200.0;
+        let xi = [0.1 + 1.3 * t, -0.9 + 2.3 * ((7.0 * t) % 1.0), -0.9 + 1.8 * ((13.0 * t) % 1.0)];
+        for c in 0..3 {
+            y.push(m.eval_coords(c, &xi));
+        }
+        x.extend_from_slice(&xi);
+    }
+    let data = |y: Vec<f64>| ratbrdf::data::Dataset {
+        source: dir.path().join("rgb.dat"),
+        param: Parametrization::Native,
+        nout: 3,
+        lines: (1..=200).collect(),
+        x: x.clone(),
+        y,
+        bounds: None,
+        param_out: None,
+        meta: vec![],
+    };
+    let write = |name: &str, spoil: Option<usize>| {
+        let mut v = y.clone();
+        if let Some(c) = spoil {
+            for row in v.chunks_mut(3) {
+                row[c] += 1.0;
+            }
+        }
+        let path = dir.path().join(name);
+        ratbrdf::data::write_alta(&data(v), &path).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let (good, bad_g, bad_b) = (write("rgb.dat", None), write("g.dat", Some(1)), write("b.dat", Some(2)));
+    for (file, code) in [(&good, 0), (&bad_g, 0), (&bad_b, 1)] {
+        let o = run(&["eval", p, file, "--material", "paint", "--dt", "1e-6", "--relative"]);
+        assert_eq!(
+            o.status.code(),
+            Some(code),
+            "{file}: {}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(out.contains("channel b:") && out.contains("channel r:") && !out.contains("channel g:"), "{out}");
+    }
+    // The ways out.
+    for (args, want) in [
+        (vec!["eval", p, &good], "--material (tape, paint)"),
+        (vec!["eval", p, &good, "--material", "wood"], "no material 'wood' (it has: tape, paint)"),
+        (vec!["eval", reference.to_str().unwrap(), bundled, "--material", "tape"], "is not a pack"),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(want), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}

@@ -2,14 +2,15 @@
 
 use super::shared::{load_data, print_verification};
 use clap::Args;
+use ratbrdf::data::Dataset;
 use ratbrdf::output::models;
 use ratbrdf::{FitSettings, ToleranceKind};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Args)]
 pub struct EvalArgs {
-    /// Model file (.json or .rbrdf).
+    /// Model file (.json or .rbrdf), or a pack (.rbpack) with --material.
     model: PathBuf,
     /// Data file (ALTA text, CSV, .rbdata, MERL).
     data: PathBuf,
@@ -26,6 +27,11 @@ pub struct EvalArgs {
     /// With --dt: relative tolerance.
     #[arg(long)]
     relative: bool,
+    /// With a pack (`ratbrdf pack`): the material to check. Its channels are
+    /// matched by name (r, g, b) with the data's, so a material whose pack
+    /// kept some channels is checked on those.
+    #[arg(long, value_name = "NAME")]
+    material: Option<String>,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -37,12 +43,63 @@ pub struct EvalArgs {
     values: Option<PathBuf>,
 }
 
+/// The model of `path`, or with `material` that material of the pack at
+/// `path`.
+fn load_model(path: &Path, material: Option<&str>) -> Result<ratbrdf::Model, ratbrdf::Error> {
+    let mut head = [0u8; 8];
+    let is_pack = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+        .is_ok_and(|_| &head == ratbrdf::eval::pack::MAGIC);
+    match (is_pack, material) {
+        (false, None) => models::load(path),
+        (false, Some(_)) => Err(ratbrdf::Error::Settings(format!(
+            "--material picks a material of a pack, and {} is not a pack (.rbpack)",
+            path.display()
+        ))),
+        (true, m) => {
+            let pack = ratbrdf::output::scene::load_pack(path)?;
+            let names = pack.names().collect::<Vec<_>>().join(", ");
+            let m = m.ok_or_else(|| {
+                ratbrdf::Error::Settings(format!(
+                    "{} is a pack: name the material with --material ({names})",
+                    path.display()
+                ))
+            })?;
+            pack.get(m).cloned().ok_or_else(|| {
+                ratbrdf::Error::Settings(format!("{} has no material '{m}' (it has: {names})", path.display()))
+            })
+        }
+    }
+}
+
+/// `data` on the channels of `model`: all of them when the counts agree,
+/// else the data's channels of the model's channel names (a pack keeps the
+/// channels a scene uses, under their names).
+fn on_model_channels(data: Dataset, model: &ratbrdf::Model, path: &Path) -> Result<Dataset, ratbrdf::Error> {
+    if data.nout == model.channels.len() {
+        return Ok(data);
+    }
+    let names: Vec<String> = (0..data.nout).map(|c| data.channel_name(c)).collect();
+    let picked: Option<Vec<usize>> = model.channels.iter().map(|ch| names.iter().position(|n| *n == ch.name)).collect();
+    match picked {
+        Some(list) => Ok(data.channels(&list)),
+        None => Err(ratbrdf::Error::Settings(format!(
+            "{} has {} channels ({}) but the model has {} ({}): no data channel of each model channel's name",
+            path.display(),
+            data.nout,
+            names.join(", "),
+            model.channels.len(),
+            model.channels.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", ")
+        ))),
+    }
+}
+
 pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     if let Some(o) = &a.values {
         ratbrdf::io::check_outputs(&[&a.model, &a.data], &[o])?;
     }
-    let model = models::load(&a.model)?;
-    let data = load_data(&a.data, a.input_param.as_deref())?;
+    let model = load_model(&a.model, a.material.as_deref())?;
+    let data = on_model_channels(load_data(&a.data, a.input_param.as_deref())?, &model, &a.data)?;
     let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
     s.selection.retro_half = a.retro_half;
     let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());

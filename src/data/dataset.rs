@@ -90,14 +90,22 @@ impl Dataset {
     /// The same samples with only output channel `c` (`c < nout`), as
     /// `ratbrdf batch` fits one channel per job.
     pub fn channel(&self, c: usize) -> Dataset {
+        self.channels(&[c])
+    }
+
+    /// The same samples with only the output channels `list` (each
+    /// `< nout`), in that order, as `eval` checks a pack's material on the
+    /// channels the pack kept.
+    pub fn channels(&self, list: &[usize]) -> Dataset {
         let n = self.nout;
+        let pick = |v: &[f64]| -> Vec<f64> { v.chunks(n).flat_map(|row| list.iter().map(|&c| row[c])).collect() };
         Dataset {
             source: self.source.clone(),
             param: self.param,
-            nout: 1,
+            nout: list.len(),
             x: self.x.clone(),
-            y: self.y.iter().skip(c).step_by(n).copied().collect(),
-            bounds: self.bounds.as_ref().map(|b| b.iter().skip(c).step_by(n).copied().collect()),
+            y: pick(&self.y),
+            bounds: self.bounds.as_ref().map(|b| b.chunks(n).flat_map(|row| list.iter().map(|&c| row[c])).collect()),
             lines: self.lines.clone(),
             param_out: self.param_out.clone(),
             meta: self.meta.clone(),
