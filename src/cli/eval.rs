@@ -140,7 +140,7 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
         }
     }
     // Infinite only from a model fitted without a tolerance (`--dt` takes numbers).
-    if !(s.tolerance.dt > 0.0) || (a.dt.is_some() && !s.tolerance.dt.is_finite()) {
+    if s.tolerance.dt.is_nan() || s.tolerance.dt <= 0.0 || (a.dt.is_some() && !s.tolerance.dt.is_finite()) {
         return Err(ratbrdf::Error::Settings(format!("--dt must be a finite number > 0, got {}", s.tolerance.dt)));
     }
     let sel = ratbrdf::fit::select(&data, &s)?;
