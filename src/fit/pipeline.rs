@@ -511,10 +511,8 @@ fn outliers_of(prep: &Prepared, data: &Dataset, b: &SplitResult) -> Vec<Outlier>
     b.outliers
         .iter()
         .filter_map(|&i| {
-            let (p, q) = prep.parts(i, a, bb);
-            let f = p / q;
+            let (f, distance) = prep.outside(i, a, bb);
             let (lo, hi) = (prep.lo[i], prep.hi[i]);
-            let distance = if !(q > 0.0) { f64::INFINITY } else { (lo - f).max(f - hi) };
             (distance > 0.0).then(|| Outlier {
                 line: data.lines.get(i).copied().unwrap_or(0),
                 index: i,

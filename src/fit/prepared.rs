@@ -357,6 +357,17 @@ impl Prepared {
         p.iter().zip(&q).map(|(a, b)| *a.max(b)).collect()
     }
 
+    /// The fit `f = c P / Q` of coefficients `a`, `b` at sample `i`, and how
+    /// far it lies outside the sample's segment: `lo - f` or `f - hi`,
+    /// positive outside, at most 0 inside, infinite where `Q <= 0` (or is
+    /// NaN) at the sample.
+    pub fn outside(&self, i: usize, a: &[f64], b: &[f64]) -> (f64, f64) {
+        let (p, q) = self.parts(i, a, b);
+        let f = p / q;
+        let distance = if !(q > 0.0) { f64::INFINITY } else { (self.lo[i] - f).max(f - self.hi[i]) };
+        (f, distance)
+    }
+
     /// `(c P, Q)` at sample `i` for coefficients `a` (len np), `b` (len nq),
     /// summed in the same order as the model evaluator.
     #[inline]

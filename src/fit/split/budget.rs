@@ -105,10 +105,10 @@ pub(super) fn suspects(prep: &Prepared) -> (Option<Vec<usize>>, Vec<f64>) {
 ///    outside; more than `K` ends the split [`SplitStatus::OverBudget`];
 ///    else the exact fit runs without them.
 ///
-/// A feasible result lists the left-out samples in
-/// [`SplitResult::outliers`]; the report keeps those its final fit really
-/// leaves outside their segments (a suspect the fit meets anyway is inside
-/// like any other). A split no stage fits within the budget
+/// A feasible result lists in [`SplitResult::outliers`] the left-out
+/// samples its fit leaves outside their segments (a suspect the fit meets
+/// anyway is inside like any other, and the L2 polish holds it there). A
+/// split no stage fits within the budget
 /// is [`SplitStatus::OverBudget`], never infeasible: the selection is a
 /// heuristic, not a proof.
 pub(super) fn fit_with_budget(
@@ -142,7 +142,7 @@ pub(super) fn fit_with_budget(
         out.outliers_wanted = left_out.len();
         match r.status {
             SplitStatus::Feasible => {
-                out = feasible_without(r, &left_out);
+                out = feasible_without(prep, r, &left_out);
                 settled = true;
                 break;
             }
@@ -194,11 +194,16 @@ fn certificate_culprits(cert: &WarmStart, left_out: &[usize], score: &[f64]) -> 
     c
 }
 
-/// A feasible exact fit without `left_out`, as the budget's result: they
-/// are its [`SplitResult::outliers`] (the pipeline lists those its final
-/// fit misses, `fit::pipeline::outliers_of`).
-fn feasible_without(r: SplitResult, left_out: &[usize]) -> SplitResult {
-    SplitResult { outliers_wanted: left_out.len(), outliers: left_out.to_vec(), ..r }
+/// A feasible exact fit without `left_out`, as the budget's result: its
+/// [`SplitResult::outliers`] are the left-out samples its fit leaves
+/// outside their segments ([`Prepared::outside`]); the others are held by
+/// their segments from here on (the L2 polish, the comparison of splits).
+fn feasible_without(prep: &Prepared, r: SplitResult, left_out: &[usize]) -> SplitResult {
+    let outliers = match &r.coeffs {
+        Some((a, b)) => left_out.iter().copied().filter(|&i| prep.outside(i, a, b).1 > 0.0).collect(),
+        None => left_out.to_vec(),
+    };
+    SplitResult { outliers_wanted: left_out.len(), outliers, ..r }
 }
 
 /// Stage 2 of [`fit_with_budget`]: up to [`OUTLIER_PASSES`] L1 selections,
@@ -253,7 +258,7 @@ fn l1_fallback(
                 out.warm = r.warm;
             }
             SplitStatus::Feasible => {
-                out = feasible_without(r, &sel);
+                out = feasible_without(prep, r, &sel);
                 break;
             }
             _ => {
