@@ -47,9 +47,12 @@ pub(super) const SUSPECT_WIDTHS: f64 = 1.0;
 /// Exact fits of [`fit_with_budget`]'s certificate-guided step at most,
 /// after the one without the suspects: each infeasible one names, through
 /// its certificate, the samples in conflict, and the most suspect of them
-/// leave. A size too small for any budget spends its steps (each a warm
-/// exact fit, milliseconds at a few thousand samples); 8 found every
-/// planted spike the suspects missed in the tests (solver tests).
+/// leave. The bound is on the work of a size too small for any budget,
+/// which spends every step. On the planted-spike fixture the suspects
+/// already hold every spike, so the steps add nothing there; on the
+/// yellow dense retro half with a 0.5% budget 0, 2 and 8 steps took the
+/// same 67-68 s (the L1 fallback's time; measured 2026-12-25). Not tuned
+/// further.
 pub(super) const GREEDY_STEPS: usize = 8;
 
 /// Largest share of a channel's samples that may be suspects for the
