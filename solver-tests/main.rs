@@ -1128,3 +1128,52 @@ fn separate_and_even_term_families_fit_symmetric_data() {
         .label(&["a", "b", "c"])
         .starts_with("P: total degree; Q: weights 2,1,1, even in 'c'"));
 }
+
+// ---------------------------------------------------------------------------
+// Sparse term selection (`--terms sparse`, docs/method.md section 7b)
+// ---------------------------------------------------------------------------
+
+/// A rational whose terms lie far down the total-degree order:
+/// `P = 2 + 0.5 T_4(u_2)`, `Q = 1 + 0.4 T_5(u_1)` on the samples' box
+/// (Chebyshev), so `P >= 1.5` and `Q >= 0.6`. Four coefficients fit it
+/// exactly, while a total-degree prefix must hold every term of degree
+/// up to 4 (35 of them) before it reaches `T_5(u_1)`.
+fn sparse_rational() -> ratbrdf::data::Dataset {
+    let mut rng = Rng::new(7);
+    let x = random_native(&mut rng, 300, (0.1, 1.2), (0.0, 1.3));
+    let domain = bbox(&x);
+    let r = Reference {
+        domain,
+        p: Poly { indices: vec![vec![0, 0, 0], vec![0, 0, 4]], coeffs: vec![2.0, 0.5] },
+        q: Poly { indices: vec![vec![0, 0, 0], vec![0, 5, 0]], coeffs: vec![1.0, 0.4] },
+    };
+    dataset_from(Parametrization::Native, x, |p| r.eval(p))
+}
+
+/// On the sparse rational at relative tolerance 1e-4, the family's
+/// prefixes find no fit up to 30 coefficients; the sparse selection finds
+/// the four terms (at most 6 coefficients), verified and certified, names
+/// the orders it searched, and gives the same model with 1 and 2 threads.
+#[test]
+fn sparse_terms_find_a_rational_beyond_the_prefixes() {
+    let data = sparse_rational();
+    let mut s = settings(ToleranceKind::Relative, 1e-4, SearchMode::MinCoeffs);
+    s.max_coeffs = 30;
+    let prefix = fit(&data, &s, &NoProgress).unwrap();
+    assert!(prefix.model.is_none(), "a prefix fit was found: {}", summary(&prefix));
+    s.sparse = Some(ratbrdf::SparseTerms { degree: 6, ..ratbrdf::SparseTerms::default() });
+    let rep = fit(&data, &s, &NoProgress).unwrap();
+    assert_verified(&rep);
+    let v = rep.verification.as_ref().unwrap();
+    assert!(v.positivity.iter().all(|p| matches!(p, Positivity::Proven { .. })), "{v:?}");
+    assert!(coeffs(&rep) <= 6, "{}", summary(&rep));
+    let m = rep.model.as_ref().unwrap();
+    let ch = &m.channels[0];
+    assert!(ch.q.indices.contains(&vec![0, 5, 0]), "Q's terms: {:?}", ch.q.indices);
+    let notes = &rep.channels[0].notes;
+    assert!(notes.iter().any(|t| t.starts_with("sparse terms: a dictionary of 84 terms")), "{notes:?}");
+    assert!(notes.iter().any(|t| t.starts_with("term orders searched")), "{notes:?}");
+    s.threads = 1;
+    let one = fit(&data, &s, &NoProgress).unwrap();
+    assert_eq!(one.model, rep.model, "1 thread and 2 threads chose different models");
+}

@@ -83,8 +83,8 @@ pub mod report;
 pub use error::{Error, Result};
 pub use fit::{
     fit, ChannelReport, ChannelStatus, DegreeCaps, FitReport, FitSettings, NoProgress, NoiseWidth, Objective,
-    OutlierBudget, Progress, ProgressEvent, Pruning, QpSettings, SearchMode, Selection, SizeVerdict, TermPair,
-    Tolerance, ToleranceKind,
+    OutlierBudget, Progress, ProgressEvent, Pruning, QpSettings, SearchMode, Selection, SizeVerdict, SparseTerms,
+    TermPair, Tolerance, ToleranceKind,
 };
 pub use ratbrdf_eval as eval;
 pub use ratbrdf_eval::basis::TermFamily;

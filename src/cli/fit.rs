@@ -95,10 +95,19 @@ pub struct FitArgs {
     q_even: Option<Vec<usize>>,
     /// `auto`: search several term families (total degree, each coordinate
     /// weighted, the denominator alone weighted) and keep the one with the
-    /// fewest coefficients, then the lowest L2; `given`: the families of the
-    /// options above only.
+    /// fewest coefficients, then the lowest L2; `sparse`: choose the terms
+    /// by reweighted L1 over a dictionary of every term up to
+    /// --sparse-degree, then search prefixes of that order (see
+    /// docs/method.md, section 7b); `given`: the families of the options
+    /// above only.
     #[arg(long, value_enum, default_value = "given", conflicts_with_all = ["term_weights", "even", "q_weights", "q_even"])]
     terms: TermsArg,
+    /// With --terms sparse: the dictionary's largest total degree.
+    #[arg(long, default_value_t = ratbrdf::SparseTerms::default().degree)]
+    sparse_degree: usize,
+    /// With --terms sparse: L1 solves, each reweighted from the one before.
+    #[arg(long, default_value_t = ratbrdf::SparseTerms::default().weightings)]
+    sparse_weightings: usize,
     /// After the minimal-count search, drop terms of the answer one at a
     /// time while the fit without them stays feasible (verified and
     /// certified): a smaller fit than the family's prefixes allow. Each
@@ -245,8 +254,12 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
         s.terms.q = Some(q);
     }
     s.prune = a.prune.unwrap_or(Pruning::Off);
-    if a.terms == TermsArg::Auto {
-        s.term_search = TermPair::auto_candidates(s.parametrization.dim());
+    match a.terms {
+        TermsArg::Auto => s.term_search = TermPair::auto_candidates(s.parametrization.dim()),
+        TermsArg::Sparse => {
+            s.sparse = Some(ratbrdf::SparseTerms { degree: a.sparse_degree, weightings: a.sparse_weightings })
+        }
+        TermsArg::Given => {}
     }
     s.mode = match (a.coeffs, a.np, a.min_dt) {
         (Some(n), Some(np), true) => SearchMode::MinDtSplit(np, n.saturating_sub(np)),

@@ -80,4 +80,7 @@ pub enum TermsArg {
     Given,
     /// A search over several families ([`ratbrdf::TermPair::auto_candidates`]).
     Auto,
+    /// Terms chosen by reweighted L1 over a dictionary of every term up to
+    /// `--sparse-degree` ([`ratbrdf::SparseTerms`]).
+    Sparse,
 }

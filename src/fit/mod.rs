@@ -29,6 +29,7 @@ mod qp;
 mod search;
 mod select;
 pub mod settings;
+pub mod sparse;
 pub mod split;
 pub mod tolerances;
 mod verify;
@@ -42,7 +43,7 @@ pub use progress::{NoProgress, Progress, ProgressEvent};
 pub use select::{distinct_per_dim, noise_widths, segments, select, Selected};
 pub use settings::{
     DegreeCaps, FitSettings, NoiseWidth, Objective, OutlierBudget, Pruning, QpSettings, SearchMode, Selection,
-    TermPair, Tolerance, ToleranceKind, MAX_NOISE_NEIGHBOURS,
+    SparseTerms, TermPair, Tolerance, ToleranceKind, MAX_NOISE_NEIGHBOURS,
 };
 pub use split::{fit_split, Deadline, SplitResult, SplitStatus, WarmStart};
 pub use tolerances::{DEFAULT_CELL_BUDGET, MAX_EVAL_CONDITION, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};

@@ -368,6 +368,80 @@ fn search_families(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Resul
     Ok(ch)
 }
 
+/// The mode's search on each term order of `orders` (the family's first,
+/// then the sparse selection's, `fit::sparse`), a minimal-count search
+/// only up to the best size so far: the fewest coefficients win, then the
+/// lowest L2, then the earlier order. Returns the chosen order's channel,
+/// its search, and a note with every order's outcome.
+fn search_orders(ctx: &Ctx, orders: Vec<Prepared>) -> (Prepared, Searched, String) {
+    let s = ctx.s;
+    let mut kept: Option<(usize, Prepared, Searched)> = None;
+    let mut outcomes = vec![];
+    for (k, prep) in orders.into_iter().enumerate() {
+        let best_n = kept.as_ref().and_then(|(_, _, r)| r.best.map(|i| r.sizes[i].n));
+        let mut sk = s.clone();
+        if let (SearchMode::MinCoeffs, Some(n)) = (&s.mode, best_n) {
+            sk.max_coeffs = n;
+        }
+        let c = Ctx {
+            s: &sk,
+            pool: ctx.pool,
+            progress: ctx.progress,
+            deadline: ctx.deadline,
+            channel: ctx.channel,
+            give_up: None,
+        };
+        let r = match s.mode {
+            SearchMode::Fixed(n) => c.fixed(&prep, n),
+            _ => c.min_coeffs(&prep),
+        };
+        let this = r.best.and_then(|i| r.sizes[i].best()).map(|b| (b.np + b.nq, b.l2));
+        let label = if k == 0 { "the family's order".to_string() } else { format!("L1 order {k}") };
+        outcomes.push(match this {
+            Some((n, l2)) => format!("{label}: N = {n}, L2 {l2:.4}"),
+            None => format!("{label}: no fit up to N = {}", sk.max_coeffs),
+        });
+        let before =
+            kept.as_ref().and_then(|(_, _, r)| r.best.and_then(|i| r.sizes[i].best())).map(|b| (b.np + b.nq, b.l2));
+        let better = match (this, before) {
+            (Some(a), Some(b)) => a < b,
+            (Some(_), None) => true,
+            (None, _) => false,
+        };
+        if better || kept.is_none() {
+            kept = Some((k, prep, r));
+        }
+        if ctx.deadline.passed() {
+            break;
+        }
+    }
+    let (k, prep, r) = kept.expect("at least the family's order is searched");
+    let note = format!(
+        "term orders searched, each up to the best size before it: {}; kept {}",
+        outcomes.join("; "),
+        if k == 0 { "the family's order".to_string() } else { format!("L1 order {k}") }
+    );
+    (prep, r, note)
+}
+
+/// What the sparse term selection did, in a sentence.
+fn sparse_note(done: &super::sparse::SparseSelection, sp: &super::SparseTerms) -> String {
+    let head = format!(
+        "sparse terms: a dictionary of {} terms per polynomial (total degree <= {}), {} of {} L1 weightings settled ({} of them to the solver's accuracy; {} LPs, {} rows, {:.1} s)",
+        done.dictionary, sp.degree, done.weightings, sp.weightings, done.approximate, done.solves, done.rows, done.seconds
+    );
+    if done.infeasible {
+        format!("{head}; the band is infeasible over the whole dictionary, so no subset of it fits")
+    } else if done.weightings == 0 {
+        format!("{head}; no L1 point: the terms are taken in the dictionary's total-degree order")
+    } else {
+        format!(
+            "{head}; last support P {} and Q {} terms; {} term orders (the family's, then each weighting's by share). Sizes are minimal among prefixes of these orders, not over all term sets",
+            done.support.0, done.support.1, done.orders
+        )
+    }
+}
+
 /// Prepares, searches and reports one channel.
 fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<ChannelFit> {
     let s = ctx.s;
@@ -384,6 +458,12 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
         ));
     }
     let mut prep = prepare_channel(sel, c, s, &mut notes);
+    let mut orders = vec![];
+    if let Some(sp) = &s.sparse {
+        let (o, done) = super::sparse::term_orders(ctx, &prep, sp);
+        notes.push(sparse_note(&done, sp));
+        orders = o;
+    }
     prep.max_outliers = s.max_outliers.map_or(0, |b| b.count(prep.len()));
     if prep.max_outliers > 0 {
         prep.outlier_deviation = noise_widths(&sel.data, c, &NoiseWidth::default());
@@ -411,6 +491,12 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
                 )));
             }
             ctx.one_split(&prep, np, nq)
+        }
+        SearchMode::Fixed(_) | SearchMode::MinCoeffs if orders.len() > 1 => {
+            let (chosen, searched, note) = search_orders(ctx, orders);
+            notes.push(note);
+            prep = chosen;
+            searched
         }
         SearchMode::Fixed(n) => ctx.fixed(&prep, n),
         SearchMode::MinCoeffs => ctx.min_coeffs(&prep),

@@ -799,6 +799,69 @@ fn solve_near(
     .then(|| s.solution.x.clone())
 }
 
+/// The max-margin point over a weighted L1 ball, the term-selection
+/// problem of `--terms sparse` ([`super::sparse`]):
+/// `max t  s.t.  r_i . z >= t k m_i,  sum_j w_j |z_j| <= n,  t <= T_CAP`
+/// with `w` at mean 1, as the LP over `(z, t, u)` with `-u <= z <= u`. It
+/// is the max-margin problem of [`decide`] with the box `|z|_inf <= 1`
+/// replaced by a ball of the same size: as there, `z = 0, t = 0` is
+/// feasible and the optimum is bounded, so the LP ends with an optimum
+/// rather than fighting a thin feasible set; and the ball's vertices are
+/// sparse, so the optimum uses few terms, which reweighting
+/// ([`super::sparse`]) makes fewer still. The caller's margin scale `k`
+/// (the last optimum's margin) keeps `t` near 1, where Clarabel's
+/// absolute tolerances are small beside it: with `k = 1` the optimum fell
+/// to 4e-6 on the yellow dense file and its solves ended `AlmostSolved`
+/// with `t < 0` where [`decide`] found 1.9e-6. (Minimising `sum w |z|`
+/// subject to the rows with margin, the textbook form, took 200
+/// interior-point iterations per solve there.) Returns `(t k, z / (t k))`:
+/// the margin in the rows' own terms and the point at margins `m_i`;
+/// `None` when the solve ends neither `Solved` nor `AlmostSolved`. The
+/// caller checks the point.
+pub(crate) fn l1_margin(rows: &Rows, w: &[f64], k: f64, limits: Limits, stats: &mut Stats) -> Option<(f64, Vec<f64>)> {
+    /// Upper bound on `t`, only there to keep the LP bounded when some
+    /// row has margin 0; far above the `t` near 1 that `k` aims at.
+    const T_CAP: f64 = 1e3;
+    let n = rows.n;
+    let m0 = rows.len();
+    debug_assert_eq!(w.len(), n, "one weight per coefficient");
+    // Columns: z (n), t, u (n). Rows: -r_i . z + k m_i t + s = 0;
+    // z_j - u_j + s = 0;  -z_j - u_j + s = 0;  sum w_j u_j + s = n;  t + s = T_CAP.
+    let nv = 2 * n + 1;
+    let mut tri = neg_rows(rows, m0 + 2 * n + 2, nv);
+    for (i, &m) in rows.margin.iter().enumerate() {
+        tri.add_triplet(i, n, k * m);
+    }
+    let mean = w.iter().sum::<f64>() / n.max(1) as f64;
+    for (j, wj) in w.iter().enumerate() {
+        tri.add_triplet(m0 + 2 * j, j, 1.0);
+        tri.add_triplet(m0 + 2 * j, n + 1 + j, -1.0);
+        tri.add_triplet(m0 + 2 * j + 1, j, -1.0);
+        tri.add_triplet(m0 + 2 * j + 1, n + 1 + j, -1.0);
+        tri.add_triplet(m0 + 2 * n, n + 1 + j, wj / mean);
+    }
+    tri.add_triplet(m0 + 2 * n + 1, n, 1.0);
+    let a = to_clarabel(tri);
+    let mut b = vec![0.0; m0 + 2 * n];
+    b.extend([n as f64, T_CAP]);
+    let p = identity_upper(nv, |_| 0.0);
+    let mut q = vec![0.0; nv];
+    q[n] = -1.0;
+    let cones = [SupportedConeT::NonnegativeConeT(m0 + 2 * n + 2)];
+    let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(limits)).ok()?;
+    s.solve();
+    stats.solves += 1;
+    stats.iterations += s.solution.iterations as usize;
+    if !matches!(s.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+        || !s.solution.x.iter().all(|v| v.is_finite())
+    {
+        return None;
+    }
+    let t = s.solution.x[n] * k;
+    let z = &s.solution.x[..n];
+    Some((t, if t > 0.0 { z.iter().map(|v| v / t).collect() } else { z.to_vec() }))
+}
+
 /// The elastic (L1-slack) problem of the outlier budget (docs/method.md
 /// section 9):
 /// `min sum_j w_j sigma_j  s.t.  r_i . z + sigma_j >= 0` for the soft rows

@@ -222,6 +222,28 @@ pub enum Pruning {
     All,
 }
 
+/// Sparse term selection (`fit::sparse`, `docs/method.md` section 7b):
+/// the terms' order comes from reweighted-L1 points of the band over a
+/// dictionary of every term up to a total degree.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SparseTerms {
+    /// Largest total degree of the dictionary's terms (within the degree
+    /// caps), for `P` and `Q`. Default: 8, which gives 109 terms per
+    /// polynomial in the retroreflection files (three incidences) and
+    /// reaches two degrees beyond the total-degree prefixes of their
+    /// minimal fits at dt 0.5 (degree 6 for `Q`).
+    pub degree: usize,
+    /// L1 solves, each reweighted from the one before (the first uses the
+    /// terms' contribution scales). Default: 4.
+    pub weightings: usize,
+}
+
+impl Default for SparseTerms {
+    fn default() -> Self {
+        SparseTerms { degree: 8, weightings: 4 }
+    }
+}
+
 /// Which point of the feasible set a fixed-size fit returns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -439,6 +461,12 @@ pub struct FitSettings {
     /// Default: [`Pruning::Off`].
     #[serde(default)]
     pub prune: Pruning,
+    /// Sparse term selection (`--terms sparse`, `fit::sparse`): the order
+    /// in which the search takes terms is chosen by reweighted L1 over a
+    /// dictionary, instead of [`FitSettings::terms`]' family order.
+    /// Default: none.
+    #[serde(default)]
+    pub sparse: Option<SparseTerms>,
     /// Degree caps per dimension. Default: automatic.
     pub degree_caps: DegreeCaps,
     /// Vertical segments. Default: absolute 0.5, positive.
@@ -482,6 +510,7 @@ impl Default for FitSettings {
             terms: TermPair::default(),
             term_search: vec![],
             prune: Pruning::Off,
+            sparse: None,
             degree_caps: DegreeCaps::Auto,
             tolerance: Tolerance::default(),
             selection: Selection::default(),
@@ -664,6 +693,26 @@ impl FitSettings {
                         self.parametrization.coord_names().get(2).unwrap_or(&"none")
                     ));
                 }
+            }
+        }
+        if let Some(sp) = &self.sparse {
+            if sp.weightings == 0 {
+                return bad("sparse term selection with 0 weightings: use at least 1".into());
+            }
+            if sp.degree > ratbrdf_eval::basis::MAX_DEGREE {
+                return bad(format!(
+                    "a sparse dictionary of degree {} is above the largest degree the model format supports ({})",
+                    sp.degree,
+                    ratbrdf_eval::basis::MAX_DEGREE
+                ));
+            }
+            if !self.term_search.is_empty() || self.terms != TermPair::default() {
+                return bad("sparse term selection (--terms sparse) chooses the terms itself: drop --terms auto, --term-weights, --even, --q-weights and --q-even".into());
+            }
+            if !matches!(self.mode, SearchMode::MinCoeffs | SearchMode::Fixed(_)) {
+                return bad(
+                    "sparse term selection (--terms sparse) runs with the minimal-count search or --coeffs N".into()
+                );
             }
         }
         if self.prune == Pruning::Smallest(0) {

@@ -36,6 +36,7 @@
 //! | `budget.rs` | `fit_with_budget`: the exact fit without the samples that stand off their neighbours (`suspects`) and the most suspect ones of its certificates, else an L1 selection (`select_outliers`) and the exact fit without it |
 //! | `best.rs` | `best_l2`: the most accurate fit of a split, from `Q = 1`, with `Q > 0` and `P >= 0` and an optional cap |
 //! | `polish.rs` | [`polish_l2`], `L2Polish`: Sanathanan-Koerner then Gauss-Newton steps inside the band of a feasible split |
+//! | `sparse.rs` | `reweighted_l1`: the band's weighted-L1 points over a term dictionary, for the term selection of `--terms sparse` |
 //! | `outcome.rs` | [`SplitStatus`], [`SplitResult`], [`WarmStart`], [`Deadline`] |
 //!
 //! A split enters at `entry.rs`; `exact_fit` seeds an `ActiveSet`, and each
@@ -55,6 +56,7 @@ mod entry;
 mod exact;
 mod outcome;
 mod polish;
+mod sparse;
 #[cfg(test)]
 mod tests;
 
@@ -64,3 +66,4 @@ pub(crate) use entry::fit_split_until;
 pub use outcome::{Deadline, SplitResult, SplitStatus, WarmStart};
 pub(crate) use polish::L2Polish;
 pub use polish::{polish_l2, polish_l2_steps, L2Steps, SK_PROBE_STEPS};
+pub(crate) use sparse::{reweighted_l1, L1End};
