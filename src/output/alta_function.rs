@@ -58,6 +58,8 @@
 //! of the light, half a turn apart, which no change of coefficients undoes.
 
 use crate::error::{Error, Result};
+pub use ratbrdf_eval::alta::{alta_term_order, AltaFrame, AltaPlugin};
+use ratbrdf_eval::alta::{axis_map as eval_axis_map, terms_up_to, AxisMap};
 use ratbrdf_eval::{Basis, Model, OutputUnit, Parametrization, Prefactor};
 use std::collections::HashMap;
 
@@ -68,61 +70,11 @@ use std::collections::HashMap;
 /// bound.
 pub const MAX_ALTA_TERMS: usize = 1 << 20;
 
-/// Where ALTA takes the coordinates from when it evaluates the function
-/// (see the module docs for the sign each choice implies).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum AltaFrame {
-    /// ALTA converts from data files in native coordinates
-    /// (`ISOTROPIC_TL_TV_PROJ_DPHI`, the layout of ALTA's own data files and
-    /// of ours), as `brdf2data --data-file` does. Default: it is how a
-    /// function file is checked against measurements.
-    #[default]
-    NativeData,
-    /// ALTA converts from directions (`CARTESIAN` data, or a renderer that
-    /// computes the function's coordinates from `(l, v)` by ALTA's maps).
-    Directions,
-}
-
-impl AltaFrame {
-    /// Name on the command line.
-    pub fn cli_name(self) -> &'static str {
-        match self {
-            AltaFrame::NativeData => "native-data",
-            AltaFrame::Directions => "directions",
-        }
-    }
-}
-
 /// Settings of the ALTA export.
 #[derive(Clone, Debug, Default)]
 pub struct AltaOptions {
     /// Where ALTA's coordinates come from. Default [`AltaFrame::NativeData`].
     pub frame: AltaFrame,
-}
-
-/// The ALTA function class a model is written for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum AltaPlugin {
-    /// ALTA's core `rational_function` (monomials, no `--func`).
-    Core,
-    /// `rational_function_chebychev`.
-    Chebychev,
-    /// `rational_function_legendre`.
-    Legendre,
-    /// `rational_function_cosine` (Legendre, `cos(theta_l) cos(theta_v)` on the numerator).
-    Cosine,
-}
-
-impl AltaPlugin {
-    /// The `--func` argument, `None` for the core class.
-    pub fn func(self) -> Option<&'static str> {
-        match self {
-            AltaPlugin::Core => None,
-            AltaPlugin::Chebychev => Some("rational_function_chebychev"),
-            AltaPlugin::Legendre => Some("rational_function_legendre"),
-            AltaPlugin::Cosine => Some("rational_function_cosine"),
-        }
-    }
 }
 
 /// The ALTA class for a basis and prefactor, or why there is none.
@@ -153,79 +105,10 @@ pub fn check_alta(param: Parametrization, basis: Basis, prefactor: Prefactor) ->
     axis_map(param, AltaFrame::default()).map(|_| ())
 }
 
-/// How ALTA's axes relate to ours: ALTA axis `i` is our axis `from[i]`,
-/// negated where `negate[i]`.
-struct AxisMap {
-    from: Vec<usize>,
-    negate: Vec<bool>,
-}
-
+/// [`ratbrdf_eval::alta::axis_map`], its refusal with the fix for a fit.
 fn axis_map(param: Parametrization, frame: AltaFrame) -> Result<AxisMap> {
-    let native = frame == AltaFrame::NativeData;
-    let (from, negate) = match param {
-        Parametrization::Native => (vec![0, 1, 2], vec![false; 3]),
-        Parametrization::Back => (vec![0, 1, 2], vec![false, true, native]),
-        Parametrization::LightView => (vec![0, 1, 2], vec![false, false, native]),
-        Parametrization::Cartesian => (vec![3, 4, 5, 0, 1, 2], vec![false; 6]),
-        // ALTA copies the columns of UNKNOWN_INPUT data as they are.
-        Parametrization::Raw(_) => ((0..param.dim()).collect(), vec![false; param.dim()]),
-        Parametrization::Rusinkiewicz => {
-            return Err(Error::Settings(
-                "ALTA's RUSIN_TH_TD_PD measures phi_d of the view where ratbrdf measures it of the light \
-                 (half a turn apart), which no change of coefficients expresses: fit with --param back, \
-                 light-view or native for an ALTA file"
-                    .into(),
-            ))
-        }
-    };
-    Ok(AxisMap { from, negate })
-}
-
-/// ALTA's term order in `dim` dimensions up to total degree `max_total`:
-/// by total degree, and within one total degree by the last degree
-/// ascending, then the one before it, and so on (the first degree takes what
-/// is left). In 2-D: `(0,0), (1,0), (0,1), (2,0), (1,1), (0,2), ...`. This
-/// is the order of ALTA's `index2degree`; it differs from ratbrdf's
-/// (lexicographic within a total degree) from total degree 1 on.
-pub fn alta_term_order(dim: usize, max_total: usize) -> Vec<Vec<u32>> {
-    let mut out = Vec::new();
-    let mut cur = vec![0u32; dim];
-    for total in 0..=max_total {
-        push_block(dim, total, &mut cur, &mut out);
-    }
-    out
-}
-
-/// All multi-indices of total degree `total`, the last axis slowest.
-fn push_block(dim: usize, total: usize, cur: &mut Vec<u32>, out: &mut Vec<Vec<u32>>) {
-    fn rec(j: usize, remaining: usize, cur: &mut Vec<u32>, out: &mut Vec<Vec<u32>>) {
-        if j == 0 {
-            cur[0] = remaining as u32;
-            out.push(cur.clone());
-            return;
-        }
-        for k in 0..=remaining {
-            cur[j] = k as u32;
-            rec(j - 1, remaining - k, cur, out);
-        }
-    }
-    if dim == 0 {
-        return;
-    }
-    rec(dim - 1, total, cur, out);
-}
-
-/// Number of multi-indices of total degree at most `k` in `dim` dimensions,
-/// `C(k + dim, dim)`, saturating.
-fn terms_up_to(dim: usize, k: usize) -> usize {
-    let mut c: usize = 1;
-    for i in 1..=dim {
-        c = match c.checked_mul(k + i) {
-            Some(v) => v / i,
-            None => return usize::MAX,
-        };
-    }
-    c
+    eval_axis_map(param, frame)
+        .map_err(|why| Error::Settings(format!("{why}: fit with --param back, light-view or native for an ALTA file")))
 }
 
 /// The ALTA function file of `m` as a string (module docs).
@@ -301,8 +184,7 @@ pub fn alta_function_text(m: &Model, opts: &AltaOptions) -> Result<String> {
         m.prefactor.name(),
         match (m.parametrization.is_raw(), opts.frame) {
             (true, _) => "the data's raw columns, as they are",
-            (false, AltaFrame::NativeData) => "native data files",
-            (false, AltaFrame::Directions) => "directions",
+            (false, f) => f.comment_words(),
         }
     );
     let _ =

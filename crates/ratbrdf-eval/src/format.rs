@@ -36,8 +36,8 @@ pub const JSON_FORMAT_TAG: &str = "ratbrdf-model";
 /// Why a model file could not be decoded.
 #[derive(Debug, Error)]
 pub enum FormatError {
-    /// Neither the binary magic nor a JSON object was found.
-    #[error("not a ratbrdf model file (no magic header, not JSON)")]
+    /// Neither the binary magic, a JSON object nor an ALTA function header was found.
+    #[error("not a ratbrdf model file (no magic header, not JSON, not an ALTA function file)")]
     NotAModel,
     /// A version this build does not read.
     #[error("unsupported model file version {0} (this build reads up to {VERSION})")]
@@ -51,6 +51,24 @@ pub enum FormatError {
     /// The content decoded but is inconsistent.
     #[error("inconsistent model: {0}")]
     Invalid(String),
+    /// A malformed ALTA function file ([`crate::alta`]): truncated, counts
+    /// the rows do not hold, rows of the wrong width, inconsistent header.
+    #[error("ALTA function file, line {line}: {msg}")]
+    Alta {
+        /// 1-based line of the problem.
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A well-formed ALTA function file that no ratbrdf model expresses
+    /// (a nonlinear class, a parametrization without a map).
+    #[error("ALTA function file, line {line}: {msg}")]
+    AltaUnsupported {
+        /// 1-based line that names what is not supported.
+        line: usize,
+        /// What is not supported, and why.
+        msg: String,
+    },
 }
 
 /// One polynomial as stored in a file.
@@ -232,8 +250,18 @@ pub fn decode_bounded<T: serde::de::DeserializeOwned>(bytes: &[u8], max: usize) 
     run::<T, { 1usize << 35 }>(bytes)
 }
 
-/// Decodes either encoding, recognised by its first bytes.
+/// Decodes a model file, recognised by its first bytes: binary (the
+/// magic), JSON (a `{`), or an ALTA rational function file (the line
+/// `#ALTA FUNC HEADER`, read by [`crate::alta::parse`] with its default
+/// options).
 pub fn decode(bytes: &[u8]) -> Result<Model, FormatError> {
+    if crate::alta::is_alta_function(bytes) {
+        let text = std::str::from_utf8(bytes).map_err(|e| {
+            let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count();
+            FormatError::Alta { line, msg: "not valid UTF-8 text".into() }
+        })?;
+        return crate::alta::parse(text, &crate::alta::ReadOptions::default());
+    }
     if bytes.starts_with(MAGIC) {
         let rest = &bytes[MAGIC.len()..];
         if rest.len() < 2 {

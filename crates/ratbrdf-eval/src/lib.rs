@@ -40,6 +40,7 @@
 // value fails a check instead of passing it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod alta;
 pub mod basis;
 pub mod format;
 mod lanes;
@@ -78,7 +79,8 @@ pub enum LoadError {
     },
 }
 
-/// Loads a model file (JSON or binary, recognised by content).
+/// Loads a model file (JSON, binary or an ALTA rational function file,
+/// recognised by content; see [`format::decode`]).
 ///
 /// ```
 /// let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data");
