@@ -62,6 +62,9 @@ enum Cmd {
     Pack(cli::pack::Args),
     /// Convert data between formats and parametrizations.
     Convert(cli::convert::Args),
+    /// Convert a model file (ALTA rational function files included) to .json, .rbrdf or .brdf, with Q > 0
+    /// checked on its box.
+    ConvertModel(cli::convert_model::Args),
     /// Compare parametric models with the rational fit (Table 1 of the paper).
     Compare(cli::compare::Args),
     /// Moment analysis of the lobe per incidence (Figure 6 of the paper).
@@ -91,6 +94,7 @@ fn main() -> ExitCode {
         Some(Cmd::Export(a)) => cli::export::run(&a),
         Some(Cmd::Pack(a)) => cli::pack::run(&a),
         Some(Cmd::Convert(a)) => cli::convert::run(&a),
+        Some(Cmd::ConvertModel(a)) => cli::convert_model::run(&a),
         Some(Cmd::Compare(a)) => cli::compare::run(&a),
         Some(Cmd::Moments(a)) => cli::moments::run(&a),
         Some(Cmd::Batch(a)) => cli::batch::run(&a),

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 #[derive(clap::Args)]
 #[command(group(clap::ArgGroup::new("lang").required(true).args(["glsl", "wgsl", "alta"])))]
 pub struct Args {
-    /// Model file (.json or .rbrdf).
+    /// Model file (.json, .rbrdf, or an ALTA rational function file).
     pub model: PathBuf,
     /// Emit GLSL: `vec3 brdf(vec3 wi, vec3 wo)`.
     #[arg(long)]

@@ -5,6 +5,7 @@
 pub mod batch;
 pub mod compare;
 pub mod convert;
+pub mod convert_model;
 pub mod eval;
 pub mod export;
 pub mod fit;

@@ -1,13 +1,18 @@
 //! Writing and reading model files; the output format follows the file
 //! extension: `.json` (readable), `.rbrdf` (compact binary), `.brdf` or
-//! `.func` (ALTA's rational-function text layout). The JSON and binary
-//! layouts are specified in `docs/format.md`.
+//! `.func` (ALTA's rational-function text layout); every one of them reads
+//! back (ALTA's through `ratbrdf_eval::alta`), and [`convert_model`] turns
+//! one into another with `Q > 0` checked on the box. The layouts are
+//! specified in `docs/format.md`.
 
 use super::alta_function::{alta_function_text, AltaOptions};
 use crate::error::{Error, Result};
+use crate::fit::poles::{certify, Positivity};
+use crate::fit::DEFAULT_CELL_BUDGET;
 use crate::io::write_bytes_atomic;
+use ratbrdf_eval::alta::ReadOptions;
 use ratbrdf_eval::format::{encode_binary, encode_json};
-use ratbrdf_eval::Model;
+use ratbrdf_eval::{LoadError, Model};
 use std::path::Path;
 
 /// Output encodings of a model.
@@ -17,7 +22,7 @@ pub enum ModelFormat {
     Json,
     /// Versioned binary (magic, version, bincode payload).
     Binary,
-    /// ALTA rational-function text (write only).
+    /// ALTA rational-function text.
     Alta,
 }
 
@@ -56,7 +61,58 @@ pub fn save(model: &Model, path: &Path) -> Result<()> {
     }
 }
 
-/// Loads a JSON or binary model file.
+/// Loads a model file: JSON, binary, or an ALTA rational function file
+/// (recognised by content, read with [`ReadOptions::default`]).
 pub fn load(path: &Path) -> Result<Model> {
     Ok(ratbrdf_eval::load(path)?)
+}
+
+/// [`load`], with `alta` for an ALTA function file (its frame, raw
+/// coordinates for parametrizations without a map).
+pub fn load_with(path: &Path, alta: &ReadOptions) -> Result<Model> {
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io { path: path.into(), source })?;
+    let decoded = if ratbrdf_eval::alta::is_alta_function(&bytes) {
+        match std::str::from_utf8(&bytes) {
+            Ok(text) => ratbrdf_eval::alta::parse(text, alta),
+            // decode names the line of the first invalid byte.
+            Err(_) => ratbrdf_eval::format::decode(&bytes),
+        }
+    } else {
+        ratbrdf_eval::format::decode(&bytes)
+    };
+    Ok(decoded.map_err(|source| LoadError::Format { path: path.into(), source })?)
+}
+
+/// A model converted by [`convert_model`], with the certificates of its
+/// channels on the model's box.
+#[derive(Clone, Debug)]
+pub struct Conversion {
+    /// The model as written.
+    pub model: Model,
+    /// Per channel: `Q > 0` on the box ([`Positivity::Proven`]) or not.
+    pub positivity: Vec<Positivity>,
+    /// Per channel: `P >= 0` (hence `f >= 0`) on the box, or not.
+    pub nonnegativity: Vec<Positivity>,
+}
+
+impl Conversion {
+    /// True when every channel's `Q > 0` is proven on the box (the model
+    /// has no pole there).
+    pub fn pole_free(&self) -> bool {
+        self.positivity.iter().all(Positivity::is_proven)
+    }
+}
+
+/// Reads a model file of any readable kind (an ALTA function file with
+/// `alta`), proves `Q > 0` and tries `P >= 0` on its box with the fit's
+/// certificate ([`certify`]), and writes it to `output` (atomically, in the
+/// format of its extension). The file is written whatever the certificates
+/// say; [`Conversion::pole_free`] tells the caller.
+pub fn convert_model(input: &Path, output: &Path, alta: &ReadOptions) -> Result<Conversion> {
+    let model = load_with(input, alta)?;
+    let dim = model.dim();
+    let positivity = model.channels.iter().map(|c| certify(model.basis, &c.q, dim, DEFAULT_CELL_BUDGET)).collect();
+    let nonnegativity = model.channels.iter().map(|c| certify(model.basis, &c.p, dim, DEFAULT_CELL_BUDGET)).collect();
+    save(&model, output)?;
+    Ok(Conversion { model, positivity, nonnegativity })
 }
