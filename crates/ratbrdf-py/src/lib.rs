@@ -175,12 +175,12 @@ impl Model {
 
 #[pymethods]
 impl Model {
-    /// Loads a model file (.json or .rbrdf, by content).
+    /// Loads a model file (.json, .rbrdf, or an ALTA rational function file; by content).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Model> {
         Ok(Model { inner: ratbrdf::output::models::load(&path).map_err(py_err)? })
     }
-    /// Decodes a model from the bytes of a .json or .rbrdf file.
+    /// Decodes a model from the bytes of a .json, .rbrdf or ALTA rational function file.
     #[staticmethod]
     fn from_bytes(data: &[u8]) -> PyResult<Model> {
         Ok(Model { inner: ratbrdf::eval::format::decode(data).map_err(|e| value_err(e.to_string()))? })
