@@ -1,7 +1,8 @@
-//! Speed targets (issues 2, 10 and 42): one feasible split at 48 coefficients on
+//! Speed targets (issues 2, 10, 41 and 42): one feasible split at 48 coefficients on
 //! the yellow dense file (dt 1.0, np 19) under 0.5 s; all 47 splits of that
 //! size under 10 s on 2 cores; the minimal-count search; model evaluation
-//! throughput; the outlier budget on the planted-spike fixture. The dense
+//! throughput; the outlier budget on the planted-spike fixture; sparse
+//! term selection. The dense
 //! cases read ../shared/data and fall back to the
 //! bundled sparse file. Figures are recorded in docs/benchmarks.md.
 
@@ -195,5 +196,41 @@ fn outlier_budget(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, assembly, fixed_split, dense_sizes, full_search, evaluation, certificate, outlier_budget);
+/// Issue 41's targets (`--terms sparse`, each within 5 minutes on 2
+/// cores): at most 48 coefficients on the yellow dense retro half at dt 0.5
+/// (back; the total-degree prefix needs 64), and below 12 on the bundled
+/// file at dt 1.5 (the prefix needs 14). The family-only search of the
+/// same file beside each, for the ratio. The dense case falls back to the
+/// bundled file without ../shared.
+fn sparse_terms(c: &mut Criterion) {
+    let mut g = c.benchmark_group("sparse_terms");
+    g.sample_size(10);
+    for (name, data, dt) in [
+        ("bundled, dt 1.5 (target N < 12)", bundled(), 1.5),
+        ("yellow dense, dt 0.5 (target N <= 48)", dense_or_bundled(), 0.5),
+    ] {
+        let mut s = settings(SearchMode::MinCoeffs);
+        s.tolerance.dt = dt;
+        g.bench_function(format!("total-degree search, {name}"), |b| {
+            b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap()))
+        });
+        s.sparse = Some(ratbrdf::SparseTerms::default());
+        g.bench_function(format!("--terms sparse, {name}"), |b| {
+            b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    assembly,
+    fixed_split,
+    dense_sizes,
+    full_search,
+    evaluation,
+    certificate,
+    outlier_budget,
+    sparse_terms
+);
 criterion_main!(benches);

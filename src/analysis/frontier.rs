@@ -14,7 +14,9 @@
 use super::compare::{paper_table1, PaperColumn};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::fit::{ChannelStatus, FitSettings, Objective, Progress, SearchMode, TermPair, Tolerance};
+use crate::fit::{
+    ChannelStatus, FitSettings, Objective, Progress, Pruning, SearchMode, SparseTerms, TermPair, Tolerance,
+};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -78,6 +80,13 @@ pub struct Frontier {
 /// to each size). Single-channel data only: a frontier of several channels
 /// would need one table per channel.
 ///
+/// With `base.sparse` set (`--terms sparse`), the families are followed by
+/// a row of the sparse term selection (`fit::sparse`, without its drop
+/// moves, which follow only a minimal-count search): each size's
+/// smallest-tolerance search runs on the family's order and the L1
+/// orders chosen at the size's starting tolerance, and keeps the smallest
+/// tolerance. That row has no best-L2 point.
+///
 /// With `best_l2`, each point also has the most accurate model of its size
 /// and family without a tolerance (`SearchMode::Fixed(N)`, `dt` infinite,
 /// the L2 objective: `docs/method.md` section 5b), the curve of the lowest
@@ -107,17 +116,25 @@ pub fn frontier(
     let default_family = [TermPair::default()];
     let families = if families.is_empty() { &default_family[..] } else { families };
     let names = base.parametrization.coord_names();
+    // The families, then the sparse selection's row when `base` asks for it.
+    let mut rows: Vec<(String, TermPair, Option<SparseTerms>)> =
+        families.iter().map(|t| (t.label(names), t.clone(), None)).collect();
+    if let Some(sp) = &base.sparse {
+        let sp = SparseTerms { prune: Pruning::Off, ..sp.clone() };
+        rows.push((format!("sparse terms (degree {})", sp.degree), TermPair::default(), Some(sp)));
+    }
     let source = data.source.display().to_string();
     let paper = paper_table1(&source);
     let mut f = Frontier { source, settings: base.clone(), points: vec![], paper };
-    for fam in families {
+    for (label, fam, sparse) in &rows {
         let mut dt = base.tolerance.dt;
         for &n in sizes {
             let mut s = FitSettings {
                 mode: SearchMode::MinDt(n),
                 terms: fam.clone(),
                 term_search: vec![],
-                prune: crate::fit::Pruning::Off,
+                prune: Pruning::Off,
+                sparse: sparse.clone(),
                 ..base.clone()
             };
             s.tolerance.dt = dt;
@@ -130,7 +147,7 @@ pub fn frontier(
                 dt = ch.dt;
             }
             let mut point = FrontierPoint {
-                family: fam.label(names),
+                family: label.clone(),
                 n,
                 status: if best.is_some() { ChannelStatus::Fitted } else { ch.status },
                 dt: best.map(|_| ch.dt),
@@ -143,7 +160,9 @@ pub fn frontier(
                 best_l2_linf: None,
                 best_l2_split: None,
             };
-            if best_l2 {
+            // The sparse selection ranks terms by the band, which a fit
+            // without a tolerance does not have.
+            if best_l2 && sparse.is_none() {
                 let mut s = FitSettings { mode: SearchMode::Fixed(n), max_outliers: None, ..s };
                 s.tolerance = Tolerance { dt: f64::INFINITY, dt_max: None, noise: None, ..s.tolerance };
                 s.qp.objective = Objective::L2;
@@ -449,5 +468,28 @@ mod tests {
         two.nout = 2;
         let e = frontier(&two, &s, &[8], &[], false, &NoProgress, &mut |_| Ok(())).unwrap_err().to_string();
         assert!(e.contains("retro-3M-jaune.dat") && e.contains("one channel"), "{e}");
+    }
+
+    /// With sparse terms the frontier has a second row per size, verified
+    /// like the first, with no best-L2 point; on the bundled file at N = 10
+    /// its guaranteed error is below the total-degree prefix's (measured
+    /// 1.64 against 2.13, 2026-12-25).
+    #[test]
+    fn sparse_frontier_row_is_verified_and_lowers_the_error() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat");
+        let data = crate::data::read_alta(&path).unwrap();
+        let mut s = FitSettings::default();
+        s.selection.retro_half = true;
+        s.tolerance.dt = 1.5;
+        s.sparse = Some(SparseTerms { prune: Pruning::Off, ..SparseTerms::default() });
+        let f = frontier(&data, &s, &[10], &[], true, &NoProgress, &mut |_| Ok(())).unwrap();
+        assert_eq!(f.points.len(), 2);
+        let (family, sparse) = (&f.points[0], &f.points[1]);
+        assert_eq!(family.family, "total degree");
+        assert_eq!(sparse.family, "sparse terms (degree 7)");
+        assert!(family.best_l2.is_some() && sparse.best_l2.is_none(), "{f:?}");
+        let (dt, linf) = (sparse.dt.unwrap(), sparse.linf.unwrap());
+        assert!(linf <= dt * (1.0 + 1e-9), "{sparse:?}");
+        assert!(dt < 0.9 * family.dt.unwrap(), "sparse {sparse:?}, family {family:?}");
     }
 }

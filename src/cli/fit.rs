@@ -112,7 +112,8 @@ pub struct FitArgs {
     /// time while the fit without them stays feasible (verified and
     /// certified): a smaller fit than the family's prefixes allow. Each
     /// step tries the K terms of smallest share, or every term (`all`, the
-    /// value when none is given; one refit per term).
+    /// value when none is given; one refit per term); `off`: no pruning.
+    /// With --terms sparse the default is 8 (the selection's drop moves).
     #[arg(long, value_name = "K|all", num_args = 0..=1, default_missing_value = "all", value_parser = parse_prune, conflicts_with = "coeffs")]
     prune: Option<Pruning>,
     /// Per-dimension degree caps (comma separated); default: distinct sample values - 1.
@@ -253,11 +254,21 @@ fn settings_of(a: &FitArgs, data_param: ratbrdf::Parametrization) -> FitSettings
         );
         s.terms.q = Some(q);
     }
-    s.prune = a.prune.unwrap_or(Pruning::Off);
+    // With --terms sparse, --prune sets the selection's own drop moves.
+    s.prune = if a.terms == TermsArg::Sparse { Pruning::Off } else { a.prune.unwrap_or(Pruning::Off) };
     match a.terms {
         TermsArg::Auto => s.term_search = TermPair::auto_candidates(s.parametrization.dim()),
         TermsArg::Sparse => {
-            s.sparse = Some(ratbrdf::SparseTerms { degree: a.sparse_degree, weightings: a.sparse_weightings })
+            s.sparse = Some(ratbrdf::SparseTerms {
+                degree: a.sparse_degree,
+                weightings: a.sparse_weightings,
+                prune: match (a.prune, a.coeffs) {
+                    (Some(p), _) => p,
+                    // Drop moves follow a minimal-count search only.
+                    (None, Some(_)) => Pruning::Off,
+                    (None, None) => ratbrdf::SparseTerms::default().prune,
+                },
+            })
         }
         TermsArg::Given => {}
     }
@@ -481,9 +492,10 @@ fn settings_msg(e: ratbrdf::Error) -> String {
 fn parse_prune(v: &str) -> Result<Pruning, String> {
     match v {
         "all" => Ok(Pruning::All),
+        "off" => Ok(Pruning::Off),
         _ => match v.parse::<usize>() {
             Ok(k) if k >= 1 => Ok(Pruning::Smallest(k)),
-            _ => Err(format!("'{v}': expected 'all' or a number of terms >= 1")),
+            _ => Err(format!("'{v}': expected 'all', 'off' or a number of terms >= 1")),
         },
     }
 }

@@ -84,6 +84,11 @@ pub struct Args {
     /// 2,1,1); repeat the option for several.
     #[arg(long, value_name = "W0,W1,W2", requires = "frontier", value_parser = parse_weights)]
     frontier_q_weights: Vec<Weights>,
+    /// With --frontier: also a row of sparse term selection (fit --terms
+    /// sparse, without its drop moves): each size's smallest tolerance over
+    /// the family's order and the L1 orders (docs/method.md, section 7b).
+    #[arg(long, requires = "frontier")]
+    frontier_sparse: bool,
     /// With --frontier: relative precision of each size's dt bisection.
     #[arg(long, default_value_t = 0.01, requires = "frontier")]
     frontier_precision: f64,
@@ -266,6 +271,8 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
             for f in &families {
                 FitSettings { terms: f.clone(), ..settings.clone() }.validate()?;
             }
+            let sparse = ratbrdf::SparseTerms { prune: ratbrdf::Pruning::Off, ..ratbrdf::SparseTerms::default() };
+            let settings = FitSettings { sparse: a.frontier_sparse.then_some(sparse), ..settings };
             let mut files = vec![];
             let mut save = |fr: &ratbrdf::analysis::frontier::Frontier| {
                 if let (Some(p), false) = (fr.points.last(), a.quiet) {

@@ -368,19 +368,25 @@ fn search_families(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Resul
     Ok(ch)
 }
 
-/// The mode's search on each term order of `orders` (the family's first,
-/// then the sparse selection's, `fit::sparse`), a minimal-count search
-/// only up to the best size so far: the fewest coefficients win, then the
-/// lowest L2, then the earlier order. Returns the chosen order's channel,
-/// its search, and a note with every order's outcome.
-fn search_orders(ctx: &Ctx, orders: Vec<Prepared>) -> (Prepared, Searched, String) {
+/// The mode's search (`search`) on each labelled term order of `orders`
+/// (the sparse selection's, then the family's, `fit::sparse`), a
+/// minimal-count search only up to the best size so far: the fewest
+/// coefficients win, then the smallest tolerance (of a smallest-tolerance
+/// search), then the lowest L2, then the earlier order. Returns the chosen
+/// order's channel, its search, and a note with every order's outcome.
+fn search_orders(
+    ctx: &Ctx,
+    orders: Vec<(String, Prepared)>,
+    search: impl Fn(&Ctx, &mut Prepared) -> Searched,
+) -> (Prepared, Searched, String) {
     let s = ctx.s;
-    let mut kept: Option<(usize, Prepared, Searched)> = None;
+    let key = |r: &Searched| r.best.and_then(|i| r.sizes[i].best()).map(|b| (b.np + b.nq, r.dt, b.l2));
+    let mut kept: Option<(usize, String, Prepared, Searched)> = None;
     let mut outcomes = vec![];
-    for (k, prep) in orders.into_iter().enumerate() {
-        let best_n = kept.as_ref().and_then(|(_, _, r)| r.best.map(|i| r.sizes[i].n));
+    for (k, (label, mut prep)) in orders.into_iter().enumerate() {
+        let before = kept.as_ref().and_then(|(_, _, _, r)| key(r));
         let mut sk = s.clone();
-        if let (SearchMode::MinCoeffs, Some(n)) = (&s.mode, best_n) {
+        if let (SearchMode::MinCoeffs, Some((n, _, _))) = (&s.mode, before) {
             sk.max_coeffs = n;
         }
         let c = Ctx {
@@ -391,36 +397,30 @@ fn search_orders(ctx: &Ctx, orders: Vec<Prepared>) -> (Prepared, Searched, Strin
             channel: ctx.channel,
             give_up: None,
         };
-        let r = match s.mode {
-            SearchMode::Fixed(n) => c.fixed(&prep, n),
-            _ => c.min_coeffs(&prep),
-        };
-        let this = r.best.and_then(|i| r.sizes[i].best()).map(|b| (b.np + b.nq, b.l2));
-        let label = if k == 0 { "the family's order".to_string() } else { format!("L1 order {k}") };
+        let r = search(&c, &mut prep);
+        let this = key(&r);
         outcomes.push(match this {
-            Some((n, l2)) => format!("{label}: N = {n}, L2 {l2:.4}"),
-            None => format!("{label}: no fit up to N = {}", sk.max_coeffs),
+            Some((n, dt, l2)) if matches!(s.mode, SearchMode::MinDt(_)) => {
+                format!("{label}: dt {dt:.4} at N = {n}, L2 {l2:.4}")
+            }
+            Some((n, _, l2)) => format!("{label}: N = {n}, L2 {l2:.4}"),
+            None => format!("{label}: no fit up to N = {}", max_size(&sk.mode, sk.max_coeffs)),
         });
-        let before =
-            kept.as_ref().and_then(|(_, _, r)| r.best.and_then(|i| r.sizes[i].best())).map(|b| (b.np + b.nq, b.l2));
         let better = match (this, before) {
-            (Some(a), Some(b)) => a < b,
+            (Some(a), Some(b)) => a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.total_cmp(&b.2)).is_lt(),
             (Some(_), None) => true,
             (None, _) => false,
         };
         if better || kept.is_none() {
-            kept = Some((k, prep, r));
+            kept = Some((k, label.clone(), prep, r));
         }
         if ctx.deadline.passed() {
             break;
         }
     }
-    let (k, prep, r) = kept.expect("at least the family's order is searched");
-    let note = format!(
-        "term orders searched, each up to the best size before it: {}; kept {}",
-        outcomes.join("; "),
-        if k == 0 { "the family's order".to_string() } else { format!("L1 order {k}") }
-    );
+    let (_, label, prep, r) = kept.expect("at least the family's order is searched");
+    let note =
+        format!("term orders searched, each up to the best size before it: {}; kept {label}", outcomes.join("; "));
     (prep, r, note)
 }
 
@@ -436,7 +436,7 @@ fn sparse_note(done: &super::sparse::SparseSelection, sp: &super::SparseTerms) -
         format!("{head}; no L1 point: the terms are taken in the dictionary's total-degree order")
     } else {
         format!(
-            "{head}; last support P {} and Q {} terms; {} term orders (the family's, then each weighting's by share). Sizes are minimal among prefixes of these orders, not over all term sets",
+            "{head}; last support P {} and Q {} terms; {} term orders (each weighting's by share, the last weighting's first, then the family's). Sizes are minimal among prefixes of these orders, not over all term sets",
             done.support.0, done.support.1, done.orders
         )
     }
@@ -492,8 +492,12 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
             }
             ctx.one_split(&prep, np, nq)
         }
-        SearchMode::Fixed(_) | SearchMode::MinCoeffs if orders.len() > 1 => {
-            let (chosen, searched, note) = search_orders(ctx, orders);
+        SearchMode::Fixed(_) | SearchMode::MinCoeffs | SearchMode::MinDt(_) if orders.len() > 1 => {
+            let (chosen, searched, note) = search_orders(ctx, orders, |c, p| match s.mode {
+                SearchMode::Fixed(n) => c.fixed(p, n),
+                SearchMode::MinDt(n) => c.min_dt(p, n, |dt| segments(&sel.data, c.channel, s, dt)),
+                _ => c.min_coeffs(p),
+            });
             notes.push(note);
             prep = chosen;
             searched
@@ -512,9 +516,20 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     notes.extend(best.as_ref().and_then(|b| minimality_note(&sizes, b)));
     let mut pruned = vec![];
     let mut prune_qps = 0;
-    if let (true, SearchMode::MinCoeffs, Some(b)) = (s.prune != Pruning::Off, &s.mode, best.clone()) {
+    // Sparse term selection has its own drop moves.
+    let pruning = s.sparse.as_ref().map_or(s.prune, |sp| sp.prune);
+    if let (true, SearchMode::MinCoeffs, Some(b)) = (pruning != Pruning::Off, &s.mode, best.clone()) {
         let n0 = b.np + b.nq;
-        let (p2, b2, steps) = super::prune::prune(ctx, prep, b);
+        let ps = FitSettings { prune: pruning, ..s.clone() };
+        let pctx = Ctx {
+            s: &ps,
+            pool: ctx.pool,
+            progress: ctx.progress,
+            deadline: ctx.deadline,
+            channel: ctx.channel,
+            give_up: None,
+        };
+        let (p2, b2, steps) = super::prune::prune(&pctx, prep, b);
         notes.push(if steps.removed.is_empty() {
             format!("pruning: no term of the N = {n0} fit could go ({} refits, {:.1} s)", steps.refits, steps.seconds)
         } else {

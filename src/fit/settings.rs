@@ -228,19 +228,32 @@ pub enum Pruning {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SparseTerms {
     /// Largest total degree of the dictionary's terms (within the degree
-    /// caps), for `P` and `Q`. Default: 8, which gives 109 terms per
-    /// polynomial in the retroreflection files (three incidences) and
-    /// reaches two degrees beyond the total-degree prefixes of their
-    /// minimal fits at dt 0.5 (degree 6 for `Q`).
+    /// caps), for `P` and `Q`. Default: 7, which gives 85 terms per
+    /// polynomial in the retroreflection files (three incidences), a
+    /// degree beyond the total-degree prefixes of their minimal fits at dt
+    /// 0.5 (degree 6 for `Q`). On the yellow dense retro half degree 8
+    /// (109 terms) gave 52 coefficients before pruning in 293 s, degree 7
+    /// gave 51 in 119 s (2026-12-25).
     pub degree: usize,
     /// L1 solves, each reweighted from the one before (the first uses the
     /// terms' contribution scales). Default: 4.
     pub weightings: usize,
+    /// The drop moves after a minimal-count search of the chosen orders
+    /// (pruning, `fit::prune`, in place of [`FitSettings::prune`], which
+    /// must then be off). Default: [`Pruning::Smallest`]`(8)`: on the
+    /// yellow dense retro half at dt 0.5 it took the chosen order's 51
+    /// coefficients to 43 in 60 refits (32 s; 2026-12-25).
+    #[serde(default = "sparse_prune")]
+    pub prune: Pruning,
+}
+
+fn sparse_prune() -> Pruning {
+    Pruning::Smallest(8)
 }
 
 impl Default for SparseTerms {
     fn default() -> Self {
-        SparseTerms { degree: 8, weightings: 4 }
+        SparseTerms { degree: 7, weightings: 4, prune: sparse_prune() }
     }
 }
 
@@ -706,13 +719,20 @@ impl FitSettings {
                     ratbrdf_eval::basis::MAX_DEGREE
                 ));
             }
+            if self.prune != Pruning::Off {
+                return bad("with sparse term selection the drop moves are SparseTerms::prune (--prune sets them with --terms sparse); FitSettings::prune must be off".into());
+            }
+            if sp.prune == Pruning::Smallest(0) {
+                return bad("sparse drop moves with 0 candidate terms per step: use Off, or at least 1".into());
+            }
+            if sp.prune != Pruning::Off && self.mode != SearchMode::MinCoeffs {
+                return bad("pruning (--prune) follows a minimal-count search; it does not run with --coeffs".into());
+            }
             if !self.term_search.is_empty() || self.terms != TermPair::default() {
                 return bad("sparse term selection (--terms sparse) chooses the terms itself: drop --terms auto, --term-weights, --even, --q-weights and --q-even".into());
             }
-            if !matches!(self.mode, SearchMode::MinCoeffs | SearchMode::Fixed(_)) {
-                return bad(
-                    "sparse term selection (--terms sparse) runs with the minimal-count search or --coeffs N".into()
-                );
+            if !matches!(self.mode, SearchMode::MinCoeffs | SearchMode::Fixed(_) | SearchMode::MinDt(_)) {
+                return bad("sparse term selection (--terms sparse) runs with the minimal-count search, --coeffs N or --coeffs N --min-dt, not with one split".into());
             }
         }
         if self.prune == Pruning::Smallest(0) {
@@ -812,6 +832,36 @@ mod tests {
         let w = TermFamily { weights: vec![1.0, -1.0, 1.0], even: vec![] };
         let s = FitSettings { terms: TermPair { p: TermFamily::default(), q: Some(w) }, ..FitSettings::default() };
         assert!(s.validate().unwrap_err().to_string().contains("term weight -1"));
+    }
+
+    #[test]
+    fn validate_checks_sparse_terms() {
+        let sparse = |sp: SparseTerms| FitSettings { sparse: Some(sp), ..FitSettings::default() };
+        assert!(sparse(SparseTerms::default()).validate().is_ok());
+        let msg = |s: FitSettings| s.validate().unwrap_err().to_string();
+        assert!(msg(sparse(SparseTerms { weightings: 0, ..SparseTerms::default() })).contains("0 weightings"));
+        assert!(msg(sparse(SparseTerms { degree: 40, ..SparseTerms::default() })).contains("degree 40"));
+        let both = FitSettings { prune: Pruning::All, ..sparse(SparseTerms::default()) };
+        assert!(msg(both).contains("FitSettings::prune must be off"));
+        let auto = FitSettings { term_search: TermPair::auto_candidates(3), ..sparse(SparseTerms::default()) };
+        assert!(msg(auto).contains("chooses the terms itself"));
+        let fixed = FitSettings { mode: SearchMode::Fixed(20), ..sparse(SparseTerms::default()) };
+        assert!(msg(fixed).contains("minimal-count search"));
+        let fixed = FitSettings {
+            mode: SearchMode::Fixed(20),
+            ..sparse(SparseTerms { prune: Pruning::Off, ..SparseTerms::default() })
+        };
+        assert!(fixed.validate().is_ok());
+        let dt = FitSettings {
+            mode: SearchMode::MinDt(20),
+            ..sparse(SparseTerms { prune: Pruning::Off, ..SparseTerms::default() })
+        };
+        assert!(dt.validate().is_ok());
+        let split = FitSettings {
+            mode: SearchMode::Split(8, 12),
+            ..sparse(SparseTerms { prune: Pruning::Off, ..SparseTerms::default() })
+        };
+        assert!(msg(split).contains("not with one split"));
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //!
 //! 1. **Dictionary.** Every term of total degree at most
 //!    [`super::SparseTerms::degree`] under the degree caps, for both `P`
-//!    and `Q` (109 terms each in the retroreflection files at degree 8,
+//!    and `Q` (85 terms each in the retroreflection files at degree 7,
 //!    where the incidence takes 3 values).
 //! 2. **Reweighted L1** (Candes, Wakin and Boyd 2008). Over the whole
 //!    dictionary, the LP `min sum_k w_k |z_k|` subject to the band's rows
@@ -25,12 +25,16 @@
 //! 3. **Orders.** At each weighting's point, each polynomial's terms in
 //!    order of their share `|z_k| s_k / m`, largest first; terms below
 //!    [`SUPPORT_SHARE`] (outside the support) follow in the dictionary's
-//!    order. The search runs on the family's own order first, then on each
-//!    distinct weighting's order as on a family's (the splits `(np, nq)`
-//!    take the first `np` and `nq`), each up to the best size so far; the
-//!    fewest coefficients win, then the lowest L2, then the earlier order.
-//!    So the answer is never larger than the family's, and pruning
-//!    (`--prune`) can drop terms of it one at a time.
+//!    order. The search runs on each distinct weighting's order, the last
+//!    weighting's first, and then on the family's own order, as on a
+//!    family's (the splits `(np, nq)` take the first `np` and `nq`), each
+//!    up to the best size so far; the fewest coefficients win, then the
+//!    lowest L2, then the earlier order.
+//!    So the answer is never larger than the family's.
+//! 4. **Drop moves.** After a minimal-count search, pruning
+//!    ([`super::prune`], [`super::SparseTerms::prune`], by default the 8
+//!    terms of smallest share per step) drops terms of the answer one at a
+//!    time while the refit stays verified and certified.
 //!
 //! Every step is deterministic and runs on one thread, so the chosen terms
 //! do not depend on the thread count. What the search then proves minimal
@@ -45,11 +49,12 @@ use ratbrdf_eval::basis::{multi_indices, MAX_DEGREE};
 /// The `eps` of the reweighting, relative to a polynomial's largest
 /// contribution: terms whose share is well above it count about 1 in the
 /// objective, those well below it cost their share / eps. Candes, Wakin and
-/// Boyd (2008) advise `eps` a little below the smallest nonzero share one
-/// wants kept; a fit inside segments of half-width 0.5 on values up to 20
-/// uses terms whose share is 1e-3 of the largest and no smaller (the
-/// smallest share of the 64-term prefix fit of the yellow dense file).
-pub const REWEIGHT_EPS: f64 = 1e-2;
+/// Boyd (2008) advise `eps` a little below the shares one wants kept; the
+/// limit here is the LP's conditioning. With 1e-2 the weights of the second
+/// weighting spanned a factor 130 on the yellow dense retro half (dt 0.5)
+/// and its solve ended `NumericalError` at screening and full precision
+/// alike; with 1e-1 every weighting settled (2026-12-25).
+pub const REWEIGHT_EPS: f64 = 1e-1;
 
 /// Share below which a term counts as outside the L1 point's support. The
 /// LP's vertex leaves the terms it does not use at zero to the solver's
@@ -162,10 +167,11 @@ fn ranked(terms: &[Vec<u32>], share: &[f64]) -> (Vec<Vec<u32>>, usize) {
     (order.into_iter().map(|k| terms[k].clone()).collect(), support)
 }
 
-/// The term orders to search for `prep`: its own family's order first,
-/// then one per settled L1 weighting (the module docs' order at that
-/// weighting's point), without repeats; and what the selection did.
-pub(crate) fn term_orders(ctx: &Ctx, prep: &Prepared, sp: &SparseTerms) -> (Vec<Prepared>, SparseSelection) {
+/// The term orders to search for `prep`, with their labels: one per
+/// settled L1 weighting (the module docs' order at that weighting's point,
+/// without repeats), the last weighting's first, then `prep`'s own
+/// family's order; and what the selection did.
+pub(crate) fn term_orders(ctx: &Ctx, prep: &Prepared, sp: &SparseTerms) -> (Vec<(String, Prepared)>, SparseSelection) {
     let start = std::time::Instant::now();
     let dict = dictionary(prep.dim, &prep.caps, ctx.s.separable, sp.degree);
     let full = prep.with_term_lists(TermLists::shared(dict.clone()));
@@ -190,18 +196,25 @@ pub(crate) fn term_orders(ctx: &Ctx, prep: &Prepared, sp: &SparseTerms) -> (Vec<
         orders: 1,
         seconds: 0.0,
     };
-    let mut lists: Vec<TermLists> = vec![];
-    for z in &path.points {
+    // One order per weighting, without repeats, labelled by the first
+    // weighting that gave it.
+    let mut lists: Vec<(usize, TermLists)> = vec![];
+    for (k, z) in path.points.iter().enumerate() {
         let (p, kp) = ranked(&dict, &shares(&z[..np], &sp_scale));
         let (q, kq) = ranked(&dict, &shares(&z[np..], &sq_scale));
         sel.support = (kp, kq);
         let l = TermLists { p, q, centred: vec![] };
-        if !lists.contains(&l) {
-            lists.push(l);
+        if !lists.iter().any(|(_, m)| *m == l) {
+            lists.push((k + 1, l));
         }
     }
-    let mut out = vec![prep.clone()];
-    out.extend(lists.into_iter().map(|l| prep.with_term_lists(l)));
+    // The most reweighted (sparsest) first, the family's last: each search
+    // runs only up to the best size so far, and the family's prefixes,
+    // usually the largest answer, then stop early (light-view on the
+    // yellow dense file: 84 coefficients and 181 s on its own).
+    let mut out: Vec<(String, Prepared)> =
+        lists.into_iter().rev().map(|(k, l)| (format!("L1 order {k}"), prep.with_term_lists(l))).collect();
+    out.push(("the family's order".into(), prep.clone()));
     sel.orders = out.len();
     sel.seconds = start.elapsed().as_secs_f64();
     (out, sel)

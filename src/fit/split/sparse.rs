@@ -4,7 +4,7 @@
 //! split's rows on a growing active set, once per weight vector, keeping
 //! the active set from one weighting to the next.
 
-use super::active_set::ActiveSet;
+use super::active_set::{ActiveSet, PRUNE_SLACK};
 use super::check::check_point;
 use super::outcome::Deadline;
 use crate::fit::prepared::Prepared;
@@ -64,6 +64,10 @@ pub(crate) fn reweighted_l1(
     let mut stats = qp::Stats::default();
     let limits =
         Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: true, precision: Precision::Full };
+    // The ball problem's margin is scaled to about 1 (`qp::l1_margin`), so
+    // the screening tolerance of a margin-1 round suits it: its points only
+    // rank terms, and each is checked against every sample anyway.
+    let screened = Limits { precision: Precision::screen(1.0), ..limits };
     let mut path = L1Path { points: vec![], approximate: 0, end: L1End::Settled, solves: 0, rounds: 0, rows: 0 };
     // The rows' margin at the last point: the ball problem's scale.
     let mut margin = match qp::decide(&set.rows, limits, &mut stats) {
@@ -76,6 +80,12 @@ pub(crate) fn reweighted_l1(
     };
     'weightings: for _ in 0..weightings {
         let w = weight(path.points.last().map(|z| z.as_slice()));
+        // The sample rows far from binding at the last point go (each at
+        // most once, as in the exact fit): the next weighting's LPs are on
+        // the rows that shape the optimum, and rows it misses come back.
+        if let Some(z) = path.points.last() {
+            set.prune(z, PRUNE_SLACK);
+        }
         // This weighting's last point inside every segment.
         let mut last_inside: Option<Vec<f64>> = None;
         for _ in 0..qs.max_rounds {
@@ -84,7 +94,12 @@ pub(crate) fn reweighted_l1(
                 path.end = L1End::Stopped;
                 break 'weightings;
             }
-            let z = match qp::l1_margin(&set.rows, &w, margin, limits, &mut stats) {
+            // A screened solve that fails is solved again at full precision
+            // (a reweighted ball, of weights 100 times apart, stalled at
+            // the screening tolerance on the yellow dense file).
+            let got = qp::l1_margin(&set.rows, &w, margin, screened, &mut stats)
+                .or_else(|| qp::l1_margin(&set.rows, &w, margin, limits, &mut stats));
+            let z = match got {
                 Some((t, z)) if t > qp::MIN_FEASIBLE_MARGIN => {
                     margin = t;
                     z
