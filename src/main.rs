@@ -72,6 +72,9 @@ enum Cmd {
     /// Fit a material database from a manifest, in shards (Slurm arrays, Kubernetes Indexed Jobs);
     /// `batch status` and `batch merge` tabulate the results.
     Batch(cli::batch::Args),
+    /// One self-contained HTML page of a model (and a second one, and data): the plane of incidence, a map
+    /// of the lobe, a lit sphere, the model's facts.
+    View(cli::view::Args),
 }
 
 fn main() -> ExitCode {
@@ -98,6 +101,7 @@ fn main() -> ExitCode {
         Some(Cmd::Compare(a)) => cli::compare::run(&a),
         Some(Cmd::Moments(a)) => cli::moments::run(&a),
         Some(Cmd::Batch(a)) => cli::batch::run(&a),
+        Some(Cmd::View(a)) => cli::view::run(&a),
         None => run_default(),
     };
     match result {

@@ -15,3 +15,4 @@ pub mod progress;
 pub mod report;
 pub mod shared;
 pub mod values;
+pub mod view;

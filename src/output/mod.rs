@@ -7,6 +7,7 @@
 //! | ALTA's rational-function text layout | [`alta_function`] |
 //! | a model as one GLSL or WGSL function | [`shader`] |
 //! | scene packs: the materials and channels a scene uses, pruned under an error budget | [`scene`] |
+//! | one self-contained HTML page of models and data (plots, a lit sphere) | [`view`] |
 //!
 //! Every file is written through `crate::io` (temporary file, then rename).
 //! This layer sits above the fitting engine (packs re-prove `Q > 0` with
@@ -18,3 +19,4 @@ pub mod alta_function;
 pub mod models;
 pub mod scene;
 pub mod shader;
+pub mod view;
