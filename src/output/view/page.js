@@ -289,6 +289,7 @@
         if (w > peak) peak = w;
       }
     }
+    state.peak = peak;
     const gain = Math.pow(2, state.exposure) / (peak > 0 ? peak : 1);
     const img = g.createImageData(W, H);
     for (let i = 0; i < W * H; i++) {
@@ -357,7 +358,7 @@
     inc.addEventListener("input", () => { state.incidence = Number(inc.value) * DEG; redraw(); });
     const step = (dir) => {
       const cur = state.incidence, list = dir > 0 ? incidences.filter((t) => t > cur + 1e-9) : incidences.filter((t) => t < cur - 1e-9).reverse();
-      if (list.length) { inc.value = String((list[0] / DEG).toFixed(1)); state.incidence = list[0]; redraw(); }
+      if (list.length) { inc.value = String((list[0] / DEG).toFixed(1)); state.incidence = Number(inc.value) * DEG; redraw(); }
     };
     $("prev-inc").addEventListener("click", () => step(-1));
     $("next-inc").addEventListener("click", () => step(1));
@@ -389,7 +390,7 @@
     const t0 = incidences.length ? incidences[0]
       : ["native", "back", "light-view"].includes(models[0].param) ? (models[0].file.domain_min[0] + models[0].file.domain_max[0]) / 2 : 30 * DEG;
     inc.value = String((t0 / DEG).toFixed(1));
-    state.incidence = incidences.length ? t0 : Number(inc.value) * DEG;
+    state.incidence = Number(inc.value) * DEG;
     drawFacts();
     redraw();
     drawSphere();
@@ -402,6 +403,7 @@
     fitted: (m, ch, l, v) => models[m].fitted(ch, l, v),
     incidence: () => state.incidence,
     setIncidence, planeCurve, sphereDirs, sphereRadiance,
+    spherePeak: () => state.peak,
     setLight: (thetaDeg, phiDeg, retro) => {
       $("light-theta").value = String(thetaDeg); $("light-phi").value = String(phiDeg);
       state.lightTheta = thetaDeg * DEG; state.lightPhi = phiDeg * DEG; state.retro = !!retro; $("retro").checked = !!retro;
