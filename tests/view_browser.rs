@@ -434,10 +434,14 @@ fn the_page_computes_what_the_evaluator_computes_and_draws_it() {
 
     // 4. The sphere: every sampled pixel is the tone-mapped radiance of the
     // Rust evaluator at that pixel's directions, with the light moved.
+    // The magenta tint of extrapolated directions off, so that each pixel is the radiance alone.
+    browser.js("window.ratbrdf.setTint(false)", json!([]));
     for (theta, phi, retro) in [(30, 150, false), (0, 0, true)] {
         browser.js("window.ratbrdf.setLight(arguments[0], arguments[1], arguments[2])", json!([theta, phi, retro]));
         check_sphere(&browser, &reference, &format!("light at {theta} deg, azimuth {phi} deg, retro {retro}"));
     }
+
+    check_tint(&browser, &reference);
 
     let errs = browser.console_errors();
     assert!(errs.is_empty(), "console errors on the bundled page: {errs:?}");
@@ -523,4 +527,48 @@ fn check_sphere(b: &Browser, model: &Model, what: &str) {
     eprintln!(
         "sphere, {what}: {checked} pixels within {worst_level} grey levels of the evaluator's radiance, brightest at {best_at:?}"
     );
+}
+
+/// With the tint on, a sphere pixel is magenta exactly where the Rust
+/// parametrization puts its directions outside the model's domain box.
+fn check_tint(b: &Browser, model: &Model) {
+    b.js("window.ratbrdf.setLight(30, 150, false); window.ratbrdf.setTint(true)", json!([]));
+    let el = b.element("#sphere");
+    let (w, h, rgba) = decode_png(&b.png(&format!("/element/{el}/screenshot")));
+    let (ox, oy) = ((w - 256) / 2, (h - 256) / 2);
+    let samples: Vec<(usize, usize)> =
+        (0..256).step_by(5).flat_map(|y| (0..256).step_by(5).map(move |x| (x, y))).collect();
+    let js_px: Vec<Value> = samples.iter().map(|&(x, y)| json!([x, y])).collect();
+    let dirs = b.js(
+        "return arguments[0].map(([x, y]) => { const d = window.ratbrdf.sphereDirs(x, y);
+           return d ? [d.l.map(String), d.v.map(String)] : null; });",
+        json!([js_px]),
+    );
+    let vec3 = |v: &Value| -> [f64; 3] { std::array::from_fn(|k| v[k].as_str().unwrap().parse().unwrap()) };
+    let (mut inside, mut outside) = (0, 0);
+    for (i, &(x, y)) in samples.iter().enumerate() {
+        let Some(d) = dirs[i].as_array() else { continue };
+        let (l, v) = (vec3(&d[0]), vec3(&d[1]));
+        if l[2] <= 0.0 {
+            continue;
+        }
+        let mut c = vec![0.0; model.dim()];
+        model.parametrization.from_dirs(&ratbrdf::eval::Dirs { l, v }, &mut c);
+        let out = c.iter().enumerate().any(|(j, &cj)| {
+            let (lo, hi) = (model.domain.min[j], model.domain.max[j]);
+            let slack = 1e-9 * (hi - lo);
+            !(cj >= lo - slack && cj <= hi + slack)
+        });
+        let px = &rgba[4 * ((y + oy) * w + x + ox)..][..3];
+        let magenta = px[0] as i32 - px[1] as i32 >= 40 && px[2] as i32 - px[1] as i32 >= 40;
+        assert_eq!(magenta, out, "pixel ({x}, {y}) {px:?}: outside the domain box {out}, coordinates {c:?}");
+        if out {
+            outside += 1;
+        } else {
+            inside += 1;
+        }
+    }
+    assert!(inside > 50 && outside > 50, "the check saw {inside} pixels inside the box and {outside} outside");
+    eprintln!("sphere tint: {outside} sampled pixels outside the domain box tinted, {inside} inside untinted");
+    b.js("window.ratbrdf.setTint(false)", json!([]));
 }

@@ -390,6 +390,19 @@ const RatEval = (() => {
     return cosWeighted ? f * m.cosO : f / m.cosO;
   };
 
+  // True when the pair's coordinates lie in the domain box the model was
+  // fitted on (outside it the evaluator clamps: the value is extrapolated).
+  Model.prototype.inDomain = function (wi, wo) {
+    const m = this.map(wi, wo);
+    if (!m.above) return true;
+    const f = this.file;
+    for (let j = 0; j < this.dim; j++) {
+      const lo = f.domain_min[j], hi = f.domain_max[j], slack = 1e-9 * (hi - lo);
+      if (!(m.x[j] >= lo - slack && m.x[j] <= hi + slack)) return false;
+    }
+    return true;
+  };
+
   // Evaluator::eval: f_r(wi, wo), 0 below the surface.
   Model.prototype.eval = function (ch, wi, wo) { return this.value(this.map(wi, wo), ch, false); };
   // Evaluator::eval_cos: f_r(wi, wo) cos(theta_o).

@@ -16,7 +16,7 @@
   const COLORS = ["#0b5fa5", "#d9480f"];
   const state = {
     incidence: 30 * DEG, channel: payload.channel, log: false,
-    lightTheta: 20 * DEG, lightPhi: 135 * DEG, retro: false, exposure: 0, sphereModel: 0,
+    lightTheta: 20 * DEG, lightPhi: 135 * DEG, retro: false, exposure: 0, sphereModel: 0, tint: true,
   };
 
   // The channel of model `m` shown for the picked channel: the same name,
@@ -292,13 +292,23 @@
     state.peak = peak;
     const gain = Math.pow(2, state.exposure) / (peak > 0 ? peak : 1);
     const img = g.createImageData(W, H);
+    let outside = 0;
     for (let i = 0; i < W * H; i++) {
       for (let k = 0; k < 3; k++) img.data[4 * i + k] = Math.round(255 * Math.pow(Math.min(1, rad[3 * i + k] * gain), 1 / 2.2));
       img.data[4 * i + 3] = 255;
+      const d = state.tint ? sphereDirs(i % W, Math.floor(i / W)) : null;
+      if (d && d.l[2] > 0 && !m.inDomain(d.l, d.v)) {
+        // extrapolated: towards magenta, the value still readable in the other channels
+        img.data[4 * i] = Math.round(0.6 * img.data[4 * i] + 0.4 * 200);
+        img.data[4 * i + 1] = Math.round(0.6 * img.data[4 * i + 1]);
+        img.data[4 * i + 2] = Math.round(0.6 * img.data[4 * i + 2] + 0.4 * 200);
+        outside++;
+      }
     }
     g.putImageData(img, 0, 0);
     $("sphere-note").textContent = labels[state.sphereModel] + (rgb ? ", channels as RGB" : ", channel " + m.names[chans[0]]) +
-      "; white = " + fmt(peak / Math.pow(2, state.exposure)) + " (peak radiance for unit irradiance), display gamma 2.2";
+      "; white = " + fmt(peak / Math.pow(2, state.exposure)) + " (peak radiance for unit irradiance), display gamma 2.2" +
+      (state.tint ? "; magenta tint: directions outside the model's domain box (" + outside + " pixels), where it extrapolates" : "");
   }
 
   // ---- facts ----
@@ -373,6 +383,7 @@
     bind("light-phi", "lightPhi", (v) => v * DEG, (v) => v + "\u00b0");
     bind("exposure", "exposure", (v) => v, (v) => (v > 0 ? "+" : "") + v);
     $("retro").addEventListener("change", (e) => { state.retro = e.target.checked; drawSphere(); });
+    $("extrapolated").addEventListener("change", (e) => { state.tint = e.target.checked; drawSphere(); });
     let dragging = false;
     const drag = (ev) => {
       const r = sphere.getBoundingClientRect();
@@ -404,6 +415,7 @@
     incidence: () => state.incidence,
     setIncidence, planeCurve, sphereDirs, sphereRadiance,
     spherePeak: () => state.peak,
+    setTint: (on) => { state.tint = !!on; $("extrapolated").checked = !!on; drawSphere(); },
     setLight: (thetaDeg, phiDeg, retro) => {
       $("light-theta").value = String(thetaDeg); $("light-phi").value = String(phiDeg);
       state.lightTheta = thetaDeg * DEG; state.lightPhi = phiDeg * DEG; state.retro = !!retro; $("retro").checked = !!retro;
