@@ -120,3 +120,25 @@ fn three_models_are_refused() {
     assert_eq!(o.status.code(), Some(2), "a third model must be a usage error");
     assert!(!out.exists());
 }
+
+#[test]
+fn report_writes_a_page_beside_its_plots() {
+    let dir = tmp("report");
+    let o = ratbrdf(&[
+        "report",
+        "data/retro-3M-jaune.dat",
+        "--retro-half",
+        "--dt",
+        "1.5",
+        "--params",
+        "back",
+        "-o",
+        s(&dir),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let html = std::fs::read_to_string(dir.join("view.html")).expect("report wrote no view.html");
+    assert!(dir.join("incidence_15.svg").exists());
+    assert!(html.contains("model-chebyshev-back.json (chebyshev-back)"), "the page does not name the best model");
+    assert!(html.contains("the model's tolerance, absolute 1.5"), "the page lacks the model's segments");
+    assert!(html.contains("\"selected\":2644"), "the page does not hold the retro half the model was fitted on");
+}

@@ -1,6 +1,6 @@
 //! `ratbrdf eval`: a model checked against a data file.
 
-use super::shared::{load_data, load_model, on_model_channels, print_verification, settings_for_model};
+use super::shared::{load_data, load_model, on_model_channels, print_verification};
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,7 +46,7 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, ratbrdf::Error> {
     }
     let model = load_model(&a.model, a.material.as_deref())?;
     let data = on_model_channels(load_data(&a.data, a.input_param.as_deref())?, &model, &a.data)?;
-    let s = settings_for_model(&model, a.dt, a.relative, a.retro_half)?;
+    let s = ratbrdf::output::models::recorded_settings(&model, a.dt, a.relative, a.retro_half)?;
     let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());
     let sel = ratbrdf::fit::select(&data, &s)?;
     if sel.data.len() < data.len() && !a.json {

@@ -4,7 +4,6 @@
 use ratbrdf::data::Dataset;
 use ratbrdf::fit::Verification;
 use ratbrdf::output::models;
-use ratbrdf::{FitSettings, ToleranceKind};
 use std::path::Path;
 
 pub fn load_data(path: &Path, input_param: Option<&str>) -> Result<Dataset, ratbrdf::Error> {
@@ -81,60 +80,4 @@ pub fn on_model_channels(data: Dataset, model: &ratbrdf::Model, path: &Path) -> 
             model.channels.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", ")
         ))),
     }
-}
-
-/// The settings `eval` checks `model` with: its parametrization, the
-/// retro-half selection, and the tolerance given (`dt`, `relative`) or else
-/// the model's own, rebuilt from its `meta` keys (docs/format.md). `view`
-/// draws the same segments.
-pub fn settings_for_model(
-    model: &ratbrdf::Model,
-    dt: Option<f64>,
-    relative: bool,
-    retro_half: bool,
-) -> Result<FitSettings, ratbrdf::Error> {
-    let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
-    s.selection.retro_half = retro_half;
-    let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());
-    // Tolerance: explicit (the file's intervals are then not used), else the
-    // model's own, as `fit` recorded it (docs/format.md, `meta` keys).
-    s.tolerance.use_file_intervals = false;
-    match dt {
-        Some(dt) => {
-            s.tolerance.dt = dt;
-            s.tolerance.kind = if relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
-        }
-        None => {
-            s.tolerance.dt_max = meta("dt_max").and_then(|v| v.parse().ok());
-            s.tolerance.positive = meta("positive").as_deref() != Some("false");
-            s.tolerance.use_file_intervals = meta("file_intervals").as_deref() == Some("true");
-            // Noise-aware segments: "neighbours factor" (docs/format.md, `meta`).
-            s.tolerance.noise = meta("noise").and_then(|v| {
-                let mut it = v.split_whitespace();
-                let neighbours = it.next()?.parse().ok()?;
-                let factor = it.next()?.parse().ok()?;
-                Some(ratbrdf::NoiseWidth { neighbours, factor })
-            });
-            if let Some(t) = meta("tolerance") {
-                let mut it = t.split_whitespace();
-                let kind = it.next();
-                if kind == Some("none") {
-                    // A most accurate model of its size, fitted without a
-                    // tolerance: no sample can be outside.
-                    s.tolerance.dt = f64::INFINITY;
-                }
-                if kind == Some("relative") {
-                    s.tolerance.kind = ToleranceKind::Relative;
-                }
-                if let Some(dt) = it.next().and_then(|v| v.parse().ok()) {
-                    s.tolerance.dt = dt;
-                }
-            }
-        }
-    }
-    // Infinite only from a model fitted without a tolerance (`--dt` takes numbers).
-    if s.tolerance.dt.is_nan() || s.tolerance.dt <= 0.0 || (dt.is_some() && !s.tolerance.dt.is_finite()) {
-        return Err(ratbrdf::Error::Settings(format!("--dt must be a finite number > 0, got {}", s.tolerance.dt)));
-    }
-    Ok(s)
 }

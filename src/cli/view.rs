@@ -2,9 +2,9 @@
 //! one self-contained HTML page of the model(s) and the data (see
 //! `ratbrdf::output::view`).
 
-use super::shared::{load_data, load_model, on_model_channels, settings_for_model};
+use super::shared::{load_data, load_model, on_model_channels};
 use ratbrdf::output::shader::resolve_channels;
-use ratbrdf::output::view::{build_page, PageOptions, ViewData, ViewModel, DEFAULT_SAMPLE_CAP};
+use ratbrdf::output::view::{build_page, tolerance_text, PageOptions, ViewData, ViewModel, DEFAULT_SAMPLE_CAP};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -42,28 +42,6 @@ pub struct Args {
     pub output: PathBuf,
 }
 
-/// What the segments of a page are, from the settings `eval` uses, or why
-/// there are none.
-fn tolerance_text(model: &ratbrdf::Model, a: &Args, s: &ratbrdf::FitSettings) -> Result<String, String> {
-    let kind = match s.tolerance.kind {
-        ratbrdf::ToleranceKind::Relative => "relative",
-        _ => "absolute",
-    };
-    if let Some(dt) = a.dt {
-        return Ok(format!("{kind} {dt} (--dt)"));
-    }
-    match model.meta.iter().find(|(k, _)| k == "tolerance").map(|(_, v)| v.as_str()) {
-        None => Err("the model records no tolerance (meta `tolerance`): no segments drawn; give --dt".into()),
-        Some(t) if t.starts_with("none") => {
-            Err("the model was fitted without a tolerance (the most accurate of its size): no segments".into())
-        }
-        Some(_) if s.tolerance.use_file_intervals => {
-            Ok("the data file's own intervals, as the model was fitted".into())
-        }
-        Some(t) => Ok(format!("the model's tolerance, {t}")),
-    }
-}
-
 /// Runs `ratbrdf view`.
 pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let mut inputs = vec![a.model.as_path()];
@@ -79,8 +57,8 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     let data = match &a.data {
         Some(path) => {
             let d = on_model_channels(load_data(path, a.input_param.as_deref())?, &m1, path)?;
-            let s = settings_for_model(&m1, a.dt, a.relative, a.retro_half)?;
-            let tol = tolerance_text(&m1, a, &s);
+            let s = ratbrdf::output::models::recorded_settings(&m1, a.dt, a.relative, a.retro_half)?;
+            let tol = tolerance_text(&m1, a.dt, &s);
             let v = ViewData::new(&d, &m1, &s, tol, a.max_samples)?;
             for w in ratbrdf::fit::data_warnings(&m1, &v.native.to_param(m1.parametrization)) {
                 note!("warning: {}: {w}", path.display());

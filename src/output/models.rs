@@ -8,7 +8,7 @@
 use super::alta_function::{alta_function_text, AltaOptions};
 use crate::error::{Error, Result};
 use crate::fit::poles::{certify, Positivity};
-use crate::fit::DEFAULT_CELL_BUDGET;
+use crate::fit::{FitSettings, ToleranceKind, DEFAULT_CELL_BUDGET};
 use crate::io::write_bytes_atomic;
 use ratbrdf_eval::alta::ReadOptions;
 use ratbrdf_eval::format::{encode_binary, encode_json};
@@ -115,4 +115,55 @@ pub fn convert_model(input: &Path, output: &Path, alta: &ReadOptions) -> Result<
     let nonnegativity = model.channels.iter().map(|c| certify(model.basis, &c.p, dim, DEFAULT_CELL_BUDGET)).collect();
     save(&model, output)?;
     Ok(Conversion { model, positivity, nonnegativity })
+}
+
+/// The settings `ratbrdf eval` checks `model` with: its parametrization, the
+/// retro-half selection, and the tolerance given (`dt`, `relative`) or else
+/// the model's own, rebuilt from its `meta` keys (docs/format.md). `view`
+/// and `report`'s page draw the same segments.
+pub fn recorded_settings(model: &Model, dt: Option<f64>, relative: bool, retro_half: bool) -> Result<FitSettings> {
+    let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
+    s.selection.retro_half = retro_half;
+    let meta = |k: &str| model.meta.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone());
+    // Tolerance: explicit (the file's intervals are then not used), else the
+    // model's own, as `fit` recorded it (docs/format.md, `meta` keys).
+    s.tolerance.use_file_intervals = false;
+    match dt {
+        Some(dt) => {
+            s.tolerance.dt = dt;
+            s.tolerance.kind = if relative { ToleranceKind::Relative } else { ToleranceKind::Absolute };
+        }
+        None => {
+            s.tolerance.dt_max = meta("dt_max").and_then(|v| v.parse().ok());
+            s.tolerance.positive = meta("positive").as_deref() != Some("false");
+            s.tolerance.use_file_intervals = meta("file_intervals").as_deref() == Some("true");
+            // Noise-aware segments: "neighbours factor" (docs/format.md, `meta`).
+            s.tolerance.noise = meta("noise").and_then(|v| {
+                let mut it = v.split_whitespace();
+                let neighbours = it.next()?.parse().ok()?;
+                let factor = it.next()?.parse().ok()?;
+                Some(crate::fit::NoiseWidth { neighbours, factor })
+            });
+            if let Some(t) = meta("tolerance") {
+                let mut it = t.split_whitespace();
+                let kind = it.next();
+                if kind == Some("none") {
+                    // A most accurate model of its size, fitted without a
+                    // tolerance: no sample can be outside.
+                    s.tolerance.dt = f64::INFINITY;
+                }
+                if kind == Some("relative") {
+                    s.tolerance.kind = ToleranceKind::Relative;
+                }
+                if let Some(dt) = it.next().and_then(|v| v.parse().ok()) {
+                    s.tolerance.dt = dt;
+                }
+            }
+        }
+    }
+    // Infinite only from a model fitted without a tolerance (`--dt` takes numbers).
+    if s.tolerance.dt.is_nan() || s.tolerance.dt <= 0.0 || (dt.is_some() && !s.tolerance.dt.is_finite()) {
+        return Err(Error::Settings(format!("--dt must be a finite number > 0, got {}", s.tolerance.dt)));
+    }
+    Ok(s)
 }

@@ -149,6 +149,29 @@ impl ViewData {
     }
 }
 
+/// What the segments of a page are, from the settings `eval` uses
+/// ([`crate::output::models::recorded_settings`], with `dt` the tolerance
+/// given on the command line, if any), or why there are none (`Err`).
+pub fn tolerance_text(model: &Model, dt: Option<f64>, s: &FitSettings) -> std::result::Result<String, String> {
+    let kind = match s.tolerance.kind {
+        crate::fit::ToleranceKind::Relative => "relative",
+        _ => "absolute",
+    };
+    if let Some(dt) = dt {
+        return Ok(format!("{kind} {dt} (--dt)"));
+    }
+    match model.meta.iter().find(|(k, _)| k == "tolerance").map(|(_, v)| v.as_str()) {
+        None => Err("the model records no tolerance (meta `tolerance`): no segments drawn; give --dt".into()),
+        Some(t) if t.starts_with("none") => {
+            Err("the model was fitted without a tolerance (the most accurate of its size): no segments".into())
+        }
+        Some(_) if s.tolerance.use_file_intervals => {
+            Ok("the data file's own intervals, as the model was fitted".into())
+        }
+        Some(t) => Ok(format!("the model's tolerance, {t}")),
+    }
+}
+
 /// What the page is made with.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PageOptions {
