@@ -73,7 +73,7 @@ pub fn run(a: &Args) -> Result<ExitCode, ratbrdf::Error> {
     if let (Some(p), Some(m)) = (&a.model2, &m2) {
         models.push(ViewModel { label: label(p), model: m });
     }
-    let page = build_page(&models, data.as_ref(), &PageOptions { sample_cap: a.max_samples, channel })?;
+    let page = build_page(&models, data.as_ref(), &PageOptions { channel })?;
     ratbrdf::io::write_bytes_atomic(&a.output, page.html.as_bytes())?;
     if let Some(d) = &data {
         out!(

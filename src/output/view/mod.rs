@@ -27,7 +27,7 @@
 //! test can read what it computes (`tests/view_browser.rs`).
 //!
 //! Large data files are thinned for the page, deterministically, to at most
-//! [`PageOptions::sample_cap`] samples: every sample in the plane of
+//! a cap ([`DEFAULT_SAMPLE_CAP`] unless told) of samples: every sample in the plane of
 //! incidence is kept, and an evenly spaced subset of the others ([`ViewData::new`]).
 
 use crate::data::Dataset;
@@ -173,18 +173,10 @@ pub fn tolerance_text(model: &Model, dt: Option<f64>, s: &FitSettings) -> std::r
 }
 
 /// What the page is made with.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct PageOptions {
-    /// Most samples the page carries ([`DEFAULT_SAMPLE_CAP`]).
-    pub sample_cap: usize,
     /// The channel selected when the page opens (an index of the first model).
     pub channel: usize,
-}
-
-impl Default for PageOptions {
-    fn default() -> PageOptions {
-        PageOptions { sample_cap: DEFAULT_SAMPLE_CAP, channel: 0 }
-    }
 }
 
 /// A generated page.
