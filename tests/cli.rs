@@ -481,8 +481,19 @@ fn term_families_and_pruning_from_the_command_line() {
     // A usage error (clap's, with its hint line).
     let out = fit_to(&data, &m2, &["--prune", "0"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("expected 'all' or a number of terms >= 1"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected 'all', 'off' or a number of terms >= 1"));
     assert!(!m2.exists());
+    // --terms sparse: the notes name the orders searched; its drop moves
+    // are --prune's; one split is refused with the reason.
+    let out = fit_to(&data, &m2, &["--dt", "0.02", "--terms", "sparse", "--sparse-degree", "4", "--prune", "off"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("sparse terms: a dictionary of") && text.contains("term orders searched"), "{text}");
+    assert!(!text.contains("pruning"), "{text}");
+    let ev = bin().arg("eval").arg(&m2).arg(&data).args(["--dt", "0.02"]).output().unwrap();
+    assert!(ev.status.success(), "{}", String::from_utf8_lossy(&ev.stdout));
+    let m3 = d.path().join("m3.json");
+    fails_cleanly(&fit_to(&data, &m3, &["--terms", "sparse", "--coeffs", "6", "--np", "2"]), "not with one split", &m3);
 }
 
 /// Issue 40: `fit --coeffs N --dt none` writes the most accurate model of N
