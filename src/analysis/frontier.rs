@@ -421,17 +421,24 @@ mod tests {
     use super::*;
     use crate::fit::NoProgress;
 
+    /// The bundled sparse yellow file, and settings for its retro half at
+    /// dt 1.5.
+    fn bundled_at_1_5() -> (Dataset, FitSettings) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat");
+        let data = crate::data::read_alta(&path).unwrap();
+        let mut s = FitSettings::default();
+        s.selection.retro_half = true;
+        s.tolerance.dt = 1.5;
+        (data, s)
+    }
+
     /// The bundled sparse yellow retro half: every point is a verified fit
     /// whose max error stays within its tolerance, the tolerance does not
     /// grow with N (each bisection starts from the previous answer), and
     /// the tables and the plot have one entry per point.
     #[test]
     fn bundled_frontier_is_verified_and_monotone() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat");
-        let data = crate::data::read_alta(&path).unwrap();
-        let mut s = FitSettings::default();
-        s.selection.retro_half = true;
-        s.tolerance.dt = 1.5;
+        let (data, s) = bundled_at_1_5();
         let mut seen = 0;
         let f = frontier(&data, &s, &[8, 12, 16], &[], true, &NoProgress, &mut |f| {
             seen += 1;
@@ -476,11 +483,7 @@ mod tests {
     /// 1.64 against 2.13, 2026-12-25).
     #[test]
     fn sparse_frontier_row_is_verified_and_lowers_the_error() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat");
-        let data = crate::data::read_alta(&path).unwrap();
-        let mut s = FitSettings::default();
-        s.selection.retro_half = true;
-        s.tolerance.dt = 1.5;
+        let (data, mut s) = bundled_at_1_5();
         s.sparse = Some(SparseTerms { prune: Pruning::Off, ..SparseTerms::default() });
         let f = frontier(&data, &s, &[10], &[], true, &NoProgress, &mut |_| Ok(())).unwrap();
         assert_eq!(f.points.len(), 2);

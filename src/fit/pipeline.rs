@@ -305,12 +305,7 @@ fn search_families(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Resul
             sf.min_coeffs = sf.min_coeffs.min(n);
             sf.max_coeffs = n;
         }
-        let ch = fit_channel(
-            &Ctx { s: &sf, pool: ctx.pool, progress: ctx.progress, deadline: ctx.deadline, channel: c, give_up: None },
-            data,
-            sel,
-            c,
-        )?;
+        let ch = fit_channel(&Ctx { s: &sf, channel: c, give_up: None, ..*ctx }, data, sel, c)?;
         qps += ch.report.qps;
         seconds += ch.report.seconds;
         let b = ch.report.best.as_ref();
@@ -381,22 +376,15 @@ fn search_orders(
 ) -> (Prepared, Searched, String) {
     let s = ctx.s;
     let key = |r: &Searched| r.best.and_then(|i| r.sizes[i].best()).map(|b| (b.np + b.nq, r.dt, b.l2));
-    let mut kept: Option<(usize, String, Prepared, Searched)> = None;
+    let mut kept: Option<(String, Prepared, Searched)> = None;
     let mut outcomes = vec![];
-    for (k, (label, mut prep)) in orders.into_iter().enumerate() {
-        let before = kept.as_ref().and_then(|(_, _, _, r)| key(r));
+    for (label, mut prep) in orders {
+        let before = kept.as_ref().and_then(|(_, _, r)| key(r));
         let mut sk = s.clone();
         if let (SearchMode::MinCoeffs, Some((n, _, _))) = (&s.mode, before) {
             sk.max_coeffs = n;
         }
-        let c = Ctx {
-            s: &sk,
-            pool: ctx.pool,
-            progress: ctx.progress,
-            deadline: ctx.deadline,
-            channel: ctx.channel,
-            give_up: None,
-        };
+        let c = Ctx { s: &sk, give_up: None, ..*ctx };
         let r = search(&c, &mut prep);
         let this = key(&r);
         outcomes.push(match this {
@@ -412,13 +400,13 @@ fn search_orders(
             (None, _) => false,
         };
         if better || kept.is_none() {
-            kept = Some((k, label.clone(), prep, r));
+            kept = Some((label, prep, r));
         }
         if ctx.deadline.passed() {
             break;
         }
     }
-    let (_, label, prep, r) = kept.expect("at least the family's order is searched");
+    let (label, prep, r) = kept.expect("at least the family's order is searched");
     let note =
         format!("term orders searched, each up to the best size before it: {}; kept {label}", outcomes.join("; "));
     (prep, r, note)
@@ -433,7 +421,7 @@ fn sparse_note(done: &super::sparse::SparseSelection, sp: &super::SparseTerms) -
     if done.infeasible {
         format!("{head}; the band is infeasible over the whole dictionary, so no subset of it fits")
     } else if done.weightings == 0 {
-        format!("{head}; no L1 point: the terms are taken in the dictionary's total-degree order")
+        format!("{head}; no L1 point: the search takes the family's order only")
     } else {
         format!(
             "{head}; last support P {} and Q {} terms; {} term orders (each weighting's by share, the last weighting's first, then the family's). Sizes are minimal among prefixes of these orders, not over all term sets",
@@ -521,14 +509,7 @@ fn fit_channel(ctx: &Ctx, data: &Dataset, sel: &Selected, c: usize) -> Result<Ch
     if let (true, SearchMode::MinCoeffs, Some(b)) = (pruning != Pruning::Off, &s.mode, best.clone()) {
         let n0 = b.np + b.nq;
         let ps = FitSettings { prune: pruning, ..s.clone() };
-        let pctx = Ctx {
-            s: &ps,
-            pool: ctx.pool,
-            progress: ctx.progress,
-            deadline: ctx.deadline,
-            channel: ctx.channel,
-            give_up: None,
-        };
+        let pctx = Ctx { s: &ps, give_up: None, ..*ctx };
         let (p2, b2, steps) = super::prune::prune(&pctx, prep, b);
         notes.push(if steps.removed.is_empty() {
             format!("pruning: no term of the N = {n0} fit could go ({} refits, {:.1} s)", steps.refits, steps.seconds)

@@ -34,9 +34,8 @@ pub(crate) struct L1Path {
     /// the grid rows were all in.
     pub approximate: usize,
     pub end: L1End,
-    /// Solves (LPs) and active-set rounds over the path.
+    /// Solves (LPs) over the path.
     pub solves: usize,
-    pub rounds: usize,
     /// Active rows at the end.
     pub rows: usize,
 }
@@ -68,7 +67,7 @@ pub(crate) fn reweighted_l1(
     // the screening tolerance of a margin-1 round suits it: its points only
     // rank terms, and each is checked against every sample anyway.
     let screened = Limits { precision: Precision::screen(1.0), ..limits };
-    let mut path = L1Path { points: vec![], approximate: 0, end: L1End::Settled, solves: 0, rounds: 0, rows: 0 };
+    let mut path = L1Path { points: vec![], approximate: 0, end: L1End::Settled, solves: 0, rows: 0 };
     // The rows' margin at the last point: the ball problem's scale.
     let mut margin = match qp::decide(&set.rows, limits, &mut stats) {
         Outcome::Point(_, Some(t)) => t,
@@ -89,7 +88,6 @@ pub(crate) fn reweighted_l1(
         // This weighting's last point inside every segment.
         let mut last_inside: Option<Vec<f64>> = None;
         for _ in 0..qs.max_rounds {
-            path.rounds += 1;
             if deadline.passed() {
                 path.end = L1End::Stopped;
                 break 'weightings;
