@@ -157,8 +157,9 @@ fn coefficient_count(r: &ratbrdf::FitReport) -> usize {
 /// the spiked file is verified on every sample but the ones it leaves
 /// out, it leaves out every planted spike (recall 1; issue 42's target is
 /// 0.9) and few others, and it needs at most 10% more coefficients than
-/// the spike-free twin needs with no budget. Without a budget no size up
-/// to 60 fits the spiked file (a spike of +2 in a band of 0.3 is far out).
+/// the spike-free twin needs with no budget; and so with a budget of 40.
+/// Without a budget no size up to 60 fits the spiked file (a spike of +2
+/// in a band of 0.3 is far out).
 #[test]
 fn outlier_budget_finds_the_planted_spikes() {
     let (spiked, spikes) = planted(false);
@@ -168,15 +169,20 @@ fn outlier_budget_finds_the_planted_spikes() {
     let plain = ratbrdf::fit(&spiked, &fixture_settings(None), &ratbrdf::NoProgress).unwrap();
     assert!(plain.model.is_none(), "{}", summary(&plain));
 
-    let rep = ratbrdf::fit(&spiked, &fixture_settings(Some(ratbrdf::OutlierBudget::Count(20))), &ratbrdf::NoProgress)
-        .unwrap();
-    assert_verified(&rep);
-    let (n, n_clean) = (coefficient_count(&rep), coefficient_count(&base));
-    assert!(10 * n <= 11 * n_clean, "N = {n} with the budget, {n_clean} on the spike-free file\n{}", summary(&rep));
-    let found: Vec<usize> = rep.channels[0].outliers.iter().map(|o| o.index).collect();
-    let hit = spikes.iter().filter(|i| found.contains(i)).count();
-    assert_eq!(hit, spikes.len(), "found {found:?}, planted {spikes:?}");
-    assert!(found.len() <= 20, "{found:?}");
-    let v = rep.verification.as_ref().unwrap();
-    assert_eq!((v.outside, v.excluded), (0, found.len()), "{v:?}");
+    let n_clean = coefficient_count(&base);
+    for budget in [20, 40] {
+        // 40 is issue 42's case, almost three times the spikes: the
+        // certificate steps spend it before the L1 fallback runs.
+        let settings = fixture_settings(Some(ratbrdf::OutlierBudget::Count(budget)));
+        let rep = ratbrdf::fit(&spiked, &settings, &ratbrdf::NoProgress).unwrap();
+        assert_verified(&rep);
+        let n = coefficient_count(&rep);
+        assert!(10 * n <= 11 * n_clean, "budget {budget}: N = {n}, {n_clean} spike-free\n{}", summary(&rep));
+        let found: Vec<usize> = rep.channels[0].outliers.iter().map(|o| o.index).collect();
+        let hit = spikes.iter().filter(|i| found.contains(i)).count();
+        assert_eq!(hit, spikes.len(), "budget {budget}: found {found:?}, planted {spikes:?}");
+        assert!(found.len() <= budget, "{found:?}");
+        let v = rep.verification.as_ref().unwrap();
+        assert_eq!((v.outside, v.excluded), (0, found.len()), "{v:?}");
+    }
 }

@@ -13,10 +13,12 @@ use crate::fit::qp::{self, Limits, Precision, ELASTIC_NOISE};
 use crate::fit::settings::QpSettings;
 use std::time::Instant;
 
-/// Re-weighted solves of [`select_outliers`] after its rows settle. On the
-/// test with four corrupted samples of a rational (solver tests), plain L1
-/// left five samples outside; with two re-weightings it finds the four.
-/// Each costs one LP of the final working set.
+/// Re-weighted solves of [`select_outliers`]. On the test with four
+/// corrupted samples of a rational (solver tests), plain L1 left five
+/// samples outside; with two re-weightings it finds the four. The
+/// re-weightings follow the first two solves, whether their rows grew or
+/// not (rows that join later weigh 1), so that a re-weighting costs no
+/// solve of its own while the rows grow.
 pub(super) const REWEIGHT_STEPS: usize = 2;
 
 /// The `sigma` at which a row's weight halves in a re-weighting: 100 times
@@ -47,13 +49,20 @@ pub(super) const SUSPECT_WIDTHS: f64 = 1.0;
 /// Exact fits of [`fit_with_budget`]'s certificate-guided step at most,
 /// after the one without the suspects: each infeasible one names, through
 /// its certificate, the samples in conflict, and the most suspect of them
-/// leave. The bound is on the work of a size too small for any budget,
-/// which spends every step. On the planted-spike fixture the suspects
-/// already hold every spike, so the steps add nothing there; on the
-/// yellow dense retro half with a 0.5% budget 0, 2 and 8 steps took the
-/// same 67-68 s (the L1 fallback's time; measured 2026-12-25). Not tuned
-/// further.
-pub(super) const GREEDY_STEPS: usize = 8;
+/// leave. Each step leaves at least one more sample out, so a step bound
+/// above the budget never binds; the bound is on the work of a size too
+/// small for any budget, whose every split spends its steps before the L1
+/// fallback runs. With 8 steps the planted-spike fixture's budget of 40
+/// (solver tests, dt 0.3) was still unspent after them at the sizes below
+/// the spike-free file's 34, and the L1 fallback ran on every split of
+/// those sizes; with 32 (and with 64: the same answer) the steps spend the
+/// budget and end those splits, and the search found `N = 29` with 21 left
+/// out (all 14 spikes) in 62-74 s beside other jobs, against `N = 27`
+/// with 38 left out in 225-253 s with 8 steps; 16 steps gave `N = 34` in
+/// 111 s. On the yellow dense retro half with a 0.5% budget (172), 32
+/// steps gave the same `N = 20` (132 left out; measured 2026-12-25,
+/// docs/benchmarks.md).
+pub(super) const GREEDY_STEPS: usize = 32;
 
 /// Largest share of a channel's samples that may be suspects for the
 /// local test to count ([`suspects`]): beyond it the neighbours do not
@@ -276,8 +285,9 @@ fn l1_fallback(
 /// The L1 selection of one pass: the active-set loop of the elastic
 /// problem ([`qp::min_violation`]): sample rows are soft, pole rows hard;
 /// after each solve every sample is checked, and violated ones join (as
-/// soft rows) until none outside the set is violated; then
-/// [`REWEIGHT_STEPS`] re-weighted solves. The outliers are the samples
+/// soft rows) until none outside the set is violated, and the weights are
+/// recomputed after each of the first [`REWEIGHT_STEPS`] solves, whether
+/// the rows grew or not. The outliers are the samples
 /// further outside their segments than [`ELASTIC_NOISE`] at that optimum
 /// (with `strict`, every sample outside at all), in increasing index
 /// order, with the
@@ -330,18 +340,24 @@ pub(super) fn select_outliers(
         };
         let check = check_point(prep, &v, np, &[], &set.norms);
         let outside: Vec<usize> = check.violations.iter().map(|&(_, i, _)| i).collect();
-        if set.grow(check.violations, check.grid_violations, check.num_violations, qs.batch) > 0 {
-            continue;
-        }
+        let grew = set.grow(check.violations, check.grid_violations, check.num_violations, qs.batch) > 0;
         if reweighted < REWEIGHT_STEPS {
             // Re-weighted L1 (Candes, Wakin and Boyd 2008): a row's weight
             // falls with its `sigma`, so far outliers become cheap to leave
             // out and the optimum concentrates the conflict on fewer samples.
+            // Also while the rows grow: waiting for them to settle first
+            // cost each re-weighting 2-3 solves of its own (on the yellow
+            // dense retro half at a 0.5% budget the L1 solves' rows times
+            // iterations fell from 137 M to 72 M, the same `N = 20`;
+            // measured 2026-12-25). The rows that joined weigh 1 below.
             reweighted += 1;
             for (r, w) in weights.iter_mut().enumerate() {
                 let sigma = (-set.rows.value(r, &v)).max(0.0);
                 *w = 1.0 / (1.0 + sigma / REWEIGHT_SCALE);
             }
+            continue;
+        }
+        if grew {
             continue;
         }
         // Settled: every violated sample already has its soft row; those
