@@ -2,6 +2,11 @@
 //! chromedriver's WebDriver protocol (plain HTTP/1.1 and JSON on a local
 //! port; no driver crate):
 //!
+//! * the lobe maps are drawn in the first model's own coordinates: each
+//!   sampled pixel's direction pair maps back to the pixel's point with the
+//!   Rust parametrization, the value drawn there is the evaluator's, it is
+//!   paled exactly where the Rust coordinates leave the domain box, and the
+//!   measured samples sit at their coordinates;
 //! * the values the page computes at fixed direction pairs (ordinary,
 //!   retro, mirror, normal incidence, grazing, non-unit, tiny planar parts,
 //!   below the surface) against the Rust evaluator, for the bundled model and
@@ -16,7 +21,10 @@
 //! chromium-driver`; `.ci/run` installs them). Without them the test fails
 //! and says so, unless `RATBRDF_SKIP_BROWSER=1`. `RATBRDF_CHROMIUM` and
 //! `RATBRDF_CHROMEDRIVER` name other binaries. `RATBRDF_WRITE_SCREENSHOT=FILE`
-//! also saves a screenshot of the page on the bundled data (the README's).
+//! also saves a screenshot of the page on the bundled data (the README's),
+//! and `RATBRDF_WRITE_DENSE_SCREENSHOT=FILE` one of the page on
+//! `../shared/data/retro-3M-jaune-dense.dat` with its dt 0.5 model, fitted
+//! by the test (the guide's; skipped when that file is absent).
 
 use base64::Engine as _;
 use ratbrdf::eval::{Basis, Model, OutputUnit, Parametrization, Prefactor};
@@ -238,6 +246,27 @@ fn view(args: &[&str]) {
     assert!(o.status.success(), "ratbrdf {}: {}", args.join(" "), String::from_utf8_lossy(&o.stderr));
 }
 
+/// `ratbrdf view MODELS --data DATA --retro-half -o OUT`.
+fn view_with_data(models: &[&str], data: &str, out: &Path) {
+    let mut args = vec!["view"];
+    args.extend_from_slice(models);
+    args.extend(["--data", data, "--retro-half", "-o", out.to_str().unwrap()]);
+    view(&args);
+}
+
+/// `ratbrdf fit ARGS -o OUT`, run from the repository's root.
+fn fit(args: &[&str], out: &Path) {
+    let o = Command::new(env!("CARGO_BIN_EXE_ratbrdf"))
+        .arg("fit")
+        .args(args)
+        .arg("-o")
+        .arg(out)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "ratbrdf fit {}: {}", args.join(" "), String::from_utf8_lossy(&o.stderr));
+}
+
 /// The direction pairs the page and Rust are compared at: a grid of
 /// ordinary pairs and the special cases of the parametrization maps.
 fn pairs() -> Vec<([f64; 3], [f64; 3])> {
@@ -359,6 +388,7 @@ fn the_page_computes_what_the_evaluator_computes_and_draws_it() {
 
     // 1. Synthetic models of every parametrization and basis, 3 channels.
     let mut worst: f64 = 0.0;
+    let (mut map_pixels, mut worst_map_x, mut worst_map_v) = (0, 0.0f64, 0.0f64);
     for (i, param) in Parametrization::ALL.into_iter().enumerate() {
         for (k, basis) in Basis::ALL.into_iter().enumerate() {
             let model = synthetic(param, basis, (3 * i + k) as u64);
@@ -367,7 +397,17 @@ fn the_page_computes_what_the_evaluator_computes_and_draws_it() {
             let page = tmp(&format!("synthetic-{i}-{k}.html"));
             view(&["view", file.to_str().unwrap(), "-o", page.to_str().unwrap()]);
             browser.open(&page);
-            worst = worst.max(compare_values(&browser, 0, &model, &format!("{} {}", param.cli_name(), basis.name())));
+            let what = format!("{} {}", param.cli_name(), basis.name());
+            worst = worst.max(compare_values(&browser, 0, &model, &what));
+            for deg in [None, Some(50.0)] {
+                if let Some(d) = deg {
+                    browser.js("window.ratbrdf.setIncidence(arguments[0])", json!([d]));
+                }
+                let (n, dx, dv) = check_maps(&browser, &model, &format!("{what}, incidence {deg:?}"), false);
+                map_pixels += n;
+                worst_map_x = worst_map_x.max(dx);
+                worst_map_v = worst_map_v.max(dv);
+            }
             let errs = browser.console_errors();
             assert!(errs.is_empty(), "console errors on the page of a {} model: {errs:?}", param.cli_name());
         }
@@ -375,30 +415,24 @@ fn the_page_computes_what_the_evaluator_computes_and_draws_it() {
 
     // 2. The bundled model and data, with a second model of another parametrization.
     let second = tmp("light-view.json");
-    let o = Command::new(env!("CARGO_BIN_EXE_ratbrdf"))
-        .args(["fit", "data/retro-3M-jaune.dat", "--retro-half", "--dt", "1.5", "--param", "light-view", "-o"])
-        .arg(&second)
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "fit: {}", String::from_utf8_lossy(&o.stderr));
+    fit(&["data/retro-3M-jaune.dat", "--retro-half", "--dt", "1.5", "--param", "light-view"], &second);
     let page = tmp("bundled.html");
-    view(&[
-        "view",
-        "data/reference-model.rbrdf",
-        second.to_str().unwrap(),
-        "--data",
-        "data/retro-3M-jaune.dat",
-        "--retro-half",
-        "-o",
-        page.to_str().unwrap(),
-    ]);
+    view_with_data(&["data/reference-model.rbrdf", second.to_str().unwrap()], "data/retro-3M-jaune.dat", &page);
     let reference = ratbrdf::eval::load(root().join("data/reference-model.rbrdf")).unwrap();
     let light_view = ratbrdf::eval::load(&second).unwrap();
     browser.open(&page);
     worst = worst.max(compare_values(&browser, 0, &reference, "bundled reference model"));
     worst = worst.max(compare_values(&browser, 1, &light_view, "light-view fit of the bundled file"));
     eprintln!("largest relative difference page - Rust evaluator over every model: {worst:e}");
+    // The bundled (back) model's map at the first measured incidence, with the samples on it.
+    let (n, dx, dv) = check_maps(&browser, &reference, "bundled reference model and data", true);
+    map_pixels += n;
+    worst_map_x = worst_map_x.max(dx);
+    worst_map_v = worst_map_v.max(dv);
+    eprintln!(
+        "lobe maps: {map_pixels} pixels over every page in the first model's coordinates, within {worst_map_x:e} of \
+         the Rust parametrization, values within {worst_map_v:e} (relative) of the Rust evaluator"
+    );
 
     // 3. The incidence slider, moved with the keyboard, changes the plot.
     let before_inc = browser.js("return window.ratbrdf.incidence()", json!([])).as_f64().unwrap();
@@ -449,21 +483,39 @@ fn the_page_computes_what_the_evaluator_computes_and_draws_it() {
     if let Ok(out) = std::env::var("RATBRDF_WRITE_SCREENSHOT") {
         // The README's picture: the page on the bundled data, as it opens.
         let one = tmp("readme.html");
-        view(&[
-            "view",
-            "data/reference-model.rbrdf",
-            "--data",
-            "data/retro-3M-jaune.dat",
-            "--retro-half",
-            "-o",
-            one.to_str().unwrap(),
-        ]);
-        browser.open(&one);
-        let shot = browser.png("/screenshot");
-        let out = if Path::new(&out).is_absolute() { PathBuf::from(out) } else { root().join(out) };
-        std::fs::write(&out, &shot).unwrap();
-        eprintln!("screenshot written to {} ({} bytes)", out.display(), shot.len());
+        view_with_data(&["data/reference-model.rbrdf"], "data/retro-3M-jaune.dat", &one);
+        screenshot(&browser, &one, &out);
     }
+
+    if let Ok(out) = std::env::var("RATBRDF_WRITE_DENSE_SCREENSHOT") {
+        // The guide's picture: the page on the paper's yellow dense file
+        // with its dt 0.5 model, fitted here (about a minute).
+        let dense = root().join("../shared/data/retro-3M-jaune-dense.dat");
+        if !dense.is_file() {
+            eprintln!("{} is absent: no screenshot of the dense page", dense.display());
+            return;
+        }
+        let model = tmp("dense-dt05.json");
+        fit(&["../shared/data/retro-3M-jaune-dense.dat", "--param", "back", "--dt", "0.5", "--retro-half"], &model);
+        let page = tmp("dense.html");
+        view_with_data(&[model.to_str().unwrap()], "../shared/data/retro-3M-jaune-dense.dat", &page);
+        eprintln!("dense page: {} bytes", std::fs::metadata(&page).unwrap().len());
+        let fitted = ratbrdf::eval::load(&model).unwrap();
+        screenshot(&browser, &page, &out);
+        check_maps(&browser, &fitted, "dense file and its dt 0.5 model", true);
+        let errs = browser.console_errors();
+        assert!(errs.is_empty(), "console errors on the dense page: {errs:?}");
+    }
+}
+
+/// Saves a screenshot of `page`, as it opens, to `out` (relative to the
+/// repository's root unless absolute).
+fn screenshot(browser: &Browser, page: &Path, out: &str) {
+    browser.open(page);
+    let shot = browser.png("/screenshot");
+    let out = if Path::new(out).is_absolute() { PathBuf::from(out) } else { root().join(out) };
+    std::fs::write(&out, &shot).unwrap();
+    eprintln!("screenshot of {} written to {} ({} bytes)", page.display(), out.display(), shot.len());
 }
 
 /// Screenshot of the sphere canvas against the evaluator: pixel grey level
@@ -473,7 +525,7 @@ fn the_page_computes_what_the_evaluator_computes_and_draws_it() {
 /// not be below any sampled pixel's); and the brightest sampled pixel is
 /// where the evaluator's largest value is.
 fn check_sphere(b: &Browser, model: &Model, what: &str) {
-    let el = b.element("#sphere");
+    let el = sphere_in_view(b);
     let (w, h, rgba) = decode_png(&b.png(&format!("/element/{el}/screenshot")));
     let (cw, ch) = (256usize, 256usize);
     let (ox, oy) = ((w - cw) / 2, (h - ch) / 2); // the canvas border
@@ -529,11 +581,18 @@ fn check_sphere(b: &Browser, model: &Model, what: &str) {
     );
 }
 
+/// The sphere canvas, scrolled to the middle of the window so that its
+/// screenshot is whole (and clear of the sticky controls).
+fn sphere_in_view(b: &Browser) -> String {
+    b.js("document.getElementById('sphere').scrollIntoView({block: 'center'})", json!([]));
+    b.element("#sphere")
+}
+
 /// With the tint on, a sphere pixel is magenta exactly where the Rust
 /// parametrization puts its directions outside the model's domain box.
 fn check_tint(b: &Browser, model: &Model) {
     b.js("window.ratbrdf.setLight(30, 150, false); window.ratbrdf.setTint(true)", json!([]));
-    let el = b.element("#sphere");
+    let el = sphere_in_view(b);
     let (w, h, rgba) = decode_png(&b.png(&format!("/element/{el}/screenshot")));
     let (ox, oy) = ((w - 256) / 2, (h - 256) / 2);
     let samples: Vec<(usize, usize)> =
@@ -571,4 +630,119 @@ fn check_tint(b: &Browser, model: &Model) {
     assert!(inside > 50 && outside > 50, "the check saw {inside} pixels inside the box and {outside} outside");
     eprintln!("sphere tint: {outside} sampled pixels outside the domain box tinted, {inside} inside untinted");
     b.js("window.ratbrdf.setTint(false)", json!([]));
+}
+
+/// The planar coordinates the lobe maps of a `param` model are drawn in, of
+/// the pair `(l, v)` (light at azimuth 0), from the Rust parametrization:
+/// the second and third coordinates of the projected maps (native, back,
+/// light-view), the half vector `th (cos ph, sin ph)` for Rusinkiewicz
+/// (`th` its first coordinate), `(vx, vy)` for Cartesian.
+fn map_coords(param: Parametrization, l: [f64; 3], v: [f64; 3]) -> [f64; 2] {
+    let mut c = vec![0.0; param.dim()];
+    param.from_dirs(&ratbrdf::eval::Dirs { l, v }, &mut c);
+    match param {
+        Parametrization::Rusinkiewicz => {
+            let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
+            let ph = h[1].atan2(h[0]);
+            [c[0] * ph.cos(), c[0] * ph.sin()]
+        }
+        Parametrization::Cartesian => [c[3], c[4]],
+        _ => [c[1], c[2]],
+    }
+}
+
+/// The lobe maps are in the first model's coordinates: at sampled pixels
+/// the page's direction pair maps back (Rust parametrization) to the
+/// pixel's point within 1e-9, its light is at the incidence, and the value
+/// drawn there is the Rust evaluator's; the caption names the axes; with
+/// `native_data`, every measured sample on the map sits at its own
+/// coordinates. Returns (pixels checked, largest coordinate difference,
+/// largest relative value difference).
+fn check_maps(b: &Browser, model: &Model, what: &str, native_data: bool) -> (usize, f64, f64) {
+    let info = b.js("return window.ratbrdf.mapInfo()", json!([]));
+    let param = model.parametrization;
+    assert_eq!(info["param"], json!(param.cli_name()), "{what}: map info {info}");
+    let axes = info["axes"].as_array().unwrap();
+    let caption = info["caption"].as_str().unwrap();
+    for a in axes {
+        assert!(caption.contains(a.as_str().unwrap()), "{what}: the caption {caption:?} does not name the axis {a}");
+    }
+    let size = info["size"].as_u64().unwrap() as usize;
+    let t = b.js("return window.ratbrdf.incidence()", json!([])).as_f64().unwrap();
+    let px: Vec<Value> = (0..size).step_by(5).flat_map(|j| (0..size).step_by(5).map(move |i| json!([i, j]))).collect();
+    let pts = b.js(
+        "return arguments[0].map(([i, j]) => { const p = window.ratbrdf.mapPoint(i, j);
+           return [p.x.map(String), p.l && p.l.map(String), p.v && p.v.map(String), p.values, p.paled]; });",
+        json!([px]),
+    );
+    let num = |v: &Value| -> f64 { v.as_str().unwrap().parse().unwrap() };
+    let vec3 = |v: &Value| -> [f64; 3] { std::array::from_fn(|k| num(&v[k])) };
+    let ev = model.evaluator();
+    let cosine = model.output == OutputUnit::InvSteradianCosineFactor;
+    let (mut n, mut blank, mut worst_x, mut worst_v, mut exact, mut paled) = (0, 0, 0.0f64, 0.0f64, 0, 0);
+    for p in pts.as_array().unwrap() {
+        let x = [num(&p[0][0]), num(&p[0][1])];
+        if p[1].is_null() {
+            blank += 1;
+            continue;
+        }
+        let (l, v) = (vec3(&p[1]), vec3(&p[2]));
+        let dl = (l[0] - t.sin()).abs().max(l[1].abs()).max((l[2] - t.cos()).abs());
+        assert!(dl <= 1e-15, "{what}: a map pixel's light {l:?} is not at the incidence {t}");
+        assert!(v[2] > 0.0, "{what}: the pixel at {x:?} has the view {v:?} below the surface");
+        let c = map_coords(param, l, v);
+        let dx = (c[0] - x[0]).abs().max((c[1] - x[1]).abs());
+        assert!(
+            dx <= 1e-9,
+            "{what}: the pixel at {x:?} has l {l:?}, v {v:?}, which {} maps to {c:?}",
+            param.cli_name()
+        );
+        worst_x = worst_x.max(dx);
+        let want = if cosine { ev.eval_cos(0, l, v) } else { ev.eval(0, l, v) };
+        let js = num(&p[3][0]);
+        let rel = if js == want { 0.0 } else { (js - want).abs() / want.abs().max(1e-300) };
+        assert!(rel <= 1e-14, "{what}: map value at {x:?} is {js:e}, the Rust evaluator's {want:e}");
+        worst_v = worst_v.max(rel);
+        exact += (js.to_bits() == want.to_bits()) as usize;
+        n += 1;
+        // Paled exactly where the Rust coordinates leave the domain box
+        // (the incidence, for the maps that have it, with slack 1e-6).
+        let mut full = vec![0.0; param.dim()];
+        param.from_dirs(&ratbrdf::eval::Dirs { l, v }, &mut full);
+        let has_tl = matches!(param, Parametrization::Native | Parametrization::Back | Parametrization::LightView);
+        let out = full.iter().enumerate().any(|(j, &cj)| {
+            let (lo, hi) = (model.domain.min[j], model.domain.max[j]);
+            let slack = if has_tl && j == 0 { 1e-6 } else { 1e-9 * (hi - lo) };
+            !(cj >= lo - slack && cj <= hi + slack)
+        });
+        assert_eq!(p[4].as_bool(), Some(out), "{what}: pixel at {x:?}, coordinates {full:?}: paled should be {out}");
+        paled += out as usize;
+    }
+    assert!(n > 100 && blank > 0, "{what}: {n} map pixels with a direction pair, {blank} blank");
+    let mut samples = 0;
+    if native_data {
+        let s = b.js("return window.ratbrdf.mapSamples().map((r) => r.map(String))", json!([]));
+        for r in s.as_array().unwrap() {
+            let r: Vec<f64> = r.as_array().unwrap().iter().map(num).collect();
+            let d = Parametrization::Native.to_dirs(&r[..3]);
+            let c = map_coords(param, d.l, d.v);
+            let dx = (c[0] - r[3]).abs().max((c[1] - r[4]).abs());
+            assert!(
+                dx <= 1e-9,
+                "{what}: the sample at native {:?} is drawn at {:?}, its coordinates are {c:?}",
+                &r[..3],
+                &r[3..]
+            );
+            worst_x = worst_x.max(dx);
+            samples += 1;
+        }
+        assert!(samples > 0, "{what}: no measured sample on the map");
+    }
+    eprintln!(
+        "lobe map, {what}: {n} pixels in {} coordinates ({blank} blank, {paled} paled outside the domain box), \
+         {exact} values bit for bit the Rust evaluator's (largest relative difference {worst_v:e}), {samples} \
+         measured samples placed; largest coordinate difference {worst_x:e}",
+        param.cli_name()
+    );
+    (n, worst_x, worst_v)
 }

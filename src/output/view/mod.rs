@@ -13,8 +13,12 @@
 //!   own incidences are marked, any angle between works): the fitted
 //!   function of each model, the measured samples and their segments, linear
 //!   or logarithmic;
-//! * a map of the lobe over the view hemisphere at that incidence (model,
-//!   data, model minus data, and the second model minus the first);
+//! * a map of the lobe at that incidence in the first model's own planar
+//!   coordinates (the back vector's `tb cos pb, tb sin pb` for `back`,
+//!   the view's `tv cos dphi, tv sin dphi` for `native`, the half vector
+//!   for `rusinkiewicz`, ...; `page.js` inverts the parametrization at each
+//!   pixel): model, data, model minus data, and the second model minus the
+//!   first;
 //! * a sphere rendered in software with the same evaluator, lit by a light
 //!   the user moves, or from the camera (retro);
 //! * the model's facts, computed here: sizes, basis, parametrization,
@@ -23,7 +27,8 @@
 //!   the outliers a budget left out.
 //!
 //! The page exposes `window.ratbrdf` (`eval`, `evalCos`, `fitted`,
-//! `setIncidence`, `planeCurve`, `sphereDirs`, `sphereRadiance`) so that a
+//! `setIncidence`, `planeCurve`, `mapInfo`, `mapPoint`, `mapSamples`,
+//! `sphereDirs`, `sphereRadiance`) so that a
 //! test can read what it computes (`tests/view_browser.rs`).
 //!
 //! Large data files are thinned for the page, deterministically, to at most

@@ -33,12 +33,13 @@
   const lightAt = (t) => [Math.sin(t), 0, Math.cos(t)];
   const viewAt = (s) => [Math.sin(s), 0, Math.cos(s)];
   // Native coordinates (x1, x2) = tv (cos dphi, sin dphi) to a view direction
-  // (param.rs: v = (sin tv cos dphi, -sin tv sin dphi, cos tv) for the light at azimuth 0).
+  // (param.rs: v = (sin tv cos dphi, -sin tv sin dphi, cos tv) for the light at azimuth 0),
+  // tv clamped to 90 degrees as `to_dirs` does (a sample written just past the horizon).
   function viewFromNative(x1, x2) {
-    const tv = Math.hypot(x1, x2);
-    if (tv === 0) return [0, 0, 1];
-    const st = Math.sin(tv);
-    return [st * (x1 / tv), -st * (x2 / tv), Math.cos(tv)];
+    const r = Math.hypot(x1, x2);
+    if (r === 0) return [0, 0, 1];
+    const tv = Math.min(r, Math.PI / 2), st = Math.sin(tv);
+    return [st * (x1 / r), -st * (x2 / r), Math.cos(tv)];
   }
 
   // ---- data at an incidence ----
@@ -180,65 +181,185 @@
     const g = cv.getContext("2d"); g.fillStyle = "#fff"; g.fillRect(0, 0, cv.width, cv.height);
     return g;
   }
-  // Native (x1, x2) of map pixel (i, j); null outside the disk tv < 90 degrees.
-  function mapCoords(i, j) {
-    const x1 = ((i + 0.5) / MAP * 2 - 1) * (Math.PI / 2), x2 = (1 - (j + 0.5) / MAP * 2) * (Math.PI / 2);
-    return Math.hypot(x1, x2) < Math.PI / 2 ? [x1, x2] : null;
+  // The maps are drawn in the first model's own planar coordinates at the
+  // incidence (param.rs module docs, light at azimuth 0): pixel (i, j) is a
+  // point (x1, x2) of the square [-R, R]^2 (x1 to the right, x2 up), and its
+  // direction pair is the inverse map at that point; pixels with no valid
+  // pair (view below the surface, or outside the map's range) are blank.
+  // `forward` is the same map from a pair (the evaluator's coordinates).
+  const dot3 = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  // The mirror of l about the unit vector b: 2 (l.b) b - l.
+  const mirrorAbout = (l, b) => { const d = 2 * dot3(l, b); return [d * b[0] - l[0], d * b[1] - l[1], d * b[2] - l[2]]; };
+  const polarDir = (x1, x2) => {
+    const t = Math.hypot(x1, x2), st = Math.sin(t);
+    return t > 0 ? [st * (x1 / t), st * (x2 / t), Math.cos(t)] : [0, 0, 1];
+  };
+  const halfProj = (l, v) => {
+    const h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]], s = Math.hypot(h[0], h[1]);
+    if (!(s > 0)) return [0, 0];
+    const t = RatEval.atan2(s, h[2]);
+    return [t * (h[0] / s), t * (h[1] / s)];
+  };
+  // The mirror of l about the unit vector of polar coordinates (x1, x2)
+  // (the back vector, the half vector), null out of range or where l is
+  // more than 90 degrees from it (l + the mirror would point away from it).
+  const mirrorAt = (l, x1, x2) => {
+    if (!(Math.hypot(x1, x2) < Math.PI / 2)) return null;
+    const b = polarDir(x1, x2);
+    return dot3(l, b) > 0 ? mirrorAbout(l, b) : null;
+  };
+  // The second and third of the evaluator's coordinates (the projected maps).
+  const planar12 = (m, l, v) => { const x = m.map(l, v).x; return [x[1], x[2]]; };
+  const MAP_PARAMS = {
+    native: {
+      extent: Math.PI / 2, reach: () => Math.PI / 2, name: "native: the view direction", axes: ["\u03b8v cos \u0394\u03c6", "\u03b8v sin \u0394\u03c6"],
+      inverse: (l, x1, x2) => (Math.hypot(x1, x2) < Math.PI / 2 ? viewFromNative(x1, x2) : null),
+      forward: planar12,
+    },
+    back: {
+      // b = (sin tb cos pb, sin tb sin pb, cos tb); v' = 2 (l.b) b - l, v = (-v'x, -v'y, v'z).
+      extent: Math.PI / 2, reach: (t) => Math.PI / 4 + t / 2, name: "back: the back vector b = normalize(l + v'), v' = v mirrored about n", axes: ["\u03b8b cos \u03c6b", "\u03b8b sin \u03c6b"],
+      inverse: (l, x1, x2) => { const vp = mirrorAt(l, x1, x2); return vp && vp[2] > 0 ? [-vp[0], -vp[1], vp[2]] : null; },
+      forward: planar12,
+    },
+    "light-view": {
+      // v = cos tvl l + sin tvl (cos a e1 + sin a e2), e1 = (-cos tl, 0, sin tl), e2 = (0, -1, 0).
+      extent: Math.PI, reach: (t) => Math.PI / 2 + t, name: "light-view: the view direction seen from the light", axes: ["\u03b8vl cos a", "\u03b8vl sin a"],
+      inverse: (l, x1, x2) => {
+        const t = Math.hypot(x1, x2);
+        if (!(t < Math.PI)) return null;
+        const c = Math.cos(t), s = t > 0 ? Math.sin(t) / t : 1;
+        const e1 = [-l[2], 0, l[0]];
+        const v = [c * l[0] + s * x1 * e1[0], c * l[1] - s * x2, c * l[2] + s * x1 * e1[2]];
+        return v[2] > 0 ? v : null;
+      },
+      forward: planar12,
+    },
+    rusinkiewicz: {
+      // h = (sin th cos ph, sin th sin ph, cos th); v = 2 (h.l) h - l.
+      extent: Math.PI / 2, reach: (t) => Math.PI / 4 + t / 2, name: "Rusinkiewicz: the half vector h = normalize(l + v)", axes: ["\u03b8h cos \u03c6h", "\u03b8h sin \u03c6h"],
+      inverse: (l, x1, x2) => { const v = mirrorAt(l, x1, x2); return v && v[2] > 0 ? v : null; },
+      forward: (m, l, v) => halfProj(l, v),
+    },
+    cartesian: {
+      extent: 1, reach: () => 1, name: "Cartesian: the view direction's x and y", axes: ["vx", "vy"],
+      inverse: (l, x1, x2) => { const r2 = x1 * x1 + x2 * x2; return r2 < 1 ? [x1, x2, Math.sqrt(1 - r2)] : null; },
+      forward: (m, l, v) => { const x = m.map(l, v).x; return [x[3], x[4]]; },
+    },
+  };
+  // A parametrization without a planar map (the page refuses raw models, but
+  // a future one lands here): native coordinates, and the caption says so.
+  const mapParam = MAP_PARAMS[models[0].param] ||
+    Object.assign({}, MAP_PARAMS.native, { name: "native coordinates (the model's " + models[0].param + " coordinates have no planar map)" });
+  // The map's half width at incidence t: the farthest point with a view
+  // above the surface (back and half vector: pi/4 + t/2, light-view: pi/2 + t),
+  // rounded up to a multiple of 15 degrees, at most the map's own range.
+  const ANGLES = mapParam.extent !== 1, STEP = Math.PI / 12;
+  const mapRange = (t) => (ANGLES ? Math.min(mapParam.extent, Math.ceil(mapParam.reach(t) / STEP - 1e-9) * STEP) : 1);
+  let MAP_R = mapRange(state.incidence);
+  // (x1, x2) of the centre of map pixel (i, j).
+  const mapCoords = (i, j) => [((i + 0.5) / MAP * 2 - 1) * MAP_R, (1 - (j + 0.5) / MAP * 2) * MAP_R];
+  // The direction pair of map pixel (i, j) at incidence t, or null.
+  function mapPair(i, j, t) {
+    const l = lightAt(t), [x1, x2] = mapCoords(i, j), v = mapParam.inverse(l, x1, x2);
+    return v ? { x: [x1, x2], l, v } : null;
   }
-  const toMap = (x1, x2) => [((x1 / (Math.PI / 2) + 1) / 2) * MAP * MAP_SCALE, ((1 - x2 / (Math.PI / 2)) / 2) * MAP * MAP_SCALE];
+  // Whether the first model extrapolates at a map pixel: its coordinates
+  // other than the incidence outside the domain box (as the sphere's tint,
+  // with the same slack), or the incidence outside the box's range by more
+  // than 1e-6 rad (the file's domain is written to 8 digits, the slider's
+  // 15.0 degrees may fall a few 1e-9 below a range that starts there).
+  const TL_FIRST = ["native", "back", "light-view"].includes(models[0].param);
+  function planarOutside(m, l, v) {
+    const r = m.map(l, v), f = m.file;
+    if (!r.above) return false;
+    for (let j = TL_FIRST ? 1 : 0; j < m.dim; j++) {
+      const lo = f.domain_min[j], hi = f.domain_max[j], slack = 1e-9 * (hi - lo);
+      if (!(r.x[j] >= lo - slack && r.x[j] <= hi + slack)) return true;
+    }
+    return false;
+  }
+  const incidenceOutside = (t) => TL_FIRST && !(t >= models[0].file.domain_min[0] - 1e-6 && t <= models[0].file.domain_max[0] + 1e-6);
+  const toMap = (x1, x2) => [((x1 / MAP_R + 1) / 2) * MAP * MAP_SCALE, ((1 - x2 / MAP_R) / 2) * MAP * MAP_SCALE];
+  const mapGrid = { incidence: NaN, channel: -1, pairs: [], values: [] };
   function drawMaps() {
     $("maps").textContent = "";
     const c = state.channel, l = lightAt(state.incidence);
+    MAP_R = mapRange(state.incidence);
+    const pairs = [];
+    for (let j = 0; j < MAP; j++) for (let i = 0; i < MAP; i++) pairs.push(mapPair(i, j, state.incidence));
     const grid = models.map((m, k) => {
       const vals = new Float64Array(MAP * MAP).fill(NaN);
-      for (let j = 0; j < MAP; j++) for (let i = 0; i < MAP; i++) {
-        const x = mapCoords(i, j);
-        if (x) vals[j * MAP + i] = m.fitted(channelOf(k, c), l, viewFromNative(x[0], x[1]));
-      }
+      pairs.forEach((p, n) => { if (p) vals[n] = m.fitted(channelOf(k, c), p.l, p.v); });
       return vals;
     });
+    const tlOut = incidenceOutside(state.incidence);
+    const outside = pairs.map((p) => !!p && (tlOut || planarOutside(models[0], p.l, p.v)));
+    Object.assign(mapGrid, { incidence: state.incidence, channel: c, pairs, values: grid, outside });
     let vmax = 0;
     grid[0].forEach((v) => { if (v > vmax) vmax = v; });
     if (!(vmax > 0)) vmax = 1;
     const scale = state.log ? (v) => (Math.log10(Math.max(v, vmax * 1e-4)) + 4 - Math.log10(vmax)) / 4 : (v) => v / vmax;
-    const paint = (g, vals, color) => {
+    const retro = mapParam.forward(models[0], l, l), mirror = mapParam.forward(models[0], l, [-l[0], -l[1], l[2]]);
+    const marks = (g) => {
+      const [cx, cy] = toMap(0, 0), [rx, ry] = toMap(retro[0], retro[1]), [mx, my] = toMap(mirror[0], mirror[1]);
+      // axes, and rings every 15 degrees (30 beyond 90; 0.25 for Cartesian)
+      g.strokeStyle = "rgba(0,0,0,0.18)"; g.beginPath(); g.moveTo(0, cy); g.lineTo(MAP * MAP_SCALE, cy); g.moveTo(cx, 0); g.lineTo(cx, MAP * MAP_SCALE); g.stroke();
+      const ring = ANGLES ? (MAP_R > Math.PI / 2 + 1e-9 ? 2 : 1) * STEP : 0.25;
+      for (let r = ring; r < MAP_R - 1e-9; r += ring) { g.beginPath(); g.arc(cx, cy, (r / MAP_R) * (MAP * MAP_SCALE / 2), 0, 2 * Math.PI); g.stroke(); }
+      g.strokeStyle = "#999"; g.beginPath(); g.arc(cx, cy, MAP * MAP_SCALE / 2 - 0.5, 0, 2 * Math.PI); g.stroke();
+      g.lineWidth = 1.5;
+      g.strokeStyle = "#fff"; g.beginPath(); g.arc(rx, ry, 4, 0, 2 * Math.PI); g.stroke();
+      g.strokeStyle = "#000"; g.beginPath(); g.arc(rx, ry, 5.5, 0, 2 * Math.PI); g.stroke();
+      g.strokeStyle = "#fff"; g.beginPath(); g.moveTo(mx - 4, my - 4); g.lineTo(mx + 4, my + 4); g.moveTo(mx - 4, my + 4); g.lineTo(mx + 4, my - 4); g.stroke();
+      g.lineWidth = 1;
+    };
+    const paint = (g, vals, color, pale) => {
       const img = g.createImageData(MAP * MAP_SCALE, MAP * MAP_SCALE);
       for (let j = 0; j < MAP * MAP_SCALE; j++) for (let i = 0; i < MAP * MAP_SCALE; i++) {
-        const v = vals[Math.floor(j / MAP_SCALE) * MAP + Math.floor(i / MAP_SCALE)], o = 4 * (j * MAP * MAP_SCALE + i);
-        const rgb = Number.isFinite(v) ? color(v) : [255, 255, 255];
+        const n = Math.floor(j / MAP_SCALE) * MAP + Math.floor(i / MAP_SCALE), v = vals[n], o = 4 * (j * MAP * MAP_SCALE + i);
+        let rgb = Number.isFinite(v) ? color(v) : pairs[n] ? [244, 244, 246] : [255, 255, 255];
+        // paled where the first model extrapolates (outside its domain box)
+        if (pale && outside[n] && Number.isFinite(v)) rgb = rgb.map((x) => Math.round(0.55 * x + 0.45 * 255));
         img.data[o] = rgb[0]; img.data[o + 1] = rgb[1]; img.data[o + 2] = rgb[2]; img.data[o + 3] = 255;
       }
       g.putImageData(img, 0, 0);
-      const [cx, cy] = toMap(0, 0), [rx] = toMap(state.incidence, 0);
-      g.strokeStyle = "#fff"; g.beginPath(); g.arc(rx, cy, 4, 0, 2 * Math.PI); g.stroke();
-      g.strokeStyle = "#999"; g.beginPath(); g.arc(cx, cy, MAP * MAP_SCALE / 2 - 0.5, 0, 2 * Math.PI); g.stroke();
+      marks(g);
     };
-    paint(panel(labels[0] + " (white circle: retro)"), grid[0], (v) => viridis(scale(v)));
+    const [ax, ay] = mapParam.axes;
+    $("map-caption").textContent = "The lobe at this incidence in the coordinates of " + labels[0] + ", " + mapParam.name +
+      ": " + ax + " to the right, " + ay + " up, \u00b1" + (ANGLES ? Math.round(MAP_R / DEG) + "\u00b0 (rings every " + (MAP_R > Math.PI / 2 + 1e-9 ? 30 : 15) + "\u00b0)" : "1 (rings every 0.25)");
+    paint(panel(labels[0] + " (" + ax + ", " + ay + ")"), grid[0], (v) => viridis(scale(v)), true);
     if (models.length > 1) {
       let dmax = 0;
       const diff = grid[1].map((v, i) => { const d = v - grid[0][i]; if (Math.abs(d) > dmax) dmax = Math.abs(d); return d; });
-      paint(panel(labels[1] + " \u2212 " + labels[0] + " (\u00b1" + fmt(dmax || 1) + ")"), diff, (d) => diverging(d / (dmax || 1)));
+      paint(panel(labels[1] + " \u2212 " + labels[0] + " (\u00b1" + fmt(dmax || 1) + ")"), diff, (d) => diverging(d / (dmax || 1)), true);
     }
-    let note = "colour: " + (state.log ? "log10 of the value, 4 decades" : "linear") + ", 0 to " + fmt(vmax) + " (the first model's maximum)";
+    let note = "azimuths from the light's; circle: retro, cross: mirror; blank: no view above the surface; paled: outside the domain box (extrapolated); colour " +
+      (state.log ? "log10, 4 decades" : "linear") + ", 0 to " + fmt(vmax) + " (the first model's maximum)" +
+      (tlOut ? "; this incidence is outside " + labels[0] + "'s fitted range (" + (models[0].file.domain_min[0] / DEG).toFixed(1) + "\u00b0 to " +
+        (models[0].file.domain_max[0] / DEG).toFixed(1) + "\u00b0): all of the map is extrapolated" : "");
     if (data) {
       const idx = samplesAt(state.incidence);
+      const nanGrid = new Float64Array(MAP * MAP).fill(NaN);
       const gd = panel("measured (" + idx.length + " samples)"), gm = panel("model \u2212 data");
-      gd.fillStyle = "#f4f4f6"; gd.beginPath(); gd.arc(MAP, MAP, MAP - 0.5, 0, 2 * Math.PI); gd.fill();
-      gm.fillStyle = "#f4f4f6"; gm.beginPath(); gm.arc(MAP, MAP, MAP - 0.5, 0, 2 * Math.PI); gm.fill();
+      paint(gd, nanGrid, null, false); paint(gm, nanGrid, null, false);
       const dts = idx.map((i) => (data.segments ? (data.hi[c][i] - data.lo[c][i]) / 2 : 0));
       let dscale = Math.max(0, ...dts);
       const diffs = idx.map((i) => models[0].fitted(c, lightAt(data.tl[i]), viewFromNative(data.x1[i], data.x2[i])) - data.y[c][i]);
       if (!(dscale > 0)) dscale = Math.max(1e-12, ...diffs.map(Math.abs));
       idx.forEach((i, n) => {
-        const [x, y] = toMap(data.x1[i], data.x2[i]);
+        const [x, y] = toMap(...samplePlanar(i));
         const a = viridis(scale(data.y[c][i])), b = diverging(diffs[n] / dscale);
         gd.fillStyle = "rgb(" + a + ")"; gd.fillRect(x - 2, y - 2, 4, 4);
         gm.fillStyle = "rgb(" + b + ")"; gm.fillRect(x - 2, y - 2, 4, 4);
       });
-      note += "; model \u2212 data in red (model above) and blue (below), full colour at \u00b1" + fmt(dscale) + (data.segments ? " (the largest segment half width)" : " (the largest difference)");
+      note += "; model \u2212 data: red above, blue below, full at \u00b1" + fmt(dscale) + (data.segments ? " (the largest segment half width)" : " (the largest difference)");
     }
     $("map-note").textContent = note;
   }
+  // Sample i of the data (native coordinates) at its place on the map.
+  const samplePlanar = (i) => mapParam.forward(models[0], lightAt(data.tl[i]), viewFromNative(data.x1[i], data.x2[i]));
 
   // ---- the sphere ----
   const sphere = $("sphere");
@@ -413,6 +534,16 @@
     evalCos: (m, ch, l, v) => models[m].evalCos(ch, l, v),
     fitted: (m, ch, l, v) => models[m].fitted(ch, l, v),
     incidence: () => state.incidence,
+    // The lobe maps: their coordinates, and per pixel (i right, j down) the
+    // point, its direction pair, the models' values drawn there (strings),
+    // and whether it is paled (the first model extrapolates there).
+    mapInfo: () => ({ param: models[0].param, size: MAP, range: MAP_R, incidence: mapGrid.incidence, name: mapParam.name, axes: mapParam.axes, caption: $("map-caption").textContent }),
+    mapPoint: (i, j) => {
+      const p = mapGrid.pairs[j * MAP + i];
+      return { x: mapCoords(i, j), l: p ? p.l : null, v: p ? p.v : null, values: mapGrid.values.map((g) => String(g[j * MAP + i])), paled: mapGrid.outside[j * MAP + i] };
+    },
+    // The measured samples drawn on the maps: [native tl, x1, x2 as on the page, map x1, x2].
+    mapSamples: () => samplesAt(state.incidence).map((i) => [data.tl[i], data.x1[i], data.x2[i], ...samplePlanar(i)]),
     setIncidence, planeCurve, sphereDirs, sphereRadiance,
     spherePeak: () => state.peak,
     setTint: (on) => { state.tint = !!on; $("extrapolated").checked = !!on; drawSphere(); },
