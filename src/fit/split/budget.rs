@@ -110,9 +110,14 @@ pub(super) fn suspects(prep: &Prepared) -> (Option<Vec<usize>>, Vec<f64>) {
 ///    suspicion and the most suspect one leaves too (with every other
 ///    certificate sample that is a suspect by [`SUSPECT_WIDTHS`]), for at
 ///    most [`GREEDY_STEPS`] more exact fits, each seeded with the last
-///    one's rows.
-/// 2. *L1 fallback*, when stage 1 did not run or ran out of steps with
-///    budget left (a budget it used up ends the split): per
+///    one's rows. When, at the rate of the steps so far, the steps left
+///    could not spend the budget, stage 2 starts at once (it would run
+///    after them anyway: on the yellow dense retro half at a 0.5% budget
+///    this took the run from 60 s to 44 s beside other jobs, the same
+///    `N = 20`; the planted-spike fixture's budget of 40 never meets it).
+/// 2. *L1 fallback*, when stage 1 did not run, ran out of steps with
+///    budget left, or stopped at its rate (a budget it used up ends the
+///    split): per
 ///    pass, [`select_outliers`] finds the samples the L1 problem leaves
 ///    outside; more than `K` ends the split [`SplitStatus::OverBudget`];
 ///    else the exact fit runs without them.
@@ -146,7 +151,8 @@ pub(super) fn fit_with_budget(
     let mut settled = false;
     // Without the local test, straight to the L1 selection.
     let steps = if local { GREEDY_STEPS + 1 } else { 0 };
-    for _ in 0..steps {
+    let suspected = left_out.len();
+    for step in 0..steps {
         let r = exact_fit(prep, np, nq, qs, deadline, seed.as_ref(), cancelled, mask(prep.len(), &left_out), true);
         stats.solves += r.qps;
         stats.iterations += r.iterations;
@@ -172,6 +178,14 @@ pub(super) fn fit_with_budget(
                 left_out.sort_unstable();
                 left_out.dedup();
                 seed = Some(r.warm);
+                // At the rate of the steps so far, the steps left cannot
+                // spend the budget: the L1 fallback would run after them
+                // anyway, so it runs now.
+                let (done, left) = (step + 1, GREEDY_STEPS.saturating_sub(step + 1));
+                let (spent, room) = (left_out.len() - suspected, prep.max_outliers - left_out.len());
+                if room * done > left * spent {
+                    break;
+                }
             }
             _ => {
                 out = SplitResult { outliers_wanted: left_out.len(), ..r };
