@@ -57,10 +57,10 @@ pub(super) const SUSPECT_WIDTHS: f64 = 1.0;
 /// the spike-free file's 34, and the L1 fallback ran on every split of
 /// those sizes; with 32 (and with 64: the same answer) the steps spend the
 /// budget and end those splits, and the search found `N = 29` with 21 left
-/// out (all 14 spikes) in 62-74 s beside other jobs, against `N = 27`
-/// with 38 left out in 225-253 s with 8 steps; 16 steps gave `N = 34` in
-/// 111 s. On the yellow dense retro half with a 0.5% budget (172), 32
-/// steps gave the same `N = 20` (132 left out; measured 2026-12-25,
+/// out (all 14 spikes) in 23-43 s beside other jobs, against `N = 27`
+/// with 38 left out in 173-267 s with 8 steps beside the same jobs; 16
+/// steps gave `N = 34`. On the yellow dense retro half with a 0.5% budget
+/// (172), 32 steps gave the same `N = 20` (measured 2026-12-25,
 /// docs/benchmarks.md).
 pub(super) const GREEDY_STEPS: usize = 32;
 
