@@ -35,7 +35,7 @@
 //! After the Sanathanan-Koerner steps stop gaining, Gauss-Newton steps
 //! ([`Whitening::gauss_newton`]) minimise the L2 error of `c P / Q`
 //! linearised at the last fit, in the same band (docs/method.md section 5).
-use super::prepared::Prepared;
+use super::prepared::{Prepared, RowScratch, DESIGN_BUDGET_BYTES};
 use super::qp::Rows;
 use nalgebra::{Cholesky, DMatrix, DVector};
 
@@ -50,6 +50,10 @@ pub(crate) const L2_MARGIN_FRACTION: f64 = 0.1;
 /// Cholesky factor exists when columns are (numerically) dependent; 1e-12
 /// is well below the weights' spread and above double rounding of `H`.
 const L2_RIDGE: f64 = 1e-12;
+
+/// Samples per block of `A^T` when the whole of it would exceed
+/// [`DESIGN_BUDGET_BYTES`]: 32,768 samples x 100 columns is 26 MB.
+const L2_BLOCK: usize = 32_768;
 
 /// The whitening of one Sanathanan-Koerner step: `L` with
 /// `L L^T = H + rho I`, and the normalising row `e` (the mean of
@@ -107,34 +111,60 @@ impl Whitening {
         // `H = A^T A` is one matrix product (nalgebra hands it to
         // matrixmultiply's blocked kernel) of `at` with a strided view of
         // the same storage: column dot products over all samples took a
-        // quarter of a polished split's time.
-        let mut at = DMatrix::<f64>::zeros(nv, n);
-        let mut r = DVector::<f64>::zeros(n);
+        // quarter of a polished split's time. Above the design budget (a
+        // MERL file: 1.46 M samples x 100 columns, 1.17 GB) `at` holds
+        // [`L2_BLOCK`] samples at a time and `H` is summed over the blocks.
+        let blk = if n.saturating_mul(nv).saturating_mul(8) <= DESIGN_BUDGET_BYTES { n.max(1) } else { L2_BLOCK };
+        let mut at = DMatrix::<f64>::zeros(nv, blk.min(n));
+        let mut r = DVector::<f64>::zeros(blk.min(n));
+        let mut h = DMatrix::<f64>::zeros(nv, nv);
+        let mut atr = DVector::<f64>::zeros(nv);
         let mut e = vec![0.0; nv];
-        for i in 0..n {
-            if skip.get(i).copied().unwrap_or(false) {
-                continue;
+        let mut scratch = RowScratch::default();
+        for start in (0..n).step_by(blk) {
+            let m = blk.min(n - start);
+            if start > 0 {
+                at = DMatrix::zeros(nv, m);
+                r = DVector::zeros(m);
             }
-            let (p, q) = prep.parts(i, a0, b0);
-            if !(q > 0.0) || !q.is_finite() || !p.is_finite() {
-                return None;
+            for j in 0..m {
+                let i = start + j;
+                if skip.get(i).copied().unwrap_or(false) {
+                    continue;
+                }
+                let (p, q) = prep.parts_with(i, a0, b0, &mut scratch);
+                if !(q > 0.0) || !q.is_finite() || !p.is_finite() {
+                    return None;
+                }
+                // SK weighs the denominator's terms by the data, GN by the fit.
+                let f0 = prep.c[i] * p / q;
+                let q_weight = if gauss_newton { f0 } else { prep.y[i] };
+                r[j] = prep.y[i] - f0;
+                let (prow, qrow) = prep.rows(i, np, nq, &mut scratch);
+                let mut col = at.column_mut(j);
+                for k in 0..np {
+                    col[k] = prep.c[i] * prow[k] / q;
+                }
+                for k in 0..nq {
+                    col[np + k] = -q_weight * qrow[k] / q;
+                    e[np + k] += qrow[k] / q / kept as f64;
+                }
             }
-            // SK weighs the denominator's terms by the data, GN by the fit.
-            let f0 = prep.c[i] * p / q;
-            let q_weight = if gauss_newton { f0 } else { prep.y[i] };
-            r[i] = prep.y[i] - f0;
-            let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
-            let mut col = at.column_mut(i);
-            for k in 0..np {
-                col[k] = prep.c[i] * prow[k] / q;
+            let a = nalgebra::DMatrixView::from_slice_with_strides(at.as_slice(), m, nv, nv, 1);
+            // One block (every job under the budget): the single product as before.
+            if start == 0 {
+                h = &at * a;
+            } else {
+                h += &at * a;
             }
-            for k in 0..nq {
-                col[np + k] = -q_weight * qrow[k] / q;
-                e[np + k] += qrow[k] / q / kept as f64;
+            if gauss_newton {
+                if start == 0 {
+                    atr = &at * &r;
+                } else {
+                    atr += &at * &r;
+                }
             }
         }
-        let a = nalgebra::DMatrixView::from_slice_with_strides(at.as_slice(), n, nv, nv, 1);
-        let mut h = &at * a;
         let top = (0..nv).map(|k| h[(k, k)]).fold(0.0, f64::max);
         if !(top > 0.0) || !top.is_finite() {
             return None;
@@ -157,7 +187,7 @@ impl Whitening {
         let l = Cholesky::new(h)?.unpack();
         let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
         let g = if gauss_newton {
-            let g = l.solve_lower_triangular(&(&at * &r))?.as_slice().to_vec();
+            let g = l.solve_lower_triangular(&atr)?.as_slice().to_vec();
             if !g.iter().all(|v| v.is_finite()) {
                 return None;
             }

@@ -653,8 +653,9 @@ fn outlier_warning(prep: &Prepared, b: &SplitResult, outliers: &[Outlier]) -> Op
         return None;
     }
     let (mut s2, mut linf) = (0.0, 0.0f64);
+    let mut scratch = super::prepared::RowScratch::default();
     for i in 0..prep.len() {
-        let (p, q) = prep.parts(i, a, bb);
+        let (p, q) = prep.parts_with(i, a, bb, &mut scratch);
         let e = p / q - prep.y[i];
         s2 += e * e;
         linf = linf.max(e.abs());

@@ -1,10 +1,31 @@
 //! One channel ready to fit: the domain box, the prefactor and the basis
 //! evaluated at every sample, and the basis on the pole grids. Built once
 //! per channel; nothing in it depends on the split `(np, nq)`.
+//!
+//! The basis values at the samples (the design matrix) are stored when
+//! they take at most [`DESIGN_BUDGET_BYTES`]; above that (a MERL file's
+//! 1.46 M samples at 99 terms would take 1.15 GB) each row is computed
+//! when it is read, by the same arithmetic from the stored `u`
+//! coordinates, so that every value is bitwise the one the table would
+//! hold: read rows with [`Prepared::rows`] and a [`RowScratch`].
 
 use super::settings::QpSettings;
 use ratbrdf_eval::basis::{max_degrees, Tables};
 use ratbrdf_eval::{Basis, DomainMap, Parametrization, Prefactor};
+use std::sync::OnceLock;
+
+/// Largest design matrix (basis values at every sample, 8 bytes a value)
+/// that [`Prepared`] stores; a larger one is computed row by row when
+/// read. 256 MiB keeps every shared dense file (79,707 samples at 99
+/// terms: 63 MB; sparse dictionaries of 2 x 120 terms: 153 MB) on the
+/// stored table, and takes a MERL file (1,458,000 samples at 99 terms,
+/// 1.15 GB) off it.
+pub const DESIGN_BUDGET_BYTES: usize = 256 << 20;
+
+/// Scratch space for the rows a [`Prepared`] computes on demand (see
+/// [`Prepared::rows`]); one per loop, reused for every sample.
+#[derive(Clone, Debug, Default)]
+pub struct RowScratch(Vec<f64>);
 
 /// A channel ready to fit: samples in the fitting parametrization, their
 /// segments, and the basis evaluated at every sample.
@@ -44,7 +65,8 @@ pub struct Prepared {
     /// Fitting coordinates, row-major `n x dim`.
     pub x: Vec<f64>,
     /// Basis values at the samples, row-major, rows of the private stride
-    /// (read them with [`Prepared::p_row`] and [`Prepared::q_row`]).
+    /// (read them with [`Prepared::rows`]); empty when the table would
+    /// exceed [`DESIGN_BUDGET_BYTES`] and rows are computed when read.
     pub design: Vec<f64>,
     /// Coarse pole grid: basis values, rows as in `design`.
     pub pole_coarse: Vec<f64>,
@@ -62,6 +84,14 @@ pub struct Prepared {
     pub lift_coordinate: usize,
     /// Points per dimension of the coarse and the verification grid.
     grids: (usize, usize),
+    /// Per-dimension highest degree of the row's terms (`P`'s and `Q`'s),
+    /// the tables a row is computed from.
+    row_degs: Vec<usize>,
+    /// Whether [`Prepared::design`] holds the rows (else they are computed).
+    stored: bool,
+    /// The initial active samples of a split for a given count
+    /// (`fit::split`), computed at the first split and shared by the others.
+    pub(crate) initial: OnceLock<(usize, Vec<usize>)>,
     /// Whether a fit must also have `P >= 0` on the whole box (so `f >= 0`):
     /// the numerator is then checked on the verification grid, certified
     /// like `Q` (`fit::poles`), and held up by rows where it dips. The
@@ -180,6 +210,9 @@ impl Prepared {
             sample_u: vec![],
             lift_coordinate: 0,
             grids: (qp.pole_grid, qp.verify_grid),
+            row_degs: vec![],
+            stored: true,
+            initial: OnceLock::new(),
             nonneg: false,
             max_outliers: 0,
             outlier_deviation: vec![],
@@ -216,6 +249,9 @@ impl Prepared {
             sample_u: vec![],
             lift_coordinate: 0,
             grids: self.grids,
+            row_degs: vec![],
+            stored: true,
+            initial: OnceLock::new(),
             nonneg: self.nonneg,
             max_outliers: self.max_outliers,
             outlier_deviation: self.outlier_deviation.clone(),
@@ -236,7 +272,8 @@ impl Prepared {
             if shared { p_indices.clone() } else { p_indices.iter().chain(&q_indices).cloned().collect() };
         let degs = max_degrees(&row_terms, dim);
         let k = stride;
-        let mut design = vec![0.0; n * k];
+        let stored = n.saturating_mul(k).saturating_mul(std::mem::size_of::<f64>()) <= DESIGN_BUDGET_BYTES;
+        let mut design = vec![0.0; if stored { n * k } else { 0 }];
         let mut c = vec![0.0; n];
         let mut u = vec![0.0; dim];
         let mut sample_u = vec![0.0; n * dim];
@@ -244,9 +281,11 @@ impl Prepared {
             let xi = &x[i * dim..(i + 1) * dim];
             domain.to_unit(xi, &mut u);
             sample_u[i * dim..(i + 1) * dim].copy_from_slice(&u);
-            let t = Tables::new(basis, &u, &degs);
-            for (kk, idx) in row_terms.iter().enumerate() {
-                design[i * k + kk] = t.term(idx);
+            if stored {
+                let t = Tables::new(basis, &u, &degs);
+                for (kk, idx) in row_terms.iter().enumerate() {
+                    design[i * k + kk] = t.term(idx);
+                }
             }
             c[i] = prefactor.value(&param.to_dirs(xi));
         }
@@ -271,6 +310,7 @@ impl Prepared {
             v.len()
         };
         self.lift_coordinate = (0..dim).min_by_key(|&d| (distinct(d), d)).unwrap_or(0);
+        (self.row_degs, self.stored) = (degs, stored);
         (self.p_indices, self.q_indices, self.stride, self.q_off) = (p_indices, q_indices, stride, q_off);
         (self.design, self.c, self.pole_coarse, self.pole_fine, self.pole_fine_u) =
             (design, c, pole_coarse, pole_fine, pole_fine_u);
@@ -311,16 +351,34 @@ impl Prepared {
         &table[s..s + self.kq()]
     }
 
-    /// `P`'s basis values at sample `i`, in `P`'s term order.
-    #[inline]
-    pub fn p_row(&self, i: usize) -> &[f64] {
-        self.p_part(&self.design, i)
+    /// Whether the design matrix is stored ([`DESIGN_BUDGET_BYTES`]); when
+    /// not, [`Prepared::rows`] computes each row it is asked for.
+    pub fn rows_stored(&self) -> bool {
+        self.stored
     }
 
-    /// `Q`'s basis values at sample `i`, in `Q`'s term order.
+    /// `P`'s first `np` and `Q`'s first `nq` basis values at sample `i`,
+    /// in their term orders: slices of the stored table, or computed into
+    /// `scratch` (bitwise the same values) when the table is not stored.
     #[inline]
-    pub fn q_row(&self, i: usize) -> &[f64] {
-        self.q_part(&self.design, i)
+    pub fn rows<'s>(&'s self, i: usize, np: usize, nq: usize, scratch: &'s mut RowScratch) -> (&'s [f64], &'s [f64]) {
+        if self.stored {
+            return (&self.p_part(&self.design, i)[..np], &self.q_part(&self.design, i)[..nq]);
+        }
+        let t = Tables::new(self.basis, &self.sample_u[i * self.dim..(i + 1) * self.dim], &self.row_degs);
+        let buf = &mut scratch.0;
+        buf.clear();
+        if self.q_off == 0 && nq <= self.kp() {
+            // One term order for both: the table's row holds each value once.
+            buf.extend(self.p_indices[..np.max(nq)].iter().map(|k| t.term(k)));
+            let buf = &scratch.0;
+            (&buf[..np], &buf[..nq])
+        } else {
+            buf.extend(self.p_indices[..np].iter().map(|k| t.term(k)));
+            buf.extend(self.q_indices[..nq].iter().map(|k| t.term(k)));
+            let buf = &scratch.0;
+            (&buf[..np], &buf[np..np + nq])
+        }
     }
 
     /// Number of coarse pole-grid points.
@@ -362,7 +420,12 @@ impl Prepared {
     /// positive outside, at most 0 inside, infinite where `Q <= 0` (or is
     /// NaN) at the sample.
     pub fn outside(&self, i: usize, a: &[f64], b: &[f64]) -> (f64, f64) {
-        let (p, q) = self.parts(i, a, b);
+        self.outside_with(i, a, b, &mut RowScratch::default())
+    }
+
+    /// [`Prepared::outside`] with the caller's scratch, for loops over samples.
+    pub fn outside_with(&self, i: usize, a: &[f64], b: &[f64], scratch: &mut RowScratch) -> (f64, f64) {
+        let (p, q) = self.parts_with(i, a, b, scratch);
         let f = p / q;
         let distance = if !(q > 0.0) { f64::INFINITY } else { (self.lo[i] - f).max(f - self.hi[i]) };
         (f, distance)
@@ -370,14 +433,20 @@ impl Prepared {
 
     /// `(c P, Q)` at sample `i` for coefficients `a` (len np), `b` (len nq),
     /// summed in the same order as the model evaluator.
-    #[inline]
     pub fn parts(&self, i: usize, a: &[f64], b: &[f64]) -> (f64, f64) {
+        self.parts_with(i, a, b, &mut RowScratch::default())
+    }
+
+    /// [`Prepared::parts`] with the caller's scratch, for loops over samples.
+    #[inline]
+    pub fn parts_with(&self, i: usize, a: &[f64], b: &[f64], scratch: &mut RowScratch) -> (f64, f64) {
+        let (prow, qrow) = self.rows(i, a.len(), b.len(), scratch);
         let mut p = 0.0;
-        for (ak, bk) in a.iter().zip(self.p_row(i)) {
+        for (ak, bk) in a.iter().zip(prow) {
             p += ak * bk;
         }
         let mut q = 0.0;
-        for (bk, rk) in b.iter().zip(self.q_row(i)) {
+        for (bk, rk) in b.iter().zip(qrow) {
             q += bk * rk;
         }
         (self.c[i] * p, q)

@@ -57,14 +57,16 @@ fn shares(prep: &Prepared, r: &SplitResult) -> Vec<(Side, usize, f64)> {
     let Some((a, b)) = &r.coeffs else { return vec![] };
     let (mut pa, mut pb) = (vec![0.0f64; a.len()], vec![0.0f64; b.len()]);
     let (mut pmax, mut qmax) = (0.0f64, 0.0f64);
+    let mut scratch = crate::fit::prepared::RowScratch::default();
     for i in 0..prep.len() {
-        let (p, q) = prep.parts(i, a, b);
+        let (p, q) = prep.parts_with(i, a, b, &mut scratch);
         pmax = pmax.max(p.abs());
         qmax = qmax.max(q.abs());
-        for (k, (ak, bk)) in a.iter().zip(prep.p_row(i)).enumerate() {
+        let (prow, qrow) = prep.rows(i, a.len(), b.len(), &mut scratch);
+        for (k, (ak, bk)) in a.iter().zip(prow).enumerate() {
             pa[k] = pa[k].max((prep.c[i] * ak * bk).abs());
         }
-        for (k, (ck, bk)) in b.iter().zip(prep.q_row(i)).enumerate() {
+        for (k, (ck, bk)) in b.iter().zip(qrow).enumerate() {
             pb[k] = pb[k].max((ck * bk).abs());
         }
     }

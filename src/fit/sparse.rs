@@ -120,12 +120,14 @@ pub fn dictionary(dim: usize, caps: &[usize], separable: bool, degree: usize) ->
 /// for `P`, `mean_i |y_i B_k(x_i)|` for `Q` (a floor keeps it positive).
 fn scales(prep: &Prepared) -> (Vec<f64>, Vec<f64>) {
     let (mut sp, mut sq) = (vec![0.0f64; prep.kp()], vec![0.0f64; prep.kq()]);
+    let mut scratch = crate::fit::prepared::RowScratch::default();
     for i in 0..prep.len() {
-        for (s, b) in sp.iter_mut().zip(prep.p_row(i)) {
+        let (prow, qrow) = prep.rows(i, prep.kp(), prep.kq(), &mut scratch);
+        for (s, b) in sp.iter_mut().zip(prow) {
             *s += (prep.c[i] * b).abs();
         }
         let y = prep.y[i].abs();
-        for (s, b) in sq.iter_mut().zip(prep.q_row(i)) {
+        for (s, b) in sq.iter_mut().zip(qrow) {
             *s += y * b.abs();
         }
     }

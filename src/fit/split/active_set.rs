@@ -7,7 +7,7 @@
 use super::check::{check_point, envelope, relative_width, Check, RowNorms, POLE_BATCH};
 use super::outcome::{SplitResult, SplitStatus, WarmStart};
 use crate::fit::poles::{certify, descend, Positivity};
-use crate::fit::prepared::Prepared;
+use crate::fit::prepared::{Prepared, RowScratch};
 use crate::fit::qp::{self, Rows};
 use crate::fit::settings::QpSettings;
 use crate::fit::tolerances::{NONNEG_MARGIN, POLE_MARGIN, SAMPLE_MARGIN};
@@ -85,8 +85,26 @@ pub(super) fn spread_cell(u: &[f64], dim: usize, i: usize) -> usize {
 
 /// Initial active set: `count` samples evenly spread over the data order
 /// (the files are ordered by incidence, then by the view grid), plus the
-/// largest values, which decide most of the fit.
+/// largest values, which decide most of the fit. Computed once per
+/// prepared channel and count (every split of a search starts from it;
+/// on a MERL file's 1.46 M samples the sort by value took 0.15 s a split,
+/// over half the search) and copied from there.
 pub(super) fn initial_samples(prep: &Prepared, count: usize) -> Vec<usize> {
+    match prep.initial.get() {
+        Some((c, v)) if *c == count => v.clone(),
+        _ => {
+            let v = compute_initial_samples(prep, count);
+            // The first count asked for is kept (a search asks for one).
+            let _ = prep.initial.set((count, v.clone()));
+            v
+        }
+    }
+}
+
+/// [`initial_samples`] without the cache. The largest values are the
+/// first `count / 10` (at least 1) in the order (value descending, index
+/// ascending), a total order, so a selection finds the same set as a sort.
+fn compute_initial_samples(prep: &Prepared, count: usize) -> Vec<usize> {
     let n = prep.len();
     let mut chosen = vec![false; n];
     let step = (n as f64 / count.max(1) as f64).max(1.0);
@@ -95,9 +113,13 @@ pub(super) fn initial_samples(prep: &Prepared, count: usize) -> Vec<usize> {
         chosen[f as usize] = true;
         f += step;
     }
+    let top = (count / 10).max(1).min(n);
     let mut by_value: Vec<usize> = (0..n).collect();
-    by_value.sort_by(|&a, &b| prep.y[b].total_cmp(&prep.y[a]).then(a.cmp(&b)));
-    for &i in by_value.iter().take((count / 10).max(1)) {
+    let order = |a: &usize, b: &usize| prep.y[*b].total_cmp(&prep.y[*a]).then(a.cmp(b));
+    if top < n {
+        by_value.select_nth_unstable_by(top, order);
+    }
+    for &i in &by_value[..top] {
         chosen[i] = true;
     }
     (0..n).filter(|&i| chosen[i]).collect()
@@ -164,6 +186,8 @@ pub(super) struct ActiveSet<'a> {
     pub(super) degs: Vec<usize>,
     /// Scratch row of length `np + nq`.
     pub(super) r: Vec<f64>,
+    /// Scratch for the sample rows a [`Prepared`] computes on demand.
+    pub(super) scratch: RowScratch,
     /// The row norms of the checks of this split's points.
     pub(super) norms: RowNorms,
     /// Samples excluded by an outlier budget (empty: none): their rows hold
@@ -218,6 +242,7 @@ impl<'a> ActiveSet<'a> {
             num_witnesses: vec![],
             degs: prep.degrees(),
             r: vec![0.0; np + nq],
+            scratch: RowScratch::default(),
             norms: RowNorms::new(np, nq),
             env: if skip.is_empty() { (0.0, 0.0) } else { envelope(prep) },
             deepen_witnesses: false,
@@ -266,18 +291,22 @@ impl<'a> ActiveSet<'a> {
                     if self.skip.get(i).copied().unwrap_or(false) { self.env } else { (prep.lo[i], prep.hi[i]) };
                 let bound = if upper { hi } else { lo };
                 let key = prep.sample_u[i * prep.dim + prep.lift_coordinate];
+                let mut scratch = std::mem::take(&mut self.scratch);
+                let (prow, qrow) = prep.rows(i, np, nq, &mut scratch);
                 if !bound.is_finite() {
                     // An unbounded side (no tolerance): the row's limit as
                     // the bound grows, `Q(x_i) > 0`, a pole row at the sample.
-                    let pushed = self.push_pole_values(prep.q_row(i), key);
+                    let pushed = self.push_pole_values(qrow, key);
+                    self.scratch = scratch;
                     return self.mark_added(o, pushed);
                 }
-                for (rj, bj) in self.r[..np].iter_mut().zip(prep.p_row(i)) {
+                for (rj, bj) in self.r[..np].iter_mut().zip(prow) {
                     *rj = s * prep.c[i] * bj;
                 }
-                for (rj, bj) in self.r[np..np + nq].iter_mut().zip(prep.q_row(i)) {
+                for (rj, bj) in self.r[np..np + nq].iter_mut().zip(qrow) {
                     *rj = -s * bound * bj;
                 }
+                self.scratch = scratch;
                 self.rows.push_keyed(&self.r, SAMPLE_MARGIN * relative_width(lo, hi), key)
             }
             Origin::Coarse(g) => {

@@ -3,7 +3,7 @@
 //! on the pole grids, the errors, the evaluation condition and the point's
 //! margin over the full problem's rows ([`check_point`]).
 
-use crate::fit::prepared::Prepared;
+use crate::fit::prepared::{Prepared, RowScratch};
 use crate::fit::tolerances::{NONNEG_MARGIN, POLE_MARGIN, POLE_MIN_REL, SAMPLE_MARGIN};
 
 /// Grid points that fail the check and join the pole rows per round.
@@ -117,9 +117,10 @@ impl RowNorms {
     pub(super) fn samples(&self, prep: &Prepared) -> &[(f64, f64)] {
         let (np, nq) = (self.np, self.nq);
         self.samples.get_or_init(|| {
+            let mut scratch = RowScratch::default();
             (0..prep.len())
                 .map(|i| {
-                    let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
+                    let (prow, qrow) = prep.rows(i, np, nq, &mut scratch);
                     let p2: f64 = prow[..np].iter().map(|v| v * v).sum::<f64>() * prep.c[i] * prep.c[i];
                     let q2: f64 = qrow[..nq].iter().map(|v| v * v).sum();
                     (p2, q2)
@@ -149,9 +150,10 @@ pub(super) fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], 
     // rounds that add samples, most rounds, skip their four extra dot
     // products a sample.
     let n = prep.len();
+    let mut scratch = RowScratch::default();
     let mut pq = Vec::with_capacity(n);
     for i in 0..n {
-        let (p, q) = prep.parts(i, a, b);
+        let (p, q) = prep.parts_with(i, a, b, &mut scratch);
         pq.push((p, q));
         let f = p / q;
         if skip.get(i).copied().unwrap_or(false) {
@@ -197,7 +199,7 @@ pub(super) fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], 
                     margin = margin.min(value / norm / m);
                 }
             }
-            cond = cond.max(condition_at(prep, i, a, b, (p, q), span));
+            cond = cond.max(condition_at(prep, i, a, b, (p, q), span, &mut scratch));
         }
     }
     let s_abs: f64 = b.iter().map(|v| v.abs()).sum();
@@ -267,11 +269,20 @@ pub(super) fn check_point(prep: &Prepared, z: &[f64], np: usize, skip: &[bool], 
 /// of `|f|` and the segment's width; for an unbounded segment (no
 /// tolerance), of `|f|` and `span`, the largest `|y|` of the channel
 /// ([`value_span`]): without a tolerance the data's own range is the unit
-/// an error is read in.
-pub(super) fn condition_at(prep: &Prepared, i: usize, a: &[f64], b: &[f64], (p, q): (f64, f64), span: f64) -> f64 {
+/// an error is read in. `scratch` holds rows computed on demand.
+pub(super) fn condition_at(
+    prep: &Prepared,
+    i: usize,
+    a: &[f64],
+    b: &[f64],
+    (p, q): (f64, f64),
+    span: f64,
+    scratch: &mut RowScratch,
+) -> f64 {
     let f = p / q;
-    let pa: f64 = a.iter().zip(prep.p_row(i)).map(|(x, y)| (x * y).abs()).sum();
-    let qa: f64 = b.iter().zip(prep.q_row(i)).map(|(x, y)| (x * y).abs()).sum();
+    let (prow, qrow) = prep.rows(i, a.len(), b.len(), scratch);
+    let pa: f64 = a.iter().zip(prow).map(|(x, y)| (x * y).abs()).sum();
+    let qa: f64 = b.iter().zip(qrow).map(|(x, y)| (x * y).abs()).sum();
     let width = prep.hi[i] - prep.lo[i];
     let scale = f.abs().max(if width.is_finite() { width } else { span }).max(f64::MIN_POSITIVE);
     (prep.c[i].abs() * pa + f.abs() * qa) / (q.abs() * scale)

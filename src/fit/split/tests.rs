@@ -121,8 +121,10 @@ fn gauss_newton_whitening_is_the_linearised_l2() {
             .map(|i| {
                 let (p0, q0) = p.parts(i, &z0[..np], &z0[np..]);
                 let f0 = p.c[i] * p0 / q0;
-                let jz: f64 = (0..np).map(|k| p.c[i] * p.p_row(i)[k] / q0 * z[k]).sum::<f64>()
-                    - (0..nq).map(|k| f0 * p.q_row(i)[k] / q0 * z[np + k]).sum::<f64>();
+                let mut scratch = crate::fit::prepared::RowScratch::default();
+                let (prow, qrow) = p.rows(i, np, nq, &mut scratch);
+                let jz: f64 = (0..np).map(|k| p.c[i] * prow[k] / q0 * z[k]).sum::<f64>()
+                    - (0..nq).map(|k| f0 * qrow[k] / q0 * z[np + k]).sum::<f64>();
                 0.5 * (jz - (p.y[i] - f0)).powi(2)
             })
             .sum()
@@ -195,7 +197,10 @@ fn cancelling_coefficients_are_ill_conditioned() {
     let a = [1e12, -1e12 + 1.0];
     let (z, np) = ([a[0], a[1], 1.0], 2);
     let cond = (0..p.len())
-        .map(|i| condition_at(&p, i, &z[..np], &z[np..], p.parts(i, &z[..np], &z[np..]), value_span(&p)))
+        .map(|i| {
+            let pq = p.parts(i, &z[..np], &z[np..]);
+            condition_at(&p, i, &z[..np], &z[np..], pq, value_span(&p), &mut Default::default())
+        })
         .fold(0.0, f64::max);
     assert!(cond > MAX_EVAL_CONDITION, "{cond}");
     // check_point computes it only for a point with every sample inside.
