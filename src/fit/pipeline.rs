@@ -69,7 +69,10 @@ pub fn fit(data: &Dataset, settings: &FitSettings, progress: &dyn Progress) -> R
         // The fitted channels only, checked against their own columns.
         report.missing_channels =
             (0..sel.data.nout).filter(|c| !fitted_columns.contains(c)).map(|c| channel_name(data, c)).collect();
-        let sub = Selected { data: columns(&sel.data, &fitted_columns), original: sel.original.clone() };
+        let sub = Selected {
+            data: std::borrow::Cow::Owned(columns(&sel.data, &fitted_columns)),
+            original: sel.original.clone(),
+        };
         let domain = domain.expect("at least one channel");
         let fitted_channels: Vec<Fitted> = fitted.into_iter().map(|(_, f)| f).collect();
         assemble_and_verify(&mut report, data, &sub, fitted_channels, domain);

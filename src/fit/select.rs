@@ -7,18 +7,24 @@ use crate::data::Dataset;
 use crate::error::{Error, Result};
 use ratbrdf_eval::basis::MAX_DEGREE;
 use ratbrdf_eval::Parametrization;
+use std::borrow::Cow;
 
 /// Selected samples of one dataset, in the fitting parametrization.
 #[derive(Clone, Debug)]
-pub struct Selected {
-    /// Samples kept, in the fitting parametrization.
-    pub data: Dataset,
+pub struct Selected<'a> {
+    /// Samples kept, in the fitting parametrization: the dataset itself
+    /// (borrowed, not copied) when the selection keeps every sample in the
+    /// dataset's own parametrization, as a MERL file's 1.46 M samples in
+    /// Rusinkiewicz coordinates are.
+    pub data: Cow<'a, Dataset>,
     /// Index in the original dataset of each kept sample.
     pub original: Vec<usize>,
 }
 
-/// Applies the selection of `settings` and converts to the fitting parametrization.
-pub fn select(data: &Dataset, s: &FitSettings) -> Result<Selected> {
+/// Applies the selection of `settings` and converts to the fitting
+/// parametrization; copies the samples only when it drops some or
+/// converts them.
+pub fn select<'a>(data: &'a Dataset, s: &FitSettings) -> Result<Selected<'a>> {
     if (data.param.is_raw() || s.parametrization.is_raw()) && data.param != s.parametrization {
         return Err(Error::Settings(format!(
             "{}: the data is in {} coordinates ({} inputs) but the fit asks for {} ({} inputs): raw coordinates \
@@ -30,8 +36,9 @@ pub fn select(data: &Dataset, s: &FitSettings) -> Result<Selected> {
             s.parametrization.dim()
         )));
     }
-    let native = if s.selection.retro_half { Some(data.to_param(Parametrization::Native)) } else { None };
-    let fitp = data.to_param(s.parametrization);
+    let convert = |p: Parametrization| if p == data.param { Cow::Borrowed(data) } else { Cow::Owned(data.to_param(p)) };
+    let native = if s.selection.retro_half { Some(convert(Parametrization::Native)) } else { None };
+    let fitp = convert(s.parametrization);
     let dim = s.parametrization.dim();
     let keep: Vec<usize> = (0..data.len())
         .filter(|&i| {
@@ -50,8 +57,15 @@ pub fn select(data: &Dataset, s: &FitSettings) -> Result<Selected> {
     if keep.is_empty() {
         return Err(Error::Data { path: data.source.clone(), msg: "the selection keeps no sample".into() });
     }
-    let set: std::collections::HashSet<usize> = keep.iter().copied().collect();
-    Ok(Selected { data: fitp.filter(|i| set.contains(&i)), original: keep })
+    drop(native);
+    if keep.len() == data.len() {
+        return Ok(Selected { data: fitp, original: keep });
+    }
+    let mut kept = vec![false; data.len()];
+    for &i in &keep {
+        kept[i] = true;
+    }
+    Ok(Selected { data: Cow::Owned(fitp.filter(|i| kept[i])), original: keep })
 }
 
 /// Number of distinct values per dimension (values closer than 1e-9 of the

@@ -476,7 +476,7 @@ pub fn build_material(spec: &MaterialSpec, base: &Path) -> Result<(Model, Materi
             }
             let mut s = FitSettings { parametrization: model.parametrization, ..FitSettings::default() };
             s.selection.retro_half = spec.retro_half;
-            Some((budget, select(&data, &s)?.data))
+            Some((budget, select(&data, &s)?.data.into_owned()))
         }
         _ => None,
     };
