@@ -96,6 +96,37 @@ fn grid_points_reproduce_the_analytic_brdf() {
     assert!(ratbrdf::data::convert::convert(&out, &dir.path().join("x.binary"), None, None).is_err());
 }
 
+/// Cells with a negative stored value (MERL's missing measurements) give
+/// no sample, and the dataset's header line says how many were dropped;
+/// one negative channel is enough to drop a cell, and -0.0 is a value.
+/// Reading the file and parsing its bytes give the same result.
+#[test]
+fn negative_cells_are_dropped_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synthetic.binary");
+    let measured = write_synthetic(&path);
+    let merl = read_merl(&path).unwrap();
+    assert_eq!(merl.unmeasured(), CELLS - measured);
+    let d = read_data(&path).unwrap();
+    assert_eq!(d.len(), measured);
+    let note = format!("{} of {CELLS} cells not measured (a negative value) and left out", CELLS - measured);
+    assert!(d.meta.iter().any(|m| m.contains(&note)), "{:?}", d.meta);
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(ratbrdf::data::merl::parse_merl(&bytes, &path).unwrap(), merl);
+    // One channel negative (blue of cell 5), and a -0.0 (red of cell 7, kept).
+    let mut raw = merl.raw.clone();
+    assert!(raw[5] >= 0.0 && raw[7] >= 0.0);
+    raw[5 + 2 * CELLS] = -1.0;
+    raw[7] = -0.0;
+    let path2 = dir.path().join("one-channel.binary");
+    std::fs::write(&path2, encode_merl(&raw)).unwrap();
+    let m2 = read_merl(&path2).unwrap();
+    assert_eq!(m2.unmeasured(), CELLS - measured + 1);
+    assert_eq!(read_data(&path2).unwrap().len(), measured - 1);
+    assert_eq!(m2.cell(0, 0, 5), None);
+    assert_eq!(m2.cell(0, 0, 7).map(|v| v[0]), Some(0.0));
+}
+
 #[test]
 fn wrong_sizes_are_errors_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();

@@ -306,7 +306,7 @@ pub fn run_fit(a: &FitArgs) -> Result<ExitCode, ratbrdf::Error> {
     );
     let report = ratbrdf::fit(&data, &s, &Bar::new(bar.clone(), a.quiet))?;
     bar.finish_and_clear();
-    print_report(&report);
+    print_report(&report, &data);
     let report_text = match &a.report_json {
         Some(p) => Some(
             serde_json::to_string_pretty(&report)
@@ -371,8 +371,12 @@ impl std::fmt::Display for Dt {
     }
 }
 
-fn print_report(r: &FitReport) {
+fn print_report(r: &FitReport, data: &ratbrdf::data::Dataset) {
     out!("data: {}", r.source);
+    // A MERL file's header line says how many cells were not measured.
+    for m in data.meta.iter().filter(|m| m.starts_with("MERL BRDF")) {
+        out!("  {m}");
+    }
     for c in &r.channels {
         out!(
             "channel {}: {:?} ({} samples, degree caps {:?}, {}dt {}, {} QPs, {:.2} s)",

@@ -23,12 +23,18 @@
 //! [`Merl::to_dataset`] makes one sample per measured cell (all three
 //! values non-negative) at its grid point, in the Rusinkiewicz
 //! parametrization, with 3 output channels (r, g, b) in 1/sr
-//! (`#PARAM_OUT INV_STERADIAN`); cells with any negative value are left out.
+//! (`#PARAM_OUT INV_STERADIAN`); cells with any negative value (MERL's
+//! mark of a missing measurement) are left out, and the dataset's header
+//! lines say how many ([`Merl::unmeasured`]).
+//!
+//! [`read_merl`] reads the doubles through a buffer straight into
+//! [`Merl::raw`], without holding the file's bytes beside them (35 MB).
 
 use super::dataset::Dataset;
 use crate::error::{Error, Result};
 use ratbrdf_eval::Parametrization;
 use std::f64::consts::{FRAC_PI_2, PI};
+use std::io::Read;
 use std::path::Path;
 
 /// Resolutions `(theta_h, theta_d, phi_d)` of a MERL file.
@@ -75,6 +81,12 @@ pub fn cell_of(theta_h: f64, theta_d: f64, phi_d: f64) -> (usize, usize, usize) 
 }
 
 impl Merl {
+    /// Number of cells not measured: some stored value negative. They
+    /// give no sample.
+    pub fn unmeasured(&self) -> usize {
+        (0..CELLS).filter(|&i| (0..3).any(|c| !(self.raw[i + c * CELLS] * SCALE[c] >= 0.0))).count()
+    }
+
     /// Scaled `[r, g, b]` of cell `(ih, id, ip)`; `None` when not measured.
     pub fn cell(&self, ih: usize, id: usize, ip: usize) -> Option<[f64; 3]> {
         let i = flat(ih, id, ip);
@@ -92,21 +104,26 @@ impl Merl {
     /// `source` is recorded as the dataset's source. A sample's "line" is its
     /// 1-based flat cell index.
     pub fn to_dataset(&self, source: &Path) -> Result<Dataset> {
+        // Exact capacities: grown by doubling, x and y held 67 MB each for 35 MB of samples.
+        let unmeasured = self.unmeasured();
+        let n = CELLS - unmeasured;
         let mut d = Dataset {
             source: source.into(),
             param: Parametrization::Rusinkiewicz,
             nout: 3,
-            x: vec![],
-            y: vec![],
+            x: Vec::with_capacity(3 * n),
+            y: Vec::with_capacity(3 * n),
             bounds: None,
-            lines: vec![],
+            lines: Vec::with_capacity(n),
             param_out: Some("INV_STERADIAN".into()),
             meta: vec![format!(
-                "MERL BRDF {}: channels r g b, scale {:e} {:e} {:e}, samples at cell grid points",
+                "MERL BRDF {}: channels r g b, scale {:e} {:e} {:e}, samples at cell grid points; {} of {CELLS} cells \
+                 not measured (a negative value) and left out",
                 source.display(),
                 SCALE[0],
                 SCALE[1],
-                SCALE[2]
+                SCALE[2],
+                unmeasured
             )],
         };
         for ih in 0..DIMS[0] {
@@ -129,36 +146,49 @@ impl Merl {
 
 /// Parses the bytes of a MERL file; `path` names it in errors.
 pub fn parse_merl(bytes: &[u8], path: &Path) -> Result<Merl> {
+    read_stream(bytes, bytes.len() as u64, path)
+}
+
+/// Reads a MERL file.
+pub fn read_merl(path: &Path) -> Result<Merl> {
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = f.metadata().map_err(|e| Error::io(path, e))?.len();
+    read_stream(std::io::BufReader::with_capacity(1 << 16, f), len, path)
+}
+
+/// A MERL file of `len` bytes from `r`: the header, checked, then the
+/// doubles decoded as they arrive (no copy of the bytes is kept).
+fn read_stream(mut r: impl Read, len: u64, path: &Path) -> Result<Merl> {
     let err = |msg: String| Error::Data { path: path.into(), msg };
-    if bytes.len() < 12 {
-        return Err(err(format!("{} bytes: too short for a MERL BRDF header (3 x int32)", bytes.len())));
+    if len < 12 {
+        return Err(err(format!("{len} bytes: too short for a MERL BRDF header (3 x int32)")));
     }
-    let dims: Vec<i32> = (0..3).map(|k| i32::from_le_bytes(bytes[4 * k..4 * k + 4].try_into().unwrap())).collect();
+    let mut head = [0u8; 12];
+    r.read_exact(&mut head).map_err(|e| Error::io(path, e))?;
+    let dims: Vec<i32> = (0..3).map(|k| i32::from_le_bytes(head[4 * k..4 * k + 4].try_into().unwrap())).collect();
     if dims.iter().zip(DIMS).any(|(&a, b)| a as i64 != b as i64) {
         return Err(err(format!(
             "MERL dimensions {} x {} x {}: expected 90 x 90 x 180 (theta_h, theta_d, phi_d)",
             dims[0], dims[1], dims[2]
         )));
     }
-    if bytes.len() != FILE_BYTES {
+    if len != FILE_BYTES as u64 {
         return Err(err(format!(
-            "{} bytes: a 90 x 90 x 180 MERL file has {FILE_BYTES} (12 header bytes + 3 x {CELLS} doubles)",
-            bytes.len()
+            "{len} bytes: a 90 x 90 x 180 MERL file has {FILE_BYTES} (12 header bytes + 3 x {CELLS} doubles)"
         )));
     }
-    let raw: Vec<f64> =
-        bytes[12..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk"))).collect();
+    let mut raw = Vec::with_capacity(3 * CELLS);
+    let mut chunk = vec![0u8; 1 << 16];
+    while raw.len() < 3 * CELLS {
+        let want = ((3 * CELLS - raw.len()) * 8).min(chunk.len());
+        r.read_exact(&mut chunk[..want]).map_err(|e| Error::io(path, e))?;
+        raw.extend(chunk[..want].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk"))));
+    }
     if let Some(i) = raw.iter().position(|v| !v.is_finite()) {
         let (c, cell) = (i / CELLS, i % CELLS);
         return Err(err(format!("non-finite value in channel {} at cell {cell}", ["r", "g", "b"][c])));
     }
     Ok(Merl { raw })
-}
-
-/// Reads a MERL file.
-pub fn read_merl(path: &Path) -> Result<Merl> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse_merl(&bytes, path)
 }
 
 /// Encodes stored (unscaled) values as a MERL file: the header `90 90 180`
