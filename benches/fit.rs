@@ -2,7 +2,8 @@
 //! the yellow dense file (dt 1.0, np 19) under 0.5 s; all 47 splits of that
 //! size under 10 s on 2 cores; the minimal-count search; model evaluation
 //! throughput; the outlier budget on the planted-spike fixture; sparse
-//! term selection. The dense
+//! term selection; a MERL-layout file (issue 43: 1,458,000 samples, written
+//! by the benchmark from an analytic BRDF). The dense
 //! cases read ../shared/data and fall back to the
 //! bundled sparse file. Figures are recorded in docs/benchmarks.md.
 
@@ -222,6 +223,58 @@ fn sparse_terms(c: &mut Criterion) {
     g.finish();
 }
 
+/// A full-size MERL-layout file, every cell measured: the analytic BRDF of
+/// `tests/merl.rs` (r peaked in theta_h, g smooth, b with kinks).
+fn write_merl(path: &Path) {
+    use ratbrdf::data::merl::{encode_merl, flat, grid_point, CELLS, DIMS, SCALE};
+    let mut raw = vec![0.0; 3 * CELLS];
+    for ih in 0..DIMS[0] {
+        for id in 0..DIMS[1] {
+            for ip in 0..DIMS[2] {
+                let [h, d, p] = grid_point(ih, id, ip);
+                let f = [
+                    0.05 + 3.0 * h.cos().powi(12) * (1.0 + 0.2 * p.cos()),
+                    0.04 + 1.5 * (-4.0 * h * h).exp() + 0.1 * d.sin(),
+                    0.03 + 0.5 * (h + d).cos().abs() + 0.01 * (2.0 * p).sin().abs(),
+                ];
+                for c in 0..3 {
+                    raw[flat(ih, id, ip) + c * CELLS] = f[c] / SCALE[c];
+                }
+            }
+        }
+    }
+    std::fs::write(path, encode_merl(&raw)).expect("write the MERL-layout file");
+}
+
+/// Issue 43's MERL-layout case at full size (1,458,000 samples): reading
+/// the file into a dataset, and the minimal-count search of its red
+/// channel (Rusinkiewicz, relative dt 0.1) up to 17 coefficients, which
+/// runs every step of the 100-coefficient job (selection, preparation, a
+/// seed of every split, the solves) at a size criterion can repeat; the
+/// full job is timed with `/usr/bin/time` in docs/benchmarks.md.
+fn merl(c: &mut Criterion) {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let path = dir.path().join("merl-layout.binary");
+    write_merl(&path);
+    let mut g = c.benchmark_group("merl");
+    g.sample_size(10);
+    g.bench_function("read 1,458,000-cell MERL file", |b| {
+        b.iter(|| black_box(ratbrdf::data::read_data(&path).unwrap()))
+    });
+    let red = ratbrdf::data::read_data(&path).unwrap().channel(0);
+    let mut s = FitSettings {
+        parametrization: ratbrdf::Parametrization::Rusinkiewicz,
+        max_coeffs: 17,
+        ..FitSettings::default()
+    };
+    s.tolerance.kind = ratbrdf::ToleranceKind::Relative;
+    s.tolerance.dt = 0.1;
+    g.bench_function("fit r up to N = 17, rusinkiewicz, relative dt 0.1", |b| {
+        b.iter(|| black_box(fit(&red, &s, &NoProgress).unwrap()))
+    });
+    g.finish();
+}
+
 criterion_group!(
     benches,
     assembly,
@@ -231,6 +284,7 @@ criterion_group!(
     evaluation,
     certificate,
     outlier_budget,
-    sparse_terms
+    sparse_terms,
+    merl
 );
 criterion_main!(benches);
