@@ -75,7 +75,7 @@ impl Whitening {
     /// Cholesky factor. Samples with `skip[i]` (the outliers of a budget;
     /// `skip` may be empty) are left out of the objective.
     pub fn new(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
-        Self::build(prep, z0, np, nq, skip, false)
+        Self::build(prep, z0, (np, nq), skip, false, None)
     }
 
     /// The Gauss-Newton step around the verified fit `z0` (at the normalised
@@ -88,24 +88,28 @@ impl Whitening {
     /// ranges over, is added to `H = J^T J` so it can be whitened.
     /// `None` as for [`Whitening::new`].
     pub fn gauss_newton(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
-        Self::build(prep, z0, np, nq, skip, true)
+        Self::build(prep, z0, (np, nq), skip, true, None)
     }
 
     /// Both steps: the rows `a_i` (`(c_i B_p, -y_i B_q) / Q_0` for SK,
     /// the Jacobian rows for GN), `H = A^T A` (plus `mu e e^T` for GN) with
     /// its ridge, the factor `L`, and for GN the target `L^{-1} A^T r`.
+    /// `A^T` is built `blk` samples at a time (`None`: all of them under
+    /// the design budget, else [`L2_BLOCK`]).
     fn build(
         prep: &Prepared,
         z0: &[f64],
-        np: usize,
-        nq: usize,
+        (np, nq): (usize, usize),
         skip: &[bool],
         gauss_newton: bool,
+        blk: Option<usize>,
     ) -> Option<Whitening> {
         let n = prep.len();
         let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
         let nv = np + nq;
         let (a0, b0) = z0.split_at(np);
+        let within = n.saturating_mul(nv).saturating_mul(8) <= DESIGN_BUDGET_BYTES;
+        let blk = blk.unwrap_or(if within { n.max(1) } else { L2_BLOCK }).max(1);
         // `A` is stored transposed (`at`, `nv x n`, column `i` = row `i`
         // of `A`) so that each sample's row is written contiguously, and
         // `H = A^T A` is one matrix product (nalgebra hands it to
@@ -113,8 +117,7 @@ impl Whitening {
         // the same storage: column dot products over all samples took a
         // quarter of a polished split's time. Above the design budget (a
         // MERL file: 1.46 M samples x 100 columns, 1.17 GB) `at` holds
-        // [`L2_BLOCK`] samples at a time and `H` is summed over the blocks.
-        let blk = if n.saturating_mul(nv).saturating_mul(8) <= DESIGN_BUDGET_BYTES { n.max(1) } else { L2_BLOCK };
+        // [`L2_BLOCK`] samples (`blk`) at a time and `H` is summed over the blocks.
         let mut at = DMatrix::<f64>::zeros(nv, blk.min(n));
         let mut r = DVector::<f64>::zeros(blk.min(n));
         let mut h = DMatrix::<f64>::zeros(nv, nv);
@@ -245,6 +248,37 @@ impl Whitening {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `H` summed over blocks of `A^T` (the path above the design budget)
+    /// gives the single product's whitening up to rounding, for both steps.
+    #[test]
+    fn blocked_whitening_matches_the_single_product() {
+        let n = 40;
+        let x: Vec<f64> = (0..n).flat_map(|i| [0.5, 0.1 + 0.02 * i as f64, 0.3 * (i % 5) as f64]).collect();
+        let y: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64 * 0.3).sin()).collect();
+        let (lo, hi) = (y.iter().map(|v| v - 0.5).collect(), y.iter().map(|v| v + 0.5).collect());
+        let idx = ratbrdf_eval::basis::multi_indices(3, &[0, 4, 2], false, 5).unwrap();
+        let prep = Prepared::new(
+            ratbrdf_eval::Parametrization::Native,
+            ratbrdf_eval::Basis::Chebyshev,
+            ratbrdf_eval::Prefactor::None,
+            x,
+            y,
+            lo,
+            hi,
+            vec![0, 4, 2],
+            idx,
+            &crate::fit::QpSettings::default(),
+        );
+        let z0 = [1.0, 0.1, -0.05, 1.0, 0.02, 0.01];
+        for gn in [false, true] {
+            let one = Whitening::build(&prep, &z0, (3, 3), &[], gn, None).unwrap();
+            let blocks = Whitening::build(&prep, &z0, (3, 3), &[], gn, Some(7)).unwrap();
+            let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(1.0));
+            assert!(close(one.l.as_slice(), blocks.l.as_slice()), "{gn}");
+            assert!(close(&one.e_white, &blocks.e_white) && close(&one.g, &blocks.g), "{gn}");
+        }
+    }
 
     #[test]
     fn whitened_rows_and_points_agree_with_the_original_rows() {

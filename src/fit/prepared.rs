@@ -357,6 +357,13 @@ impl Prepared {
         self.stored
     }
 
+    /// This channel with its sample rows computed on demand whatever the
+    /// table's size: the tests compare both paths.
+    #[cfg(test)]
+    pub(crate) fn with_rows_on_demand(&self) -> Prepared {
+        Prepared { design: vec![], stored: false, ..self.clone() }
+    }
+
     /// `P`'s first `np` and `Q`'s first `nq` basis values at sample `i`,
     /// in their term orders: slices of the stored table, or computed into
     /// `scratch` (bitwise the same values) when the table is not stored.

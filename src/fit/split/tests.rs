@@ -207,3 +207,51 @@ fn cancelling_coefficients_are_ill_conditioned() {
     let c = check_point(&p, &z, np, &[], &RowNorms::new(np, z.len() - np));
     assert!(!c.violations.is_empty() && c.eval_condition == 0.0);
 }
+
+/// Rows computed on demand (the path above the design budget, a MERL
+/// file's) are bitwise the stored table's, for one term order and for
+/// distinct `P` and `Q` orders, and a split fits to the same result
+/// through either: on the bundled file's retro half at dt 1.5, the
+/// default job's feasible split 4/10 and an infeasible 2/5.
+#[test]
+fn rows_on_demand_are_the_stored_rows() {
+    let data = crate::data::read_alta(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/retro-3M-jaune.dat"))
+        .expect("bundled data");
+    let mut s = crate::fit::FitSettings::default();
+    s.selection.retro_half = true;
+    let sel = crate::fit::select(&data, &s).unwrap();
+    let caps = vec![2, 31, 31];
+    let y: Vec<f64> = (0..sel.data.len()).map(|i| sel.data.yi(i, 0)).collect();
+    let lo: Vec<f64> = y.iter().map(|v| (v - 1.5f64).max(0.0)).collect();
+    let hi: Vec<f64> = y.iter().map(|v| v + 1.5).collect();
+    let idx = multi_indices(3, &caps, false, 13).unwrap();
+    let (param, basis, pre) = (s.parametrization, s.basis, s.prefactor);
+    let stored = Prepared::new(param, basis, pre, sel.data.x.clone(), y, lo, hi, caps, idx.clone(), &s.qp);
+    let mut q_idx = idx.clone();
+    q_idx.reverse();
+    let distinct = stored.with_term_lists(crate::fit::TermLists { p: idx, q: q_idx, centred: vec![] });
+    let mut a = crate::fit::prepared::RowScratch::default();
+    let mut b = crate::fit::prepared::RowScratch::default();
+    for prep in [&stored, &distinct] {
+        let lazy = prep.with_rows_on_demand();
+        assert!(prep.rows_stored() && !lazy.rows_stored());
+        for i in 0..prep.len() {
+            for (np, nq) in [(13, 13), (4, 10), (13, 2), (0, 5)] {
+                let (p1, q1) = prep.rows(i, np, nq, &mut a);
+                let (p2, q2) = lazy.rows(i, np, nq, &mut b);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!((bits(p1), bits(q1)), (bits(p2), bits(q2)), "sample {i}, split {np}/{nq}");
+            }
+        }
+    }
+    let lazy = stored.with_rows_on_demand();
+    for (np, nq) in [(4, 10), (2, 5)] {
+        let one = crate::fit::fit_split(&stored, np, nq, &s.qp, crate::fit::Deadline(None), None);
+        let two = crate::fit::fit_split(&lazy, np, nq, &s.qp, crate::fit::Deadline(None), None);
+        assert_eq!(one.status, two.status, "{np}/{nq}");
+        assert_eq!(one.coeffs, two.coeffs, "{np}/{nq}");
+        assert_eq!((one.l2.to_bits(), one.rounds, one.qps), (two.l2.to_bits(), two.rounds, two.qps), "{np}/{nq}");
+    }
+    let feasible = crate::fit::fit_split(&stored, 4, 10, &s.qp, crate::fit::Deadline(None), None);
+    assert_eq!(feasible.status, crate::fit::SplitStatus::Feasible);
+}
