@@ -262,8 +262,10 @@ fn merl(c: &mut Criterion) {
         b.iter(|| black_box(ratbrdf::data::read_data(&path).unwrap()))
     });
     let red = ratbrdf::data::read_data(&path).unwrap().channel(0);
+    // The command line's defaults: `fit FILE --param rusinkiewicz --relative --dt 0.1 --max-coeffs 17`.
     let mut s = FitSettings {
         parametrization: ratbrdf::Parametrization::Rusinkiewicz,
+        prefactor: ratbrdf::Prefactor::CosLCosV,
         max_coeffs: 17,
         ..FitSettings::default()
     };
