@@ -35,7 +35,7 @@
 //! After the Sanathanan-Koerner steps stop gaining, Gauss-Newton steps
 //! ([`Whitening::gauss_newton`]) minimise the L2 error of `c P / Q`
 //! linearised at the last fit, in the same band (docs/method.md section 5).
-use super::prepared::Prepared;
+use super::prepared::{Prepared, RowScratch, DESIGN_BUDGET_BYTES};
 use super::qp::Rows;
 use nalgebra::{Cholesky, DMatrix, DVector};
 
@@ -50,6 +50,10 @@ pub(crate) const L2_MARGIN_FRACTION: f64 = 0.1;
 /// Cholesky factor exists when columns are (numerically) dependent; 1e-12
 /// is well below the weights' spread and above double rounding of `H`.
 const L2_RIDGE: f64 = 1e-12;
+
+/// Samples per block of `A^T` when the whole of it would exceed
+/// [`DESIGN_BUDGET_BYTES`]: 32,768 samples x 100 columns is 26 MB.
+const L2_BLOCK: usize = 32_768;
 
 /// The whitening of one Sanathanan-Koerner step: `L` with
 /// `L L^T = H + rho I`, and the normalising row `e` (the mean of
@@ -71,7 +75,7 @@ impl Whitening {
     /// Cholesky factor. Samples with `skip[i]` (the outliers of a budget;
     /// `skip` may be empty) are left out of the objective.
     pub fn new(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
-        Self::build(prep, z0, np, nq, skip, false)
+        Self::build(prep, z0, (np, nq), skip, false, None)
     }
 
     /// The Gauss-Newton step around the verified fit `z0` (at the normalised
@@ -84,57 +88,86 @@ impl Whitening {
     /// ranges over, is added to `H = J^T J` so it can be whitened.
     /// `None` as for [`Whitening::new`].
     pub fn gauss_newton(prep: &Prepared, z0: &[f64], np: usize, nq: usize, skip: &[bool]) -> Option<Whitening> {
-        Self::build(prep, z0, np, nq, skip, true)
+        Self::build(prep, z0, (np, nq), skip, true, None)
     }
 
     /// Both steps: the rows `a_i` (`(c_i B_p, -y_i B_q) / Q_0` for SK,
     /// the Jacobian rows for GN), `H = A^T A` (plus `mu e e^T` for GN) with
     /// its ridge, the factor `L`, and for GN the target `L^{-1} A^T r`.
+    /// `A^T` is built `blk` samples at a time (`None`: all of them under
+    /// the design budget, else [`L2_BLOCK`]).
     fn build(
         prep: &Prepared,
         z0: &[f64],
-        np: usize,
-        nq: usize,
+        (np, nq): (usize, usize),
         skip: &[bool],
         gauss_newton: bool,
+        blk: Option<usize>,
     ) -> Option<Whitening> {
         let n = prep.len();
         let kept = (0..n).filter(|&i| !skip.get(i).copied().unwrap_or(false)).count().max(1);
         let nv = np + nq;
         let (a0, b0) = z0.split_at(np);
+        let within = n.saturating_mul(nv).saturating_mul(8) <= DESIGN_BUDGET_BYTES;
+        let blk = blk.unwrap_or(if within { n.max(1) } else { L2_BLOCK }).max(1);
         // `A` is stored transposed (`at`, `nv x n`, column `i` = row `i`
         // of `A`) so that each sample's row is written contiguously, and
         // `H = A^T A` is one matrix product (nalgebra hands it to
         // matrixmultiply's blocked kernel) of `at` with a strided view of
         // the same storage: column dot products over all samples took a
-        // quarter of a polished split's time.
-        let mut at = DMatrix::<f64>::zeros(nv, n);
-        let mut r = DVector::<f64>::zeros(n);
+        // quarter of a polished split's time. Above the design budget (a
+        // MERL file: 1.46 M samples x 100 columns, 1.17 GB) `at` holds
+        // [`L2_BLOCK`] samples (`blk`) at a time and `H` is summed over the blocks.
+        let mut at = DMatrix::<f64>::zeros(nv, blk.min(n));
+        let mut r = DVector::<f64>::zeros(blk.min(n));
+        let mut h = DMatrix::<f64>::zeros(nv, nv);
+        let mut atr = DVector::<f64>::zeros(nv);
         let mut e = vec![0.0; nv];
-        for i in 0..n {
-            if skip.get(i).copied().unwrap_or(false) {
-                continue;
+        let mut scratch = RowScratch::default();
+        for start in (0..n).step_by(blk) {
+            let m = blk.min(n - start);
+            if start > 0 {
+                at = DMatrix::zeros(nv, m);
+                r = DVector::zeros(m);
             }
-            let (p, q) = prep.parts(i, a0, b0);
-            if !(q > 0.0) || !q.is_finite() || !p.is_finite() {
-                return None;
+            for j in 0..m {
+                let i = start + j;
+                if skip.get(i).copied().unwrap_or(false) {
+                    continue;
+                }
+                let (p, q) = prep.parts_with(i, a0, b0, &mut scratch);
+                if !(q > 0.0) || !q.is_finite() || !p.is_finite() {
+                    return None;
+                }
+                // SK weighs the denominator's terms by the data, GN by the fit.
+                let f0 = prep.c[i] * p / q;
+                let q_weight = if gauss_newton { f0 } else { prep.y[i] };
+                r[j] = prep.y[i] - f0;
+                let (prow, qrow) = prep.rows(i, np, nq, &mut scratch);
+                let mut col = at.column_mut(j);
+                for k in 0..np {
+                    col[k] = prep.c[i] * prow[k] / q;
+                }
+                for k in 0..nq {
+                    col[np + k] = -q_weight * qrow[k] / q;
+                    e[np + k] += qrow[k] / q / kept as f64;
+                }
             }
-            // SK weighs the denominator's terms by the data, GN by the fit.
-            let f0 = prep.c[i] * p / q;
-            let q_weight = if gauss_newton { f0 } else { prep.y[i] };
-            r[i] = prep.y[i] - f0;
-            let (prow, qrow) = (prep.p_row(i), prep.q_row(i));
-            let mut col = at.column_mut(i);
-            for k in 0..np {
-                col[k] = prep.c[i] * prow[k] / q;
+            let a = nalgebra::DMatrixView::from_slice_with_strides(at.as_slice(), m, nv, nv, 1);
+            // One block (every job under the budget): the single product as before.
+            if start == 0 {
+                h = &at * a;
+            } else {
+                h += &at * a;
             }
-            for k in 0..nq {
-                col[np + k] = -q_weight * qrow[k] / q;
-                e[np + k] += qrow[k] / q / kept as f64;
+            if gauss_newton {
+                if start == 0 {
+                    atr = &at * &r;
+                } else {
+                    atr += &at * &r;
+                }
             }
         }
-        let a = nalgebra::DMatrixView::from_slice_with_strides(at.as_slice(), n, nv, nv, 1);
-        let mut h = &at * a;
         let top = (0..nv).map(|k| h[(k, k)]).fold(0.0, f64::max);
         if !(top > 0.0) || !top.is_finite() {
             return None;
@@ -157,7 +190,7 @@ impl Whitening {
         let l = Cholesky::new(h)?.unpack();
         let e_white = l.solve_lower_triangular(&DVector::from_column_slice(&e))?.as_slice().to_vec();
         let g = if gauss_newton {
-            let g = l.solve_lower_triangular(&(&at * &r))?.as_slice().to_vec();
+            let g = l.solve_lower_triangular(&atr)?.as_slice().to_vec();
             if !g.iter().all(|v| v.is_finite()) {
                 return None;
             }
@@ -215,6 +248,37 @@ impl Whitening {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `H` summed over blocks of `A^T` (the path above the design budget)
+    /// gives the single product's whitening up to rounding, for both steps.
+    #[test]
+    fn blocked_whitening_matches_the_single_product() {
+        let n = 40;
+        let x: Vec<f64> = (0..n).flat_map(|i| [0.5, 0.1 + 0.02 * i as f64, 0.3 * (i % 5) as f64]).collect();
+        let y: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64 * 0.3).sin()).collect();
+        let (lo, hi) = (y.iter().map(|v| v - 0.5).collect(), y.iter().map(|v| v + 0.5).collect());
+        let idx = ratbrdf_eval::basis::multi_indices(3, &[0, 4, 2], false, 5).unwrap();
+        let prep = Prepared::new(
+            ratbrdf_eval::Parametrization::Native,
+            ratbrdf_eval::Basis::Chebyshev,
+            ratbrdf_eval::Prefactor::None,
+            x,
+            y,
+            lo,
+            hi,
+            vec![0, 4, 2],
+            idx,
+            &crate::fit::QpSettings::default(),
+        );
+        let z0 = [1.0, 0.1, -0.05, 1.0, 0.02, 0.01];
+        for gn in [false, true] {
+            let one = Whitening::build(&prep, &z0, (3, 3), &[], gn, None).unwrap();
+            let blocks = Whitening::build(&prep, &z0, (3, 3), &[], gn, Some(7)).unwrap();
+            let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(1.0));
+            assert!(close(one.l.as_slice(), blocks.l.as_slice()), "{gn}");
+            assert!(close(&one.e_white, &blocks.e_white) && close(&one.g, &blocks.g), "{gn}");
+        }
+    }
 
     #[test]
     fn whitened_rows_and_points_agree_with_the_original_rows() {
