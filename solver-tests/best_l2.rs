@@ -148,3 +148,29 @@ fn no_tolerance_needs_a_size_and_the_l2_objective() {
         }
     }
 }
+
+/// A split asked for alone (`--np`, no more open splits than
+/// `BEST_L2_CANDIDATES`) gets its full search without the probe that ranks
+/// the splits of a size; that search takes the probe's steps first, so the
+/// model is bit for bit the one the same split gives as the winner of its
+/// size, where it was probed and ranked (N = 11 on the noisy rational: ten
+/// splits, more than the eight candidates). Under a cap that binds (0.15,
+/// below the uncapped fit's error of about 0.16) fewer splits are open and
+/// neither run probes; the split's capped search is the same alone.
+#[test]
+fn a_split_alone_gives_the_model_it_gives_in_its_size() {
+    let (data, _, _) = noisy_rational();
+    for dt in [f64::INFINITY, 0.15] {
+        let rep = fit(&data, &settings(ToleranceKind::Absolute, dt, SearchMode::Fixed(11)), &NoProgress).unwrap();
+        assert_verified(&rep);
+        let open = rep.channels[0].sizes[0].splits.iter().filter(|s| s.status != ratbrdf::fit::SplitStatus::Infeasible);
+        let open = open.count();
+        assert!(dt.is_finite() || open > 8, "the size must have more open splits than candidates:\n{}", summary(&rep));
+        let best = rep.channels[0].best.as_ref().unwrap();
+        let alone =
+            fit(&data, &settings(ToleranceKind::Absolute, dt, SearchMode::Split(best.np, best.nq)), &NoProgress)
+                .unwrap();
+        assert_verified(&alone);
+        assert_eq!(alone.model, rep.model, "dt {dt}: split {}/{}", best.np, best.nq);
+    }
+}

@@ -956,13 +956,29 @@ impl Ctx<'_> {
         });
         let open: Vec<usize> = (0..splits.len()).filter(|&i| splits[i].status != SplitStatus::Infeasible).collect();
         // Every split's probe, then the full search for the best of them.
-        let probes: Vec<SplitResult> = self.pool.install(|| {
-            open.par_iter().map(|&i| probe_l2(prep, free.as_ref(), splits[i].np, splits[i].nq, qs, deadline)).collect()
-        });
-        let mut ranked: Vec<usize> = (0..open.len()).filter(|&j| probes[j].status == SplitStatus::Feasible).collect();
-        ranked.sort_by(|&a, &b| probes[a].l2.total_cmp(&probes[b].l2).then(probes[a].np.cmp(&probes[b].np)));
-        ranked.truncate(BEST_L2_CANDIDATES);
-        let mut todo: Vec<usize> = ranked.iter().map(|&j| open[j]).collect();
+        // With no more open splits than candidates (`--np`, small sizes)
+        // every one gets the full search, and a probe would only repeat its
+        // first steps: the search from `Q = 1` takes the probe's steps in
+        // the same order (the same points, the same switch to Gauss-Newton),
+        // so its best fit is never worse than the probe's.
+        let probes: Vec<SplitResult> = if open.len() <= BEST_L2_CANDIDATES {
+            vec![]
+        } else {
+            self.pool.install(|| {
+                open.par_iter()
+                    .map(|&i| probe_l2(prep, free.as_ref(), splits[i].np, splits[i].nq, qs, deadline))
+                    .collect()
+            })
+        };
+        let mut todo: Vec<usize> = if probes.is_empty() {
+            open.clone()
+        } else {
+            let mut ranked: Vec<usize> =
+                (0..open.len()).filter(|&j| probes[j].status == SplitStatus::Feasible).collect();
+            ranked.sort_by(|&a, &b| probes[a].l2.total_cmp(&probes[b].l2).then(probes[a].np.cmp(&probes[b].np)));
+            ranked.truncate(BEST_L2_CANDIDATES);
+            ranked.iter().map(|&j| open[j]).collect()
+        };
         todo.sort_unstable();
         for (j, p) in probes.into_iter().enumerate() {
             let r = &mut splits[open[j]];
