@@ -1,6 +1,7 @@
-//! Speed targets (issues 2, 10, 41 and 42): one feasible split at 48 coefficients on
+//! Speed targets (issues 2, 10, 41, 42 and 43): one feasible split at 48 coefficients on
 //! the yellow dense file (dt 1.0, np 19) under 0.5 s; all 47 splits of that
-//! size under 10 s on 2 cores; the minimal-count search; model evaluation
+//! size under 10 s on 2 cores; the minimal-count search (the whole dt 0.5
+//! search under 8 s, issue 43); model evaluation
 //! throughput; the outlier budget on the planted-spike fixture; sparse
 //! term selection; a MERL-layout file (issue 43: 1,458,000 samples, written
 //! by the benchmark from an analytic BRDF). The dense
@@ -117,6 +118,13 @@ fn full_search(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("min-coeffs search N = 2..48, yellow (dense if present), dt 0.5", |b| {
         b.iter(|| black_box(fit(&data, &s, &NoProgress).unwrap()))
+    });
+    // Issue 43's row: the whole search at the paper's tolerance, as
+    // `ratbrdf fit D --param back --retro-half --dt 0.5` runs it (N = 64
+    // on the dense file; target < 8 s). About half a minute a sample.
+    let whole = settings(SearchMode::MinCoeffs);
+    g.bench_function("min-coeffs search, yellow (dense if present), dt 0.5 (target < 8 s)", |b| {
+        b.iter(|| black_box(fit(&data, &whole, &NoProgress).unwrap()))
     });
     g.finish();
 }

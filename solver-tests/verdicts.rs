@@ -270,6 +270,39 @@ fn search_answers_do_not_grow() {
     assert!(grew.is_empty(), "answers grew:\n{}", grew.join("\n"));
 }
 
+/// A cold recheck below the answer that finds a fit drops the completion
+/// of the size above (it is no longer the answer), however far that got
+/// beside the recheck. The dense search at dt 0.5 of the answers fixture
+/// goes that way (N = 65 feasible, then N = 64 through the cold recheck of
+/// 22/42): one thread, where the completion never starts, and two, where
+/// it runs beside the recheck, give the same sizes, per-split outcomes and
+/// model. About a minute; on demand with
+/// `cargo test --release --test solver -- --ignored recheck`.
+#[test]
+#[ignore]
+fn a_recheck_that_finds_a_fit_drops_the_completion_above_alike_on_any_thread_count() {
+    let Some(path) = data_file("retro-3M-jaune-dense") else {
+        eprintln!("skipping: retro-3M-jaune-dense not in ../shared/data");
+        return;
+    };
+    let data = read_alta(&path).unwrap();
+    let mut s = FitSettings { parametrization: Parametrization::Back, ..FitSettings::default() };
+    s.tolerance.dt = 0.5;
+    s.selection.retro_half = true;
+    s.threads = 1;
+    let one = fit(&data, &s, &NoProgress).unwrap();
+    s.threads = 2;
+    let two = fit(&data, &s, &NoProgress).unwrap();
+    let n = one.model.as_ref().expect("a verified model").channels[0].coeff_count();
+    // The path under test: the size above the answer was feasible and kept
+    // only its verdict-mode splits, not all n of them.
+    let above = one.channels[0].sizes.iter().find(|z| z.n == n + 1).expect("the size above the answer was probed");
+    assert_eq!(above.verdict, ratbrdf::fit::SizeVerdict::Feasible);
+    assert!(above.splits.len() < n, "the size above was completed: {} splits", above.splits.len());
+    assert_eq!(one.model, two.model);
+    assert_eq!(crate::common::split_outcomes(&one), crate::common::split_outcomes(&two));
+}
+
 /// The dense search at the paper's tolerance (about a minute): run on
 /// demand with `cargo test --release --test solver -- --ignored answers`.
 #[test]

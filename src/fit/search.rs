@@ -580,7 +580,12 @@ impl Ctx<'_> {
     /// that solve is given up (its splits stop at their next round) and
     /// dropped. Then the splits below the feasible splits the completion
     /// added are rechecked; if only they give a fit, the next round solves
-    /// the next size's pruned splits itself. See `docs/method.md` section 7.
+    /// the next size's pruned splits itself. If the recheck finds a fit,
+    /// the size above is no longer the answer: its completion stops at its
+    /// splits' next round and is dropped, however far it got (on the yellow
+    /// dense retro half at dt 0.5 the 44 splits it would add to N = 65 took
+    /// 3.9 s of the search's 41 s on one thread). See `docs/method.md`
+    /// section 7.
     fn recheck_below(
         &self,
         prep: &Prepared,
@@ -596,15 +601,21 @@ impl Ctx<'_> {
             .map(|k| (k, sizes[k].clone()));
         let give_up = AtomicBool::new(false);
         let quiet = Ctx { progress: &NoProgress, give_up: Some(&give_up), ..*self };
+        // Set when the recheck finds a fit: the size above is then no longer
+        // the answer, and its completion, no longer needed, stops.
+        let superseded = AtomicBool::new(false);
+        let completing = Ctx { give_up: Some(&superseded), ..*self };
         let (below, answer) = two_mut(sizes, i, j);
+        let answer_before = answer.clone();
         let (early, solved) = self.pool.join(
             || {
                 let found = self.recheck_cold(prep, below, &feasible_before, &[]);
                 give_up.store(!found, Ordering::Relaxed);
+                superseded.store(found, Ordering::Relaxed);
                 found
             },
             || {
-                self.complete(prep, answer, known_infeasible);
+                completing.complete(prep, answer, known_infeasible);
                 next.filter(|_| !give_up.load(Ordering::Relaxed)).and_then(|(k, mut report)| {
                     let todo = report.splits.iter().filter(|r| pruned(r)).count();
                     let feasible = quiet.solve_pruned(prep, &mut report);
@@ -613,8 +624,15 @@ impl Ctx<'_> {
                 })
             },
         );
+        if early {
+            // Whatever part of the completion ran is dropped, so that the
+            // report is the same however far it got (with one thread it
+            // never started): the size above keeps its verdict-mode splits.
+            *answer = answer_before;
+        }
         let above = feasible_splits(answer);
-        let late = !self.deadline.passed()
+        let late = !early
+            && !self.deadline.passed()
             && above.len() > feasible_before.len()
             && self.recheck_cold(prep, below, &above, &feasible_before);
         (early || late, solved)
