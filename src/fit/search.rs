@@ -583,7 +583,7 @@ impl Ctx<'_> {
     /// the next size's pruned splits itself. If the recheck finds a fit,
     /// the size above is no longer the answer: its completion stops at its
     /// splits' next round and is dropped, however far it got (on the yellow
-    /// dense retro half at dt 0.5 the 44 splits it would add to N = 65 took
+    /// dense retro half at dt 0.5 the 45 splits it would add to N = 65 took
     /// 3.9 s of the search's 41 s on one thread). See `docs/method.md`
     /// section 7.
     fn recheck_below(
