@@ -48,6 +48,11 @@ pub(crate) trait Lane:
     fn splat(cx: Self::Ctx, x: f64) -> Self;
     /// Lane `i` from `f(i)`.
     fn from_fn(cx: Self::Ctx, f: impl FnMut(usize) -> f64) -> Self;
+    /// The x, y and z lanes of the vectors `a[..N]` (`a` holds at least `N`).
+    #[inline(always)]
+    fn load3(cx: Self::Ctx, a: &[[f64; 3]]) -> [Self; 3] {
+        [Self::from_fn(cx, |i| a[i][0]), Self::from_fn(cx, |i| a[i][1]), Self::from_fn(cx, |i| a[i][2])]
+    }
     /// Writes the lanes to `out[..N]`.
     fn write(self, out: &mut [f64]);
     /// Lane `i`.
@@ -451,6 +456,11 @@ impl<H: Lane> Lane for W8<H> {
         W8([a, b])
     }
     #[inline(always)]
+    fn load3(cx: H::Ctx, a: &[[f64; 3]]) -> [W8<H>; 3] {
+        let (x, y) = (H::load3(cx, a), H::load3(cx, &a[H::N..]));
+        [W8([x[0], y[0]]), W8([x[1], y[1]]), W8([x[2], y[2]])]
+    }
+    #[inline(always)]
     fn write(self, out: &mut [f64]) {
         self.0[0].write(&mut out[..H::N]);
         self.0[1].write(&mut out[H::N..]);
@@ -521,6 +531,128 @@ impl<H: Lane> Lane for W8<H> {
     }
 }
 
+/// The arithmetic operators of an x86 lane type `$t` (a vector `v` and a
+/// proof `p`), from its broadcast, xor and arithmetic intrinsics: `$t op $t`,
+/// `$t op f64` and negation (a sign-bit flip, as scalar negation).
+#[cfg(target_arch = "x86_64")]
+macro_rules! x86_arith {
+    ($t:ident, $set1:ident, $xor:ident, $add:ident, $sub:ident, $mul:ident, $div:ident) => {
+        x86_arith!(@op $t, $set1, Add, add, $add);
+        x86_arith!(@op $t, $set1, Sub, sub, $sub);
+        x86_arith!(@op $t, $set1, Mul, mul, $mul);
+        x86_arith!(@op $t, $set1, Div, div, $div);
+        impl Neg for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn neg(self) -> $t {
+                $t { v: unsafe { $xor(self.v, $set1(-0.0)) }, p: self.p }
+            }
+        }
+        impl PartialEq for $t {
+            fn eq(&self, o: &$t) -> bool {
+                (0..<$t as Lane>::N).all(|i| self.lane(i).to_bits() == o.lane(i).to_bits())
+            }
+        }
+    };
+    (@op $t:ident, $set1:ident, $tr:ident, $f:ident, $intr:ident) => {
+        impl $tr for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn $f(self, o: $t) -> $t {
+                $t { v: unsafe { $intr(self.v, o.v) }, p: self.p }
+            }
+        }
+        impl $tr<f64> for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn $f(self, o: f64) -> $t {
+                $t { v: unsafe { $intr(self.v, $set1(o)) }, p: self.p }
+            }
+        }
+    };
+}
+
+/// The [`Lane`] methods that the x86 lane types spell alike, inside their
+/// `impl Lane`, from the intrinsics of their width (`$cmp` gives the mask
+/// type's value, which `self.mask` wraps).
+#[cfg(target_arch = "x86_64")]
+macro_rules! x86_lane_methods {
+    ($t:ident, $n:literal, $proof:ident, $set1:ident, $storeu:ident, $loadu:ident, $sqrt:ident, $andnot:ident,
+     $and:ident, $or:ident, $max:ident, $min:ident, $cmp:ident) => {
+        #[inline(always)]
+        fn ctx(self) -> $proof {
+            self.p
+        }
+        #[inline(always)]
+        fn splat(p: $proof, x: f64) -> $t {
+            $t { v: unsafe { $set1(x) }, p }
+        }
+        #[inline(always)]
+        fn write(self, out: &mut [f64]) {
+            let out = &mut out[..$n];
+            unsafe { $storeu(out.as_mut_ptr(), self.v) }
+        }
+        #[inline(always)]
+        fn lane(self, i: usize) -> f64 {
+            let mut a = [0.0; $n];
+            self.write(&mut a);
+            a[i]
+        }
+        #[inline(always)]
+        fn set_lane(&mut self, i: usize, x: f64) {
+            let mut a = [0.0; $n];
+            self.write(&mut a);
+            a[i] = x;
+            self.v = unsafe { $loadu(a.as_ptr()) };
+        }
+        #[inline(always)]
+        fn sqrt(self) -> $t {
+            $t { v: unsafe { $sqrt(self.v) }, p: self.p }
+        }
+        #[inline(always)]
+        fn abs(self) -> $t {
+            $t { v: unsafe { $andnot($set1(-0.0), self.v) }, p: self.p }
+        }
+        #[inline(always)]
+        fn copysign(self, sign: $t) -> $t {
+            let v = unsafe {
+                let s = $set1(-0.0);
+                $or($andnot(s, self.v), $and(s, sign.v))
+            };
+            $t { v, p: self.p }
+        }
+        #[inline(always)]
+        fn gt(self, o: $t) -> Self::Mask {
+            self.mask(unsafe { $cmp::<_CMP_GT_OQ>(self.v, o.v) })
+        }
+        #[inline(always)]
+        fn lt(self, o: $t) -> Self::Mask {
+            self.mask(unsafe { $cmp::<_CMP_LT_OQ>(self.v, o.v) })
+        }
+        #[inline(always)]
+        fn le(self, o: $t) -> Self::Mask {
+            self.mask(unsafe { $cmp::<_CMP_LE_OQ>(self.v, o.v) })
+        }
+        #[inline(always)]
+        fn ge(self, o: $t) -> Self::Mask {
+            self.mask(unsafe { $cmp::<_CMP_GE_OQ>(self.v, o.v) })
+        }
+        #[inline(always)]
+        fn eq(self, o: $t) -> Self::Mask {
+            self.mask(unsafe { $cmp::<_CMP_EQ_OQ>(self.v, o.v) })
+        }
+        #[inline(always)]
+        fn max_of(self, o: $t) -> $t {
+            // `vmaxpd a, b` = `a > b ? a : b`, lane by lane (likewise `vminpd`).
+            $t { v: unsafe { $max(self.v, o.v) }, p: self.p }
+        }
+        #[inline(always)]
+        fn min_of(self, o: $t) -> $t {
+            $t { v: unsafe { $min(self.v, o.v) }, p: self.p }
+        }
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx::{AvxProof, W4Avx};
 
@@ -564,47 +696,12 @@ mod avx {
         p: AvxProof,
     }
 
-    impl PartialEq for W4Avx {
-        fn eq(&self, o: &W4Avx) -> bool {
-            (0..4).all(|i| self.lane(i).to_bits() == o.lane(i).to_bits())
-        }
-    }
+    // SAFETY (every `unsafe` block below and in the macros' expansions): the
+    // intrinsics need AVX, and each call has an `AvxProof` at hand (in an
+    // operand, or given as context), which exists only when
+    // `AvxProof::detect` found AVX on this CPU.
 
-    // SAFETY (every `unsafe` block below): the intrinsics need AVX, and each
-    // call has an `AvxProof` at hand (in an operand, or given as context),
-    // which exists only when `AvxProof::detect` found AVX on this CPU.
-
-    macro_rules! avx_ops {
-        ($tr:ident, $f:ident, $intr:ident) => {
-            impl $tr for W4Avx {
-                type Output = W4Avx;
-                #[inline(always)]
-                fn $f(self, o: W4Avx) -> W4Avx {
-                    W4Avx { v: unsafe { $intr(self.v, o.v) }, p: self.p }
-                }
-            }
-            impl $tr<f64> for W4Avx {
-                type Output = W4Avx;
-                #[inline(always)]
-                fn $f(self, o: f64) -> W4Avx {
-                    W4Avx { v: unsafe { $intr(self.v, _mm256_set1_pd(o)) }, p: self.p }
-                }
-            }
-        };
-    }
-    avx_ops!(Add, add, _mm256_add_pd);
-    avx_ops!(Sub, sub, _mm256_sub_pd);
-    avx_ops!(Mul, mul, _mm256_mul_pd);
-    avx_ops!(Div, div, _mm256_div_pd);
-
-    impl Neg for W4Avx {
-        type Output = W4Avx;
-        #[inline(always)]
-        fn neg(self) -> W4Avx {
-            // Flips the sign bit, as scalar negation does.
-            W4Avx { v: unsafe { _mm256_xor_pd(self.v, _mm256_set1_pd(-0.0)) }, p: self.p }
-        }
-    }
+    x86_arith!(W4Avx, _mm256_set1_pd, _mm256_xor_pd, _mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd);
 
     impl BitAnd for W4AvxMask {
         type Output = W4AvxMask;
@@ -643,78 +740,31 @@ mod avx {
         const N: usize = 4;
 
         #[inline(always)]
-        fn ctx(self) -> AvxProof {
-            self.p
-        }
-        #[inline(always)]
-        fn splat(p: AvxProof, x: f64) -> W4Avx {
-            W4Avx { v: unsafe { _mm256_set1_pd(x) }, p }
-        }
-        #[inline(always)]
         fn from_fn(p: AvxProof, mut f: impl FnMut(usize) -> f64) -> W4Avx {
             // Lane inserts, not four scalar stores read back as one vector
             // (which would stall store-to-load forwarding).
             let (a, b, c, d) = (f(0), f(1), f(2), f(3));
             W4Avx { v: unsafe { _mm256_setr_pd(a, b, c, d) }, p }
         }
-        #[inline(always)]
-        fn write(self, out: &mut [f64]) {
-            let out = &mut out[..4];
-            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), self.v) }
-        }
-        #[inline(always)]
-        fn lane(self, i: usize) -> f64 {
-            let mut a = [0.0; 4];
-            self.write(&mut a);
-            a[i]
-        }
-        #[inline(always)]
-        fn set_lane(&mut self, i: usize, x: f64) {
-            let mut a = [0.0; 4];
-            self.write(&mut a);
-            a[i] = x;
-            self.v = unsafe { _mm256_loadu_pd(a.as_ptr()) };
-        }
-        #[inline(always)]
-        fn sqrt(self) -> W4Avx {
-            W4Avx { v: unsafe { _mm256_sqrt_pd(self.v) }, p: self.p }
-        }
-        #[inline(always)]
-        fn abs(self) -> W4Avx {
-            W4Avx { v: unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.v) }, p: self.p }
-        }
-        #[inline(always)]
-        fn copysign(self, sign: W4Avx) -> W4Avx {
-            let v = unsafe {
-                let s = _mm256_set1_pd(-0.0);
-                _mm256_or_pd(_mm256_andnot_pd(s, self.v), _mm256_and_pd(s, sign.v))
-            };
-            W4Avx { v, p: self.p }
-        }
+        x86_lane_methods!(
+            W4Avx,
+            4,
+            AvxProof,
+            _mm256_set1_pd,
+            _mm256_storeu_pd,
+            _mm256_loadu_pd,
+            _mm256_sqrt_pd,
+            _mm256_andnot_pd,
+            _mm256_and_pd,
+            _mm256_or_pd,
+            _mm256_max_pd,
+            _mm256_min_pd,
+            _mm256_cmp_pd
+        );
         #[inline(always)]
         fn select(m: W4AvxMask, a: W4Avx, b: W4Avx) -> W4Avx {
             // blendv takes its second operand where the mask's sign bit is set.
             W4Avx { v: unsafe { _mm256_blendv_pd(b.v, a.v, m.m) }, p: a.p }
-        }
-        #[inline(always)]
-        fn gt(self, o: W4Avx) -> W4AvxMask {
-            self.mask(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.v, o.v) })
-        }
-        #[inline(always)]
-        fn lt(self, o: W4Avx) -> W4AvxMask {
-            self.mask(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.v, o.v) })
-        }
-        #[inline(always)]
-        fn le(self, o: W4Avx) -> W4AvxMask {
-            self.mask(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.v, o.v) })
-        }
-        #[inline(always)]
-        fn ge(self, o: W4Avx) -> W4AvxMask {
-            self.mask(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.v, o.v) })
-        }
-        #[inline(always)]
-        fn eq(self, o: W4Avx) -> W4AvxMask {
-            self.mask(unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self.v, o.v) })
         }
         #[inline(always)]
         fn all(m: W4AvxMask) -> bool {
@@ -725,17 +775,163 @@ mod avx {
             (unsafe { _mm256_movemask_pd(m.m) } >> i) & 1 == 1
         }
         #[inline(always)]
-        fn max_of(self, o: W4Avx) -> W4Avx {
-            // `vmaxpd a, b` = `a > b ? a : b`, lane by lane.
-            W4Avx { v: unsafe { _mm256_max_pd(self.v, o.v) }, p: self.p }
-        }
-        #[inline(always)]
-        fn min_of(self, o: W4Avx) -> W4Avx {
-            W4Avx { v: unsafe { _mm256_min_pd(self.v, o.v) }, p: self.p }
-        }
-        #[inline(always)]
         fn masked(m: W4AvxMask, x: W4Avx) -> W4Avx {
             W4Avx { v: unsafe { _mm256_and_pd(m.m, x.v) }, p: x.p }
+        }
+    }
+}
+
+#[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
+pub(crate) use avx512::{Avx512Proof, W8Avx512};
+
+/// Eight lanes in one AVX-512 register, through `core::arch` intrinsics.
+///
+/// As [`W4Avx`], every value carries a proof, [`Avx512Proof`], that the
+/// running CPU has the instructions (AVX-512 F and DQ); the methods are
+/// meant to be inlined into a function compiled with those features (the
+/// [`crate::Evaluator`]'s batch entry point), where each becomes one
+/// instruction on eight lanes. Masks live in mask registers (`__mmask8`).
+/// The operations are the IEEE ones of the scalar type, lane by lane (no
+/// fused multiply-add; `vmaxpd`/`vminpd` are `a > b ? a : b` and
+/// `a < b ? a : b`), so results are the bits of the single call.
+/// Compiled with Rust 1.89 or newer (`cfg(ratbrdf_avx512)`, set by the
+/// build script), which has these intrinsics.
+#[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
+#[clippy::msrv = "1.89"]
+mod avx512 {
+    use super::Lane;
+    use std::arch::x86_64::*;
+    use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+
+    /// Proof that the running CPU supports AVX-512 F and DQ.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub(crate) struct Avx512Proof(());
+
+    impl Avx512Proof {
+        /// `Some` when the CPU supports AVX-512 F and DQ (checked at run
+        /// time, cached by std).
+        #[inline]
+        pub(crate) fn detect() -> Option<Avx512Proof> {
+            (std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq"))
+                .then_some(Avx512Proof(()))
+        }
+    }
+
+    /// Eight `f64` lanes in an AVX-512 register.
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) struct W8Avx512 {
+        v: __m512d,
+        p: Avx512Proof,
+    }
+
+    /// Mask of [`W8Avx512`]: one bit per lane.
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) struct W8Avx512Mask {
+        m: __mmask8,
+        p: Avx512Proof,
+    }
+
+    // SAFETY (every `unsafe` block below and in the macros' expansions): the
+    // intrinsics need AVX-512 F (and DQ for the bitwise operations on `f64`
+    // vectors), and each call has an `Avx512Proof` at hand (in an operand, or
+    // given as context), which exists only when `Avx512Proof::detect` found
+    // both on this CPU.
+
+    x86_arith!(W8Avx512, _mm512_set1_pd, _mm512_xor_pd, _mm512_add_pd, _mm512_sub_pd, _mm512_mul_pd, _mm512_div_pd);
+
+    impl BitAnd for W8Avx512Mask {
+        type Output = W8Avx512Mask;
+        #[inline(always)]
+        fn bitand(self, o: W8Avx512Mask) -> W8Avx512Mask {
+            W8Avx512Mask { m: self.m & o.m, p: self.p }
+        }
+    }
+
+    impl BitOr for W8Avx512Mask {
+        type Output = W8Avx512Mask;
+        #[inline(always)]
+        fn bitor(self, o: W8Avx512Mask) -> W8Avx512Mask {
+            W8Avx512Mask { m: self.m | o.m, p: self.p }
+        }
+    }
+
+    impl Not for W8Avx512Mask {
+        type Output = W8Avx512Mask;
+        #[inline(always)]
+        fn not(self) -> W8Avx512Mask {
+            W8Avx512Mask { m: !self.m, p: self.p }
+        }
+    }
+
+    impl W8Avx512 {
+        #[inline(always)]
+        fn mask(self, m: __mmask8) -> W8Avx512Mask {
+            W8Avx512Mask { m, p: self.p }
+        }
+    }
+
+    impl Lane for W8Avx512 {
+        type Mask = W8Avx512Mask;
+        type Ctx = Avx512Proof;
+        const N: usize = 8;
+
+        #[inline(always)]
+        fn from_fn(p: Avx512Proof, mut f: impl FnMut(usize) -> f64) -> W8Avx512 {
+            let a: [f64; 8] = std::array::from_fn(&mut f);
+            W8Avx512 { v: unsafe { _mm512_setr_pd(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]) }, p }
+        }
+        #[inline(always)]
+        fn load3(p: Avx512Proof, a: &[[f64; 3]]) -> [W8Avx512; 3] {
+            // The 24 values of eight vectors in three loads, then split into
+            // their x, y and z lanes by two-source permutes.
+            let a = &a[..8];
+            let ptr = a.as_ptr().cast::<f64>();
+            // SAFETY: `a` holds 8 * 3 contiguous `f64`; the loads are unaligned.
+            let (r0, r1, r2) =
+                unsafe { (_mm512_loadu_pd(ptr), _mm512_loadu_pd(ptr.add(8)), _mm512_loadu_pd(ptr.add(16))) };
+            // Component c of vector i sits at 3 i + c: indices below 8 in r0,
+            // 8..16 in r1 (first pass, r0:r1 as 0..16), 16..24 in r2 (second
+            // pass, the first result:r2 with r2 as 8..16).
+            let split = |c: i64| unsafe {
+                let first = _mm512_setr_epi64(c, 3 + c, 6 + c, 9 + c, 12 + c, 15 + c, 0, 0);
+                let t = _mm512_permutex2var_pd(r0, first, r1);
+                let idx = |i: i64| if 3 * i + c < 16 { i } else { 3 * i + c - 16 + 8 };
+                let second = _mm512_setr_epi64(idx(0), idx(1), idx(2), idx(3), idx(4), idx(5), idx(6), idx(7));
+                W8Avx512 { v: _mm512_permutex2var_pd(t, second, r2), p }
+            };
+            [split(0), split(1), split(2)]
+        }
+        x86_lane_methods!(
+            W8Avx512,
+            8,
+            Avx512Proof,
+            _mm512_set1_pd,
+            _mm512_storeu_pd,
+            _mm512_loadu_pd,
+            _mm512_sqrt_pd,
+            _mm512_andnot_pd,
+            _mm512_and_pd,
+            _mm512_or_pd,
+            _mm512_max_pd,
+            _mm512_min_pd,
+            _mm512_cmp_pd_mask
+        );
+        #[inline(always)]
+        fn select(m: W8Avx512Mask, a: W8Avx512, b: W8Avx512) -> W8Avx512 {
+            // The blend takes its second operand where the mask bit is set.
+            W8Avx512 { v: unsafe { _mm512_mask_blend_pd(m.m, b.v, a.v) }, p: a.p }
+        }
+        #[inline(always)]
+        fn all(m: W8Avx512Mask) -> bool {
+            m.m == 0xff
+        }
+        #[inline(always)]
+        fn mask_lane(m: W8Avx512Mask, i: usize) -> bool {
+            (m.m >> i) & 1 == 1
+        }
+        #[inline(always)]
+        fn masked(m: W8Avx512Mask, x: W8Avx512) -> W8Avx512 {
+            W8Avx512 { v: unsafe { _mm512_maskz_mov_pd(m.m, x.v) }, p: x.p }
         }
     }
 }
@@ -785,20 +981,16 @@ mod tests {
         }
     }
 
-    /// The AVX lanes (when the CPU has AVX) give the bits of the scalar operations too.
+    /// Lane by lane, every operation of `T` gives the bits of the scalar one,
+    /// on windows of `T::N` special and ordinary values.
     #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn avx_lanes_match_scalar() {
-        let Some(p) = AvxProof::detect() else {
-            eprintln!("no AVX on this CPU: skipped");
-            return;
-        };
-        let vals = [1.5, -2.25, 0.0, -0.0, 1e-300, -7e10, f64::NAN, f64::INFINITY, 3.0, 0.1];
-        for a in vals.windows(4) {
-            for b in vals.windows(4).rev() {
-                let (x, y) = (W4Avx::from_fn(p, |i| a[i]), W4Avx::from_fn(p, |i| b[i]));
+    fn lanes_match_scalar<T: Lane>(cx: T::Ctx) {
+        let vals = [1.5, -2.25, 0.0, -0.0, 1e-300, -7e10, f64::NAN, f64::INFINITY, 3.0, 0.1, -1.0, 2.0];
+        for a in vals.windows(T::N) {
+            for b in vals.windows(T::N).rev() {
+                let (x, y) = (T::from_fn(cx, |i| a[i]), T::from_fn(cx, |i| b[i]));
                 let (m, le, eq) = (x.gt(y), x.le(y), x.eq(y));
-                for i in 0..4 {
+                for i in 0..T::N {
                     let (s, t) = (a[i], b[i]);
                     assert!(same((x + y).lane(i), s + t) && same((x - y).lane(i), s - t));
                     assert!(same((x * y).lane(i), s * t) && same((x / y).lane(i), s / t));
@@ -807,20 +999,50 @@ mod tests {
                     assert!(same(x.copysign(y).lane(i), s.copysign(t)));
                     assert!(same(x.clamp(-10.0, 10.0).lane(i), Lane::clamp(s, -10.0, 10.0)));
                     assert!(same(x.max_of(y).lane(i), s.max_of(t)) && same(x.min_of(y).lane(i), s.min_of(t)));
-                    assert_eq!(W4Avx::mask_lane(m, i), s > t);
-                    assert_eq!(W4Avx::mask_lane(le & !eq, i), s < t);
-                    assert_eq!(W4Avx::mask_lane(x.ge(y), i), s >= t);
-                    assert_eq!(W4Avx::mask_lane(x.lt(y) | eq, i), s <= t);
+                    assert_eq!(T::mask_lane(m, i), s > t);
+                    assert_eq!(T::mask_lane(le & !eq, i), s < t);
+                    assert_eq!(T::mask_lane(x.ge(y), i), s >= t);
+                    assert_eq!(T::mask_lane(x.lt(y) | eq, i), s <= t);
                     let larger = if s > t { s } else { t };
-                    assert!(same(W4Avx::select(m, x, y).lane(i), larger));
-                    assert!(same(W4Avx::masked(m, x).lane(i), f64::masked(s > t, s)));
+                    assert!(same(T::select(m, x, y).lane(i), larger));
+                    assert!(same(T::masked(m, x).lane(i), f64::masked(s > t, s)));
                 }
                 let mut z = x;
-                z.set_lane(2, 9.0);
-                assert!(same(z.lane(2), 9.0) && same(z.lane(1), a[1]));
-                assert!(W4Avx::all(m | !m));
+                z.set_lane(T::N - 2, 9.0);
+                assert!(same(z.lane(T::N - 2), 9.0) && same(z.lane(1), a[1]));
+                assert!(T::all(m | !m));
             }
         }
+        let vecs: Vec<[f64; 3]> = (0..T::N).map(|i| [i as f64, 10.0 + i as f64, 20.0 + i as f64]).collect();
+        let c = T::load3(cx, &vecs);
+        for (i, v) in vecs.iter().enumerate() {
+            for k in 0..3 {
+                assert!(same(c[k].lane(i), v[k]));
+            }
+        }
+    }
+
+    /// The AVX lanes (when the CPU has AVX) give the bits of the scalar operations too.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx_lanes_match_scalar() {
+        let Some(p) = AvxProof::detect() else {
+            eprintln!("no AVX on this CPU: skipped");
+            return;
+        };
+        lanes_match_scalar::<W4Avx>(p);
+    }
+
+    /// The AVX-512 lanes (when the CPU has AVX-512 F and DQ) too, and their
+    /// `load3`, which splits vectors into their components by permutes.
+    #[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
+    #[test]
+    fn avx512_lanes_match_scalar() {
+        let Some(p) = Avx512Proof::detect() else {
+            eprintln!("no AVX-512 on this CPU: skipped");
+            return;
+        };
+        lanes_match_scalar::<W8Avx512>(p);
     }
 
     #[test]

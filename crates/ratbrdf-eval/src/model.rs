@@ -38,6 +38,8 @@ pub const MAX_TERMS: usize = 65_536;
 
 /// Most channels of one model (spectral data has a few hundred at most).
 pub const MAX_CHANNELS: usize = 4_096;
+#[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
+use crate::lanes::{Avx512Proof, W8Avx512};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::{AvxProof, W4Avx};
 use crate::lanes::{Lane, W4, W8};
@@ -726,8 +728,7 @@ impl<'a> Evaluator<'a> {
     /// no meaning).
     #[inline(always)]
     fn map_lanes<T: Lane>(&self, cx: T::Ctx, wi: &[[f64; 3]], wo: &[[f64; 3]], m: &mut Mapped<T>) {
-        let l: [T; 3] = [T::from_fn(cx, |i| wi[i][0]), T::from_fn(cx, |i| wi[i][1]), T::from_fn(cx, |i| wi[i][2])];
-        let v: [T; 3] = [T::from_fn(cx, |i| wo[i][0]), T::from_fn(cx, |i| wo[i][1]), T::from_fn(cx, |i| wo[i][2])];
+        let (l, v) = (T::load3(cx, wi), T::load3(cx, wo));
         let zero = T::splat(cx, 0.0);
         // `z > 0` is false for NaN too: NaN directions count as below the surface.
         let above = l[2].gt(zero) & v[2].gt(zero);
@@ -852,6 +853,11 @@ impl<'a> Evaluator<'a> {
     }
 
     fn batch(&self, job: Job, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
+        #[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
+        if let Some(proof) = Avx512Proof::detect() {
+            self.batch_avx512(proof, job, wi, wo, out);
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
         if let Some(proof) = AvxProof::detect() {
             self.batch_avx(proof, job, wi, wo, out);
@@ -879,6 +885,27 @@ impl<'a> Evaluator<'a> {
         }
         // SAFETY: `with_avx` needs AVX, which `proof` shows the CPU has.
         unsafe { with_avx(self, proof, job, wi, wo, out) }
+    }
+
+    /// The batch with AVX-512 lanes ([`W8Avx512`]), from a function compiled
+    /// with AVX-512 F and DQ enabled: eight pairs per register. No FMA, as
+    /// for [`Evaluator::batch_avx`]: the same bits.
+    #[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
+    #[clippy::msrv = "1.89"]
+    fn batch_avx512(&self, proof: Avx512Proof, job: Job, wi: &[[f64; 3]], wo: &[[f64; 3]], out: &mut [f64]) {
+        #[target_feature(enable = "avx512f,avx512dq")]
+        unsafe fn with_avx512(
+            ev: &Evaluator<'_>,
+            proof: Avx512Proof,
+            job: Job,
+            wi: &[[f64; 3]],
+            wo: &[[f64; 3]],
+            out: &mut [f64],
+        ) {
+            ev.batch_lanes::<W8<W8Avx512>>(proof, job, wi, wo, out);
+        }
+        // SAFETY: `with_avx512` needs AVX-512 F and DQ, which `proof` shows the CPU has.
+        unsafe { with_avx512(self, proof, job, wi, wo, out) }
     }
 
     /// The batch loop: `T::N` pairs at a time, the tail one at a time.
@@ -1057,6 +1084,12 @@ mod tests {
         if let Some(proof) = AvxProof::detect() {
             let mut b = vec![0.0; n];
             ev.batch_avx(proof, job, &wi, &wo, &mut b);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+        #[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
+        if let Some(proof) = Avx512Proof::detect() {
+            let mut b = vec![0.0; n];
+            ev.batch_avx512(proof, job, &wi, &wo, &mut b);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
         }
         for i in 0..n {
