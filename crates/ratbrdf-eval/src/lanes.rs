@@ -2,10 +2,11 @@
 //!
 //! The evaluator's arithmetic (parametrization maps, `atan2`, basis rows,
 //! term sums) is written once, generic over [`Lane`], and instantiated with
-//! `f64` (one value) for [`crate::Evaluator::eval`] and with eight lanes,
-//! [`W8`], for the batch form: two halves of [`W4`] (`wide::f64x4`, SSE2 on
+//! `f64` (one value) for [`crate::Evaluator::eval`] and with several lanes
+//! for the batch form: [`W8`], two halves of [`W4`] (`wide::f64x4`, SSE2 on
 //! the x86-64 baseline, NEON on aarch64) or, on x86-64 CPUs with AVX, of
-//! `W4Avx` (AVX registers through `core::arch`). Every operation is the same
+//! `W4Avx` (AVX registers through `core::arch`); on CPUs with AVX-512, two
+//! halves of `W8Avx512` (sixteen lanes in two AVX-512 registers). Every operation is the same
 //! IEEE operation applied lane by lane (no fused multiply-add, no
 //! reassociation; comparisons, selects, `max` and `min` defined identically
 //! for every type), so a value computed in a batch is bit for bit the value

@@ -358,7 +358,7 @@ impl Model {
 /// * the row lengths of the 1-D basis tables: per point, each dimension gets
 ///   a row `p_0(u_j) .. p_{R-1}(u_j)` filled by the recurrences of
 ///   [`Basis::eval_1d`], on the stack, of a compile-time length chosen per
-///   model (4 entries for the incidence angle and 8 for the other two
+///   model (3 entries for the incidence angle and 5 for the other two
 ///   coordinates of a 48-coefficient fit), so the rows are built in
 ///   registers without a loop or a memset;
 /// * per channel, the union of `P`'s and `Q`'s multi-indices with the
@@ -374,10 +374,11 @@ impl Model {
 ///
 /// # Single calls and batches
 /// [`Evaluator::eval`] maps one direction pair; [`Evaluator::eval_batch`]
-/// maps eight pairs at a time in SIMD lanes (two 256-bit AVX registers per
-/// value on x86-64 CPUs that have AVX, detected at run time; two pairs of
-/// SSE2 registers otherwise) and is the fast way to evaluate many pairs
-/// (about 2.6x the throughput of single calls; figures in docs/benchmarks.md).
+/// maps many pairs at a time in SIMD lanes, the best the CPU has, detected
+/// at run time: sixteen pairs in two AVX-512 registers per value, else eight
+/// in two 256-bit AVX registers, else eight in two pairs of SSE2 registers.
+/// It is the fast way to evaluate many pairs (several times the throughput
+/// of single calls; figures in docs/benchmarks.md).
 /// Both run the same code, generic over the lane type, with the same IEEE
 /// operations in the same order (no fused multiply-add): a batch returns
 /// bit for bit what single calls return (for results other than NaN, whose
@@ -405,8 +406,10 @@ pub struct Evaluator<'a> {
 /// never read) cost less than a variable length would.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum RowLen {
-    /// 3-D: first dimension (the incidence angle) 4 entries, the two others 8
-    /// (degrees up to 3 and 7: a 48-coefficient fit has 2, 4, 4).
+    /// 3-D: first dimension (the incidence angle) 3 entries, the two others 5
+    /// (degrees up to 2 and 4: a 48-coefficient fit has 2, 4, 4).
+    R3x5,
+    /// 3-D: 4 and 8 entries (degrees up to 3 and 7).
     R4x8,
     /// 3-D: 4 and 16 entries.
     R4x16,
@@ -423,6 +426,7 @@ impl RowLen {
         }
         let inner = d[1].max(d[2]);
         match (d[0], inner) {
+            (0..=2, 0..=4) => RowLen::R3x5,
             (0..=3, 0..=7) => RowLen::R4x8,
             (0..=3, 0..=15) => RowLen::R4x16,
             _ => RowLen::R32x32,
@@ -572,9 +576,15 @@ fn sum_terms<T: Lane>(cx: T::Ctx, terms: &ChannelTerms, rows: &impl Rows<T>) -> 
             sp = sp + (v0 * c[0][0] + v1 * c[1][0]);
             sq = sq + (v0 * c[0][1] + v1 * c[1][1]);
         }
-        let g = rows.first(k0);
-        p = p + g * sp;
-        q = q + g * sq;
+        if k0 == 0 {
+            // `p_0 = 1`: `1 * s` is `s`, bit for bit.
+            p = p + sp;
+            q = q + sq;
+        } else {
+            let g = rows.first(k0);
+            p = p + g * sp;
+            q = q + g * sq;
+        }
     }
     (p, q)
 }
@@ -678,6 +688,7 @@ impl<'a> Evaluator<'a> {
     fn parts_lanes<T: Lane>(&self, ch: usize, x: &[T; MAX_DIM]) -> (T, T) {
         let terms = &self.channels[ch];
         match self.rows {
+            RowLen::R3x5 => self.parts3::<T, 3, 5>(terms, x),
             RowLen::R4x8 => self.parts3::<T, 4, 8>(terms, x),
             RowLen::R4x16 => self.parts3::<T, 4, 16>(terms, x),
             RowLen::R32x32 => self.parts3::<T, LONG_ROW, LONG_ROW>(terms, x),
@@ -822,7 +833,7 @@ impl<'a> Evaluator<'a> {
 
     /// Batch form of [`Evaluator::eval`]: `out[i] = f_r(wi[i], wo[i])` over
     /// the common length of the three slices. Bit for bit the values of
-    /// single calls, computed eight pairs at a time with the
+    /// single calls, computed eight or sixteen pairs at a time with the
     /// same operations in SIMD lanes: the fast way to evaluate many pairs.
     /// Panics if `ch` is not a channel of the model.
     ///
@@ -888,7 +899,8 @@ impl<'a> Evaluator<'a> {
     }
 
     /// The batch with AVX-512 lanes ([`W8Avx512`]), from a function compiled
-    /// with AVX-512 F and DQ enabled: eight pairs per register. No FMA, as
+    /// with AVX-512 F and DQ enabled: eight pairs per register, two registers
+    /// per value (sixteen pairs per pass). No FMA, as
     /// for [`Evaluator::batch_avx`]: the same bits.
     #[cfg(all(target_arch = "x86_64", ratbrdf_avx512))]
     #[clippy::msrv = "1.89"]
@@ -1094,6 +1106,27 @@ mod tests {
         }
         for i in 0..n {
             assert_eq!(a[i].to_bits(), ev.eval(0, wi[i], wo[i]).to_bits());
+        }
+    }
+
+    /// Rows as long as the model's degrees (3 and 5 entries for the
+    /// reference model) give the bits of longer rows (4 and 8), at points
+    /// over the model's box and beyond it.
+    #[test]
+    fn short_rows_match_long_rows() {
+        let m = crate::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference-model.rbrdf")).unwrap();
+        let ev = m.evaluator();
+        assert_eq!(ev.rows, RowLen::R3x5);
+        let terms = &ev.channels[0];
+        let n = 3000;
+        for i in 0..n {
+            let t = i as f64 / n as f64;
+            let u = [2.2 * t - 1.1, 2.2 * ((7.0 * t) % 1.0) - 1.1, 2.2 * ((13.0 * t) % 1.0) - 1.1];
+            let mut x = [0.0; MAX_DIM];
+            m.domain.from_unit(&u, &mut x[..3]);
+            let (p, q) = ev.parts3::<f64, 3, 5>(terms, &x);
+            let (p8, q8) = ev.parts3::<f64, 4, 8>(terms, &x);
+            assert_eq!((p.to_bits(), q.to_bits()), (p8.to_bits(), q8.to_bits()), "at u = {u:?}");
         }
     }
 
