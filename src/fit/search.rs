@@ -979,23 +979,20 @@ impl Ctx<'_> {
         // first steps: the search from `Q = 1` takes the probe's steps in
         // the same order (the same points, the same switch to Gauss-Newton),
         // so its best fit is never worse than the probe's.
-        let probes: Vec<SplitResult> = if open.len() <= BEST_L2_CANDIDATES {
-            vec![]
+        let (probes, mut todo): (Vec<SplitResult>, Vec<usize>) = if open.len() <= BEST_L2_CANDIDATES {
+            (vec![], open.clone())
         } else {
-            self.pool.install(|| {
+            let probes: Vec<SplitResult> = self.pool.install(|| {
                 open.par_iter()
                     .map(|&i| probe_l2(prep, free.as_ref(), splits[i].np, splits[i].nq, qs, deadline))
                     .collect()
-            })
-        };
-        let mut todo: Vec<usize> = if probes.is_empty() {
-            open.clone()
-        } else {
+            });
             let mut ranked: Vec<usize> =
                 (0..open.len()).filter(|&j| probes[j].status == SplitStatus::Feasible).collect();
             ranked.sort_by(|&a, &b| probes[a].l2.total_cmp(&probes[b].l2).then(probes[a].np.cmp(&probes[b].np)));
             ranked.truncate(BEST_L2_CANDIDATES);
-            ranked.iter().map(|&j| open[j]).collect()
+            let todo = ranked.iter().map(|&j| open[j]).collect();
+            (probes, todo)
         };
         todo.sort_unstable();
         for (j, p) in probes.into_iter().enumerate() {
