@@ -30,7 +30,7 @@ use super::settings::FitSettings;
 use super::settings::{Objective, Tolerance};
 use super::split::{
     best_l2, fit_split, fit_split_until, polish_l2_steps, probe_l2, Deadline, L2Polish, L2Steps, SplitResult,
-    SplitStatus, WarmStart,
+    SplitStatus, Steps, WarmStart,
 };
 use rayon::prelude::*;
 use std::collections::VecDeque;
@@ -979,14 +979,19 @@ impl Ctx<'_> {
         // first steps: the search from `Q = 1` takes the probe's steps in
         // the same order (the same points, the same switch to Gauss-Newton),
         // so its best fit is never worse than the probe's.
+        // A candidate's full search goes on from its probe's state
+        // (`split::probe_l2`), which it would otherwise recompute.
+        let mut states: Vec<Option<Steps>> = vec![];
         let (probes, mut todo): (Vec<SplitResult>, Vec<usize>) = if open.len() <= BEST_L2_CANDIDATES {
             (vec![], open.clone())
         } else {
-            let probes: Vec<SplitResult> = self.pool.install(|| {
+            let probed: Vec<(SplitResult, Option<Steps>)> = self.pool.install(|| {
                 open.par_iter()
                     .map(|&i| probe_l2(prep, free.as_ref(), splits[i].np, splits[i].nq, qs, deadline))
                     .collect()
             });
+            let probes: Vec<SplitResult>;
+            (probes, states) = probed.into_iter().unzip();
             let mut ranked: Vec<usize> =
                 (0..open.len()).filter(|&j| probes[j].status == SplitStatus::Feasible).collect();
             ranked.sort_by(|&a, &b| probes[a].l2.total_cmp(&probes[b].l2).then(probes[a].np.cmp(&probes[b].np)));
@@ -995,6 +1000,15 @@ impl Ctx<'_> {
             (probes, todo)
         };
         todo.sort_unstable();
+        // Each candidate with its probe's state (none without probes).
+        let jobs: Vec<(usize, Option<Steps>)> = todo
+            .iter()
+            .map(|&i| {
+                let st = open.binary_search(&i).ok().and_then(|j| states.get_mut(j)).and_then(Option::take);
+                (i, st)
+            })
+            .collect();
+        drop(states);
         for (j, p) in probes.into_iter().enumerate() {
             let r = &mut splits[open[j]];
             if free.is_none() && r.qps == 0 {
@@ -1006,9 +1020,10 @@ impl Ctx<'_> {
             }
         }
         let found: Vec<SplitResult> = self.pool.install(|| {
-            todo.par_iter()
-                .map(|&i| {
-                    let r = best_l2(prep, free.as_ref(), Some(&splits[i]), splits[i].np, splits[i].nq, qs, deadline);
+            jobs.into_par_iter()
+                .map(|(i, st)| {
+                    let r =
+                        best_l2(prep, free.as_ref(), Some(&splits[i]), splits[i].np, splits[i].nq, qs, deadline, st);
                     self.progress.event(ProgressEvent::SplitDone);
                     r
                 })

@@ -118,18 +118,33 @@ type Verified = (Vec<f64>, Check, Option<Positivity>, Option<Positivity>);
 /// [`SplitStatus::Feasible`] with the best verified point found, or the
 /// status that ended the search when no point was verified: a step's
 /// failure proves nothing, so it is never [`SplitStatus::Infeasible`].
-pub(crate) fn best_l2(
-    prep: &Prepared,
-    free: Option<&Prepared>,
+///
+/// `resume` is this split's probe ([`probe_l2`]): the first search from
+/// `Q = 1` (of `free` when given, else of `prep`) goes on from it, and
+/// the result counts only the solves after the probe's.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn best_l2<'a>(
+    prep: &'a Prepared,
+    free: Option<&'a Prepared>,
     band: Option<&SplitResult>,
     np: usize,
     nq: usize,
     qs: &QpSettings,
     deadline: Deadline,
+    resume: Option<Steps<'a>>,
 ) -> SplitResult {
-    let Some(free) = free else { return run(prep, np, nq, qs, deadline, None) };
+    // The search from `Q = 1` of `first`, or its probe's, carried on.
+    let from_one = |first: &'a Prepared, resume: Option<Steps<'a>>| match resume {
+        Some(mut st) => {
+            st.reset_counts();
+            st.advance(qs, deadline, FREE_SK_STEPS, FREE_GN_STEPS);
+            st.result()
+        }
+        None => run(first, np, nq, qs, deadline, None),
+    };
+    let Some(free) = free else { return from_one(prep, resume) };
     let start = Instant::now();
-    let uncapped = run(free, np, nq, qs, deadline, None);
+    let uncapped = from_one(free, resume);
     // The solver counts of every run, added up at the end.
     let mut spent = vec![(uncapped.qps, uncapped.iterations, uncapped.rounds)];
     let mut out = SplitResult::empty(np, nq, SplitStatus::Unproven);
@@ -182,16 +197,25 @@ fn run(
 /// The probe of split `(np, nq)` that ranks the splits of a size before
 /// the full search of the best ones ([`best_l2`]): [`FREE_PROBE_STEPS`]
 /// Sanathanan-Koerner steps from `Q = 1` (of `free`, the channel without
-/// a tolerance, when given), no Gauss-Newton step.
-pub(crate) fn probe_l2(
-    prep: &Prepared,
-    free: Option<&Prepared>,
+/// a tolerance, when given), no Gauss-Newton step. With the result comes
+/// the search's state after those steps: the split's full search, which
+/// takes the same first steps from the same start, goes on from it
+/// ([`best_l2`]'s `resume`) instead of taking them again.
+pub(crate) fn probe_l2<'a>(
+    prep: &'a Prepared,
+    free: Option<&'a Prepared>,
     np: usize,
     nq: usize,
     qs: &QpSettings,
     deadline: Deadline,
-) -> SplitResult {
-    run_steps(free.unwrap_or(prep), np, nq, qs, deadline, None, FREE_PROBE_STEPS, 0)
+) -> (SplitResult, Option<Steps<'a>>) {
+    match Steps::new(free.unwrap_or(prep), np, nq, qs, None) {
+        Some(mut st) => {
+            st.advance(qs, deadline, FREE_PROBE_STEPS, 0);
+            (st.result(), Some(st))
+        }
+        None => (SplitResult::empty(np, nq, SplitStatus::Unproven), None),
+    }
 }
 
 /// [`run`] with at most `sk_steps` SK steps and `gn_steps` GN steps.
@@ -206,150 +230,256 @@ fn run_steps(
     sk_steps: usize,
     gn_steps: usize,
 ) -> SplitResult {
-    let start = Instant::now();
-    let mut result = SplitResult::empty(np, nq, SplitStatus::Unproven);
-    let Some(k0) = prep.q_indices[..nq].iter().position(|k| k.iter().all(|&d| d == 0)) else {
-        // No constant term in Q: no start (the term families always have one).
-        return result;
-    };
-    let mut set = ActiveSet::grid_only(prep, np, nq, qs);
-    set.deepen_witnesses = true;
-    if let Some(w) = start_from {
-        set.add_warm(&w.warm);
+    match Steps::new(prep, np, nq, qs, start_from) {
+        Some(mut st) => {
+            st.advance(qs, deadline, sk_steps, gn_steps);
+            st.result()
+        }
+        None => SplitResult::empty(np, nq, SplitStatus::Unproven),
     }
-    let mut stats = qp::Stats::default();
-    let mut limits =
-        Limits { max_iter: qs.max_iter, time_limit: qs.qp_time_limit, refine: false, precision: Precision::Full };
-    // P = 0, Q = 1: the constant term of every basis here is 1.
-    let mut z = vec![0.0; np + nq];
-    z[np + k0] = 1.0;
-    if let Some((a, b)) = start_from.and_then(|r| r.coeffs.as_ref()) {
-        z = a.iter().chain(b).copied().collect();
+}
+
+/// A best-L2 search between its steps: the working set, the point the
+/// next step starts from, the best verified fit so far and where the SK
+/// and GN steps stand. [`Steps::advance`] takes steps up to a budget; a
+/// later call with a larger budget takes exactly the steps one call with
+/// that budget would have taken after these (the steps depend only on
+/// this state), which is how a probe's search is resumed.
+pub(crate) struct Steps<'a> {
+    np: usize,
+    nq: usize,
+    set: ActiveSet<'a>,
+    stats: qp::Stats,
+    limits: Limits,
+    /// The point the next step starts from.
+    z: Vec<f64>,
+    best: Option<Verified>,
+    gauss_newton: bool,
+    last_l2: f64,
+    /// SK steps in a row that did not improve on the best fit.
+    worse: usize,
+    rounds: usize,
+    /// The status that ended the search, reported when no point was verified.
+    ended: SplitStatus,
+    /// Steps taken (or skipped by a `continue`), the next step's number.
+    step: usize,
+    /// The search ended before its budget (no gain, no start, a failure).
+    done: bool,
+    seconds: f64,
+}
+
+impl<'a> Steps<'a> {
+    /// The search's start: `start`'s fit and rows, or `P = 0, Q = 1`;
+    /// `None` when `Q` has no constant term (the term families always have
+    /// one).
+    fn new(
+        prep: &'a Prepared,
+        np: usize,
+        nq: usize,
+        qs: &QpSettings,
+        start_from: Option<&SplitResult>,
+    ) -> Option<Self> {
+        let k0 = prep.q_indices[..nq].iter().position(|k| k.iter().all(|&d| d == 0))?;
+        let mut set = ActiveSet::grid_only(prep, np, nq, qs);
+        set.deepen_witnesses = true;
+        if let Some(w) = start_from {
+            set.add_warm(&w.warm);
+        }
+        // P = 0, Q = 1: the constant term of every basis here is 1.
+        let mut z = vec![0.0; np + nq];
+        z[np + k0] = 1.0;
+        if let Some((a, b)) = start_from.and_then(|r| r.coeffs.as_ref()) {
+            z = a.iter().chain(b).copied().collect();
+        }
+        Some(Steps {
+            np,
+            nq,
+            set,
+            stats: qp::Stats::default(),
+            limits: Limits {
+                max_iter: qs.max_iter,
+                time_limit: qs.qp_time_limit,
+                refine: false,
+                precision: Precision::Full,
+            },
+            z,
+            best: None,
+            gauss_newton: false,
+            last_l2: f64::INFINITY,
+            worse: 0,
+            rounds: 0,
+            ended: SplitStatus::Unproven,
+            step: 0,
+            done: false,
+            seconds: 0.0,
+        })
     }
-    let mut best: Option<Verified> = None;
-    let mut gauss_newton = false;
-    let mut last_l2 = f64::INFINITY;
-    // SK steps in a row that did not improve on the best fit.
-    let mut worse = 0;
-    let mut rounds = 0;
-    let mut ended = SplitStatus::Unproven;
-    'steps: for step in 0..sk_steps + gn_steps {
-        if deadline.passed() {
-            ended = SplitStatus::TimeLimit;
-            break;
-        }
-        if !gauss_newton && step >= sk_steps {
-            gauss_newton = true;
-        }
-        if gauss_newton {
-            // Gauss-Newton steps go on from the best verified fit.
-            match &best {
-                Some((zb, ..)) => z.clone_from(zb),
-                None => break,
-            }
-        }
-        let white = if gauss_newton {
-            Whitening::gauss_newton(prep, &z, np, nq, &[])
-        } else {
-            Whitening::new(prep, &z, np, nq, &[])
-        };
-        let Some(white) = white else { break };
-        let scale = white.scale(&z);
-        if !(scale > 0.0) {
-            break;
-        }
-        z.iter_mut().for_each(|v| *v /= scale);
-        let mut s0 = [f64::INFINITY; 3];
-        for i in 0..set.rows.len() {
-            let k = kind(set.origins[i]);
-            s0[k] = s0[k].min(set.rows.margin_ratio(i, &z));
-        }
-        let scale_of = [0, 1, 2].map(|k| margin_scale(k, s0[k]));
-        let mut handed = vec![true; set.rows.len()];
-        let mut found: Option<Verified> = None;
-        for _ in 0..FREE_ROUNDS {
-            rounds += 1;
+
+    /// Zeroes the solver counts, rounds and time, so that a resumed search
+    /// reports only what it adds to its probe's.
+    fn reset_counts(&mut self) {
+        self.stats = qp::Stats::default();
+        self.rounds = 0;
+        self.seconds = 0.0;
+    }
+
+    /// Steps until the search ends or `sk_steps + gn_steps` steps are
+    /// taken in all.
+    fn advance(&mut self, qs: &QpSettings, deadline: Deadline, sk_steps: usize, gn_steps: usize) {
+        let start = Instant::now();
+        self.steps(qs, deadline, sk_steps, gn_steps);
+        self.seconds += start.elapsed().as_secs_f64();
+    }
+
+    fn steps(&mut self, qs: &QpSettings, deadline: Deadline, sk_steps: usize, gn_steps: usize) {
+        let (np, nq) = (self.np, self.nq);
+        'steps: while !self.done && self.step < sk_steps + gn_steps {
+            let step = self.step;
+            self.step += 1;
             if deadline.passed() {
-                ended = SplitStatus::TimeLimit;
-                break 'steps;
+                self.ended = SplitStatus::TimeLimit;
+                self.done = true;
+                break;
             }
-            handed.resize(set.rows.len(), true);
-            let origins = &set.origins;
-            let Some(zc) =
-                step_point(&set.rows, &white, |i| scale_of[kind(origins[i])], &mut handed, &mut limits, &mut stats)
-            else {
-                ended = SplitStatus::NumericalError;
+            if !self.gauss_newton && step >= sk_steps {
+                self.gauss_newton = true;
+            }
+            let gauss_newton = self.gauss_newton;
+            if gauss_newton {
+                // Gauss-Newton steps go on from the best verified fit.
+                match &self.best {
+                    Some((zb, ..)) => self.z.clone_from(zb),
+                    None => {
+                        self.done = true;
+                        break;
+                    }
+                }
+            }
+            let z = &mut self.z;
+            let white = if gauss_newton {
+                Whitening::gauss_newton(self.set.prep, z, np, nq, &[])
+            } else {
+                Whitening::new(self.set.prep, z, np, nq, &[])
+            };
+            let Some(white) = white else {
+                self.done = true;
                 break;
             };
-            let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
-            match set.check_and_grow(&zc, qs, &mut scratch) {
-                RoundEnd::Verified(c) => {
-                    found = Some((zc, c, scratch.positivity, scratch.nonnegativity));
-                    break;
-                }
-                RoundEnd::Grown | RoundEnd::Witnessed => {}
-                // The point missed its own rows: solve again refined, then
-                // at the tightest tolerance (whitened rows of a stiff step
-                // can leave less room than Clarabel's default tolerance).
-                RoundEnd::Stop(SplitStatus::Inaccurate) if !limits.refine => limits.refine = true,
-                RoundEnd::Stop(SplitStatus::Inaccurate) if !matches!(limits.precision, Precision::Tight(_)) => {
-                    limits.precision = Precision::tight(0.0)
-                }
-                RoundEnd::Stop(s) => {
-                    ended = s;
-                    break;
-                }
-            }
-        }
-        let best_l2 = best.as_ref().map_or(f64::INFINITY, |b| b.1.l2);
-        // A Gauss-Newton step that overshoots is damped towards the best fit.
-        if gauss_newton && found.as_ref().is_some_and(|f| !(f.1.l2 < best_l2)) {
-            found = found.and_then(|(zc, ..)| damped(&set, &z, &zc, qs, best_l2));
-        }
-        let Some(point) = found.filter(|f| f.1.eval_condition <= MAX_EVAL_CONDITION) else {
-            if gauss_newton || best.is_none() {
+            let scale = white.scale(z);
+            if !(scale > 0.0) {
+                self.done = true;
                 break;
             }
-            // The SK iterate could not be verified: Gauss-Newton from the best.
-            gauss_newton = true;
-            continue;
-        };
-        let l2 = point.1.l2;
-        if gauss_newton {
-            let gain = (best_l2 - l2) / best_l2;
-            best = Some(point);
-            if !(gain >= FREE_MIN_GAIN) {
-                break;
+            z.iter_mut().for_each(|v| *v /= scale);
+            let set = &mut self.set;
+            let mut s0 = [f64::INFINITY; 3];
+            for i in 0..set.rows.len() {
+                let k = kind(set.origins[i]);
+                s0[k] = s0[k].min(set.rows.margin_ratio(i, z));
             }
-        } else {
-            // SK iterates go on from the last point, better or not, until
-            // they settle or stop improving on the best.
-            z.clone_from(&point.0);
-            if l2 < best_l2 {
-                best = Some(point);
-                worse = 0;
+            let scale_of = [0, 1, 2].map(|k| margin_scale(k, s0[k]));
+            let mut handed = vec![true; set.rows.len()];
+            let mut found: Option<Verified> = None;
+            for _ in 0..FREE_ROUNDS {
+                self.rounds += 1;
+                if deadline.passed() {
+                    self.ended = SplitStatus::TimeLimit;
+                    self.done = true;
+                    break 'steps;
+                }
+                handed.resize(set.rows.len(), true);
+                let origins = &set.origins;
+                let Some(zc) = step_point(
+                    &set.rows,
+                    &white,
+                    |i| scale_of[kind(origins[i])],
+                    &mut handed,
+                    &mut self.limits,
+                    &mut self.stats,
+                ) else {
+                    self.ended = SplitStatus::NumericalError;
+                    break;
+                };
+                let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);
+                match set.check_and_grow(&zc, qs, &mut scratch) {
+                    RoundEnd::Verified(c) => {
+                        found = Some((zc, c, scratch.positivity, scratch.nonnegativity));
+                        break;
+                    }
+                    RoundEnd::Grown | RoundEnd::Witnessed => {}
+                    // The point missed its own rows: solve again refined, then
+                    // at the tightest tolerance (whitened rows of a stiff step
+                    // can leave less room than Clarabel's default tolerance).
+                    RoundEnd::Stop(SplitStatus::Inaccurate) if !self.limits.refine => self.limits.refine = true,
+                    RoundEnd::Stop(SplitStatus::Inaccurate)
+                        if !matches!(self.limits.precision, Precision::Tight(_)) =>
+                    {
+                        self.limits.precision = Precision::tight(0.0)
+                    }
+                    RoundEnd::Stop(s) => {
+                        self.ended = s;
+                        break;
+                    }
+                }
+            }
+            let best_l2 = self.best.as_ref().map_or(f64::INFINITY, |b| b.1.l2);
+            // A Gauss-Newton step that overshoots is damped towards the best fit.
+            if gauss_newton && found.as_ref().is_some_and(|f| !(f.1.l2 < best_l2)) {
+                found = found.and_then(|(zc, ..)| damped(set, z, &zc, qs, best_l2));
+            }
+            let Some(point) = found.filter(|f| f.1.eval_condition <= MAX_EVAL_CONDITION) else {
+                if gauss_newton || self.best.is_none() {
+                    self.done = true;
+                    break;
+                }
+                // The SK iterate could not be verified: Gauss-Newton from the best.
+                self.gauss_newton = true;
+                continue;
+            };
+            let l2 = point.1.l2;
+            if gauss_newton {
+                let gain = (best_l2 - l2) / best_l2;
+                self.best = Some(point);
+                if !(gain >= FREE_MIN_GAIN) {
+                    self.done = true;
+                    break;
+                }
             } else {
-                worse += 1;
+                // SK iterates go on from the last point, better or not, until
+                // they settle or stop improving on the best.
+                z.clone_from(&point.0);
+                if l2 < best_l2 {
+                    self.best = Some(point);
+                    self.worse = 0;
+                } else {
+                    self.worse += 1;
+                }
+                if (self.last_l2 - l2).abs() < FREE_MIN_GAIN * l2 || self.worse >= FREE_SK_PATIENCE {
+                    self.gauss_newton = true;
+                }
+                self.last_l2 = l2;
             }
-            if (last_l2 - l2).abs() < FREE_MIN_GAIN * l2 || worse >= FREE_SK_PATIENCE {
-                gauss_newton = true;
-            }
-            last_l2 = l2;
         }
     }
-    match best {
-        Some((zb, c, positivity, nonnegativity)) => {
-            result.positivity = positivity;
-            result.nonnegativity = nonnegativity;
-            accept(&mut result, c, &zb, np);
+
+    /// The search's result so far: [`SplitStatus::Feasible`] with the best
+    /// verified fit, or the status that ended it when none was verified.
+    fn result(&self) -> SplitResult {
+        let mut result = SplitResult::empty(self.np, self.nq, SplitStatus::Unproven);
+        match &self.best {
+            Some((zb, c, positivity, nonnegativity)) => {
+                result.positivity = positivity.clone();
+                result.nonnegativity = nonnegativity.clone();
+                accept(&mut result, c.clone(), zb, self.np);
+            }
+            None => result.status = self.ended,
         }
-        None => result.status = ended,
+        result.qps = self.stats.solves;
+        result.iterations = self.stats.iterations;
+        result.rounds = self.rounds;
+        result.active_rows = self.set.rows.len();
+        result.warm = self.set.warm_start();
+        result.seconds = self.seconds;
+        result
     }
-    result.qps = stats.solves;
-    result.iterations = stats.iterations;
-    result.rounds = rounds;
-    result.active_rows = set.rows.len();
-    result.warm = set.warm_start();
-    result.seconds = start.elapsed().as_secs_f64();
-    result
 }

@@ -32,6 +32,7 @@ pub(super) fn relative_width(lo: f64, hi: f64) -> f64 {
 }
 
 /// Exact check of a candidate point against every sample and the pole grid.
+#[derive(Clone)]
 pub(super) struct Check {
     /// (normalised violation, sample, upper side)
     pub(super) violations: Vec<(f64, usize, bool)>,

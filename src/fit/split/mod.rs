@@ -60,7 +60,7 @@ mod sparse;
 #[cfg(test)]
 mod tests;
 
-pub(crate) use best::{best_l2, probe_l2};
+pub(crate) use best::{best_l2, probe_l2, Steps};
 pub use entry::fit_split;
 pub(crate) use entry::fit_split_until;
 pub use outcome::{Deadline, SplitResult, SplitStatus, WarmStart};
