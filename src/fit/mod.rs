@@ -18,6 +18,7 @@
 //! Thresholds that decide verdicts are in [`tolerances`]. Files here import
 //! only siblings, `crate::data`, `crate::error` and the evaluator crate.
 
+mod dual_qp;
 mod l2;
 mod outcome;
 mod pipeline;

@@ -751,6 +751,12 @@ pub(crate) fn nearest_normalised(
     stats: &mut Stats,
 ) -> Option<Vec<f64>> {
     let n = rows.n;
+    // The dual active-set method first (`fit::dual_qp`): the same optimum
+    // without Clarabel's KKT factorisations; Clarabel where it gives up.
+    if let Some(w) = super::dual_qp::nearest(n, &rows.a, &rows.margin, e, g) {
+        stats.solves += 1;
+        return Some(w);
+    }
     let m0 = rows.len();
     let p = identity_upper(n, |_| 1.0);
     let q: Vec<f64> = match g {
