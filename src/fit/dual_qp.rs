@@ -36,7 +36,7 @@
 //!
 //! The result is the exact optimum up to rounding. The callers check every
 //! point exactly as they check Clarabel's; `None` (inconsistent rows, a
-//! non-finite value, or more than [`MAX_STEPS`] steps) sends the QP to
+//! non-finite value, or more than [`MAX_STEPS`] steps a variable) sends the QP to
 //! Clarabel.
 
 /// A row is violated when its slack is below this times its norm and the
@@ -55,11 +55,16 @@ const VIOLATION_TOL: f64 = 1e-12;
 /// checked exactly either way.
 const DEPENDENT_TOL: f64 = 1e-10;
 
-/// Steps at most, per row and variable: each step adds or drops a row, and
-/// the dual objective rises at every addition, so a run needs about the
-/// number of rows that bind at the optimum (at most `n`) plus those dropped
-/// on the way; 4 (n + m) only stops a run that rounding sends into a cycle.
-const MAX_STEPS: usize = 4;
+/// Steps at most, per variable (plus [`MAX_STEPS_EXTRA`]): each step adds
+/// or drops a row, and the dual objective rises at every addition, so a
+/// run needs about the number of rows that bind at the optimum (at most
+/// `n`) plus those dropped on the way. The cap only stops a run that
+/// rounding sends into a cycle, and bounds its cost (a step is one pass
+/// over the rows) at about what Clarabel, which then takes the QP, spends.
+const MAX_STEPS: usize = 8;
+
+/// Steps allowed beyond [`MAX_STEPS`] per variable, for small problems.
+const MAX_STEPS_EXTRA: usize = 64;
 
 /// An active constraint: the equality, or inequality `i`.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -99,7 +104,7 @@ pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<
     // Whether inequality i is active: an active row is never picked again.
     let mut is_active = vec![false; m];
     let mut steps = 0;
-    let cap = MAX_STEPS * (n + m);
+    let cap = MAX_STEPS * n + MAX_STEPS_EXTRA;
     loop {
         // 1. The row to add: the equality first, then the most violated row.
         let size = w.iter().fold(1.0f64, |s, v| s.max(v.abs()));
