@@ -448,7 +448,8 @@ struct ChannelTerms {
     /// `degrees` / `coeffs` (groups are consecutive).
     groups: Vec<(u8, usize)>,
     /// Per term, the degree in each dimension after the first (at most
-    /// [`MAX_DEGREE`], so fits in `u8`); padded to 8 bytes.
+    /// [`MAX_DEGREE`], so fits in `u8`); padded to 8 bytes, the last
+    /// of which holds the term's [`Products`] entry ([`PRODUCT_AT`]).
     degrees: Vec<[u8; 8]>,
     /// Per term, `(a_k, b_k)`: numerator and denominator coefficient.
     coeffs: Vec<[f64; 2]>,
@@ -522,6 +523,42 @@ impl<T: Lane, const R0: usize, const R: usize> Rows<T> for Rows3<T, R0, R> {
     #[inline(always)]
     fn inner(&self, k: &[u8; 8]) -> T {
         self.1[at::<R>(k[0])] * self.2[at::<R>(k[1])]
+    }
+}
+
+/// Where a term's entry in a [`Products`] table is kept: the last byte of
+/// its degrees (unused by every dimension up to [`MAX_DIM`]).
+const PRODUCT_AT: usize = 7;
+
+/// Row length of the dimensions after the first for which single calls
+/// take the products of a term's factors from a [`Products`] table:
+/// [`RowLen::R3x5`], whose `5 x 5` products fit in its 32 entries.
+const PRODUCT_ROW: usize = 5;
+
+/// 3-D rows for one pair at a time (single calls, [`RowLen::R3x5`]): the
+/// first dimension's row and the table of every product `p_i(u_1) p_j(u_2)`
+/// (entry `PRODUCT_ROW * i + j`), each the same multiplication as in
+/// [`Rows3`], so the same bits. Computing the 25 products costs less than
+/// looking up and clamping two row entries for each of a model's terms,
+/// and a term then reads one entry, by one precomputed byte.
+struct Products<T, const R0: usize>([T; R0], [T; 32]);
+
+impl<T: Lane, const R0: usize> Products<T, R0> {
+    #[inline(always)]
+    fn new<const R: usize>(r0: [T; R0], r1: &[T; R], r2: &[T; R]) -> Products<T, R0> {
+        let zero = r0[0].konst(0.0);
+        Products(r0, std::array::from_fn(|i| if i < R * R { r1[i / R] * r2[i % R] } else { zero }))
+    }
+}
+
+impl<T: Lane, const R0: usize> Rows<T> for Products<T, R0> {
+    #[inline(always)]
+    fn first(&self, k0: u8) -> T {
+        self.0[at::<R0>(k0)]
+    }
+    #[inline(always)]
+    fn inner(&self, k: &[u8; 8]) -> T {
+        self.1[at::<32>(k[PRODUCT_AT])]
     }
 }
 
@@ -654,7 +691,15 @@ impl<'a> Evaluator<'a> {
             *axis = (lo, scale, shift);
         }
         let rows = RowLen::for_degrees(dim, &model.degrees());
-        let channels = model.channels.iter().map(ChannelTerms::new).collect();
+        let mut channels: Vec<ChannelTerms> = model.channels.iter().map(ChannelTerms::new).collect();
+        if rows == RowLen::R3x5 {
+            // The term's entry in the single calls' product table, of the
+            // degrees as `Rows3` clamps them.
+            let row = |k: u8| k.min(PRODUCT_ROW as u8 - 1);
+            for k in channels.iter_mut().flat_map(|c| &mut c.degrees) {
+                k[PRODUCT_AT] = row(k[0]) * PRODUCT_ROW as u8 + row(k[1]);
+            }
+        }
         Evaluator { model, dim, axes, rows, channels }
     }
 
@@ -710,6 +755,9 @@ impl<'a> Evaluator<'a> {
         let r0: [T; R0] = basis_row(basis, self.unit(0, x[0]));
         let r1: [T; R] = basis_row(basis, self.unit(1, x[1]));
         let r2: [T; R] = basis_row(basis, self.unit(2, x[2]));
+        if T::N == 1 && R == PRODUCT_ROW {
+            return sum_terms(x[0].ctx(), terms, &Products::new(r0, &r1, &r2));
+        }
         sum_terms(x[0].ctx(), terms, &Rows3(r0, r1, r2))
     }
 

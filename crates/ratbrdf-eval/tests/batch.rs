@@ -134,6 +134,23 @@ fn batch_equals_single_calls_everywhere() {
                 check(&m, &wi, &wo);
             }
         }
+        // Degrees up to 2, 4, 4 (the 48-coefficient fits): single calls take
+        // the products of a term's factors from a table.
+        if param != Parametrization::Cartesian {
+            for basis in Basis::ALL {
+                let m = model(
+                    param,
+                    basis,
+                    Prefactor::CosLCosV,
+                    OutputUnit::InvSteradianCosineFactor,
+                    &[2, 4, 4],
+                    31,
+                    true,
+                    &mut rng,
+                );
+                check(&m, &wi, &wo);
+            }
+        }
         // High degrees take the long rows.
         if param != Parametrization::Cartesian {
             let m = model(
