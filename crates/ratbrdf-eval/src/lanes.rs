@@ -90,6 +90,14 @@ pub(crate) trait Lane:
     /// `x` where `m` is set, `+0` elsewhere (a bitwise and).
     fn masked(m: Self::Mask, x: Self) -> Self;
 
+    /// [`Lane::masked`] for `x` of `+0` or more, or NaN in lanes where `m`
+    /// is clear: the same values, which a lane may compute another way. The
+    /// scalar lane takes a minimum with `+inf` or `+0` (see its impl).
+    #[inline(always)]
+    fn masked_nonneg(m: Self::Mask, x: Self) -> Self {
+        Self::masked(m, x)
+    }
+
     /// Lane-wise clamp to `[lo, hi]` (as `f64::clamp` except that NaN gives
     /// `lo`, and `-0` clamped at `lo = 0` gives `+0`).
     #[inline(always)]
@@ -209,6 +217,16 @@ impl Lane for f64 {
         } else {
             0.0
         }
+    }
+    /// `min(x, +inf)` is `x` and `min(x, +0)` is `+0` for the `x` this
+    /// takes; unlike the `if` of [`Lane::masked`], which the compiler may
+    /// turn into a branch (it does in `atan_q1_lanes`, whose reduction
+    /// switch goes either way on ordinary data, and each misprediction
+    /// stopped the next single call from overlapping this one), a minimum
+    /// of a selected constant compiles to branch-free SSE2.
+    #[inline(always)]
+    fn masked_nonneg(m: bool, x: f64) -> f64 {
+        x.min_of(if m { f64::INFINITY } else { 0.0 })
     }
 }
 

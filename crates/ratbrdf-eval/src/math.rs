@@ -81,9 +81,10 @@ pub(crate) fn atan_q1_lanes<T: Lane>(y: T, x: T) -> T {
     let (mn, mx) = (ax.min_of(ay), ay.max_of(ax));
     // a = mn / mx > tan(pi/8)  <=>  mn > tan(pi/8) mx  (no division needed to decide)
     let big = mn.gt(mx * TAN_PI_8);
-    // big: z = (mn - mx) / (mn + mx); else z = mn / mx (masked terms are +0).
-    let num = mn - T::masked(big, mx);
-    let den = mx + T::masked(big, mn);
+    // big: z = (mn - mx) / (mn + mx); else z = mn / mx (masked terms are +0;
+    // mn and mx are +0 or more, and not NaN where big holds).
+    let num = mn - T::masked_nonneg(big, mx);
+    let den = mx + T::masked_nonneg(big, mn);
     let zero = x.konst(0.0);
     let z = T::select(den.gt(zero), num / den, zero);
     let w = z * z;
@@ -100,7 +101,7 @@ pub(crate) fn atan_q1_lanes<T: Lane>(y: T, x: T) -> T {
     let r2 = w2 * c[10] + q4;
     let poly = (r1 * w4 + r0) + r2 * w8;
     let r = z + zw * poly;
-    let r = r + T::masked(big, x.konst(FRAC_PI_4));
+    let r = r + T::masked_nonneg(big, x.konst(FRAC_PI_4));
     T::select(steep, x.konst(FRAC_PI_2) - r, r)
 }
 
