@@ -445,14 +445,22 @@ const LONG_ROW: usize = MAX_DEGREE + 1;
 #[derive(Clone, Debug)]
 struct ChannelTerms {
     /// Per group: its first-dimension degree, and the end of its terms in
-    /// `degrees` / `coeffs` (groups are consecutive).
+    /// `terms` (groups are consecutive).
     groups: Vec<(u8, usize)>,
-    /// Per term, the degree in each dimension after the first (at most
+    /// The terms, group by group.
+    terms: Vec<Term>,
+}
+
+/// One term of a [`ChannelTerms`], its degrees beside its coefficients
+/// (one slice to walk: the single calls' loop is short).
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    /// The degree in each dimension after the first (at most
     /// [`MAX_DEGREE`], so fits in `u8`); padded to 8 bytes, the last
     /// of which holds the term's [`Products`] entry ([`PRODUCT_AT`]).
-    degrees: Vec<[u8; 8]>,
-    /// Per term, `(a_k, b_k)`: numerator and denominator coefficient.
-    coeffs: Vec<[f64; 2]>,
+    k: [u8; 8],
+    /// `(a_k, b_k)`: numerator and denominator coefficient.
+    c: [f64; 2],
 }
 
 impl ChannelTerms {
@@ -486,9 +494,9 @@ impl ChannelTerms {
                 _ => groups.push((k0, n + 1)),
             }
         }
-        let degrees = order.iter().map(|&i| std::array::from_fn(|j| degree(union[i], j + 1))).collect();
-        let coeffs = order.iter().map(|&i| coeffs[i]).collect();
-        ChannelTerms { groups, degrees, coeffs }
+        let terms =
+            order.iter().map(|&i| Term { k: std::array::from_fn(|j| degree(union[i], j + 1)), c: coeffs[i] }).collect();
+        ChannelTerms { groups, terms }
     }
 }
 
@@ -599,19 +607,19 @@ fn sum_terms<T: Lane>(cx: T::Ctx, terms: &ChannelTerms, rows: &impl Rows<T>) -> 
     let (mut p, mut q) = (z, z);
     let mut start = 0;
     for &(k0, end) in &terms.groups {
-        let (degrees, coeffs) = (&terms.degrees[start..end], &terms.coeffs[start..end]);
+        let group = &terms.terms[start..end];
         start = end;
         let (mut sp, mut sq) = (z, z);
-        let odd = degrees.len() % 2;
-        if odd == 1 {
-            let v = rows.inner(&degrees[0]);
-            sp = v * coeffs[0][0];
-            sq = v * coeffs[0][1];
+        let (odd, pairs) = group.split_at(group.len() % 2);
+        if let [t] = odd {
+            let v = rows.inner(&t.k);
+            sp = v * t.c[0];
+            sq = v * t.c[1];
         }
-        for (k, c) in degrees[odd..].chunks_exact(2).zip(coeffs[odd..].chunks_exact(2)) {
-            let (v0, v1) = (rows.inner(&k[0]), rows.inner(&k[1]));
-            sp = sp + (v0 * c[0][0] + v1 * c[1][0]);
-            sq = sq + (v0 * c[0][1] + v1 * c[1][1]);
+        for t in pairs.chunks_exact(2) {
+            let (v0, v1) = (rows.inner(&t[0].k), rows.inner(&t[1].k));
+            sp = sp + (v0 * t[0].c[0] + v1 * t[1].c[0]);
+            sq = sq + (v0 * t[0].c[1] + v1 * t[1].c[1]);
         }
         if k0 == 0 {
             // `p_0 = 1`: `1 * s` is `s`, bit for bit.
@@ -696,7 +704,7 @@ impl<'a> Evaluator<'a> {
             // The term's entry in the single calls' product table, of the
             // degrees as `Rows3` clamps them.
             let row = |k: u8| k.min(PRODUCT_ROW as u8 - 1);
-            for k in channels.iter_mut().flat_map(|c| &mut c.degrees) {
+            for Term { k, .. } in channels.iter_mut().flat_map(|c| &mut c.terms) {
                 k[PRODUCT_AT] = row(k[0]) * PRODUCT_ROW as u8 + row(k[1]);
             }
         }
