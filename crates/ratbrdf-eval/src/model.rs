@@ -445,13 +445,22 @@ const LONG_ROW: usize = MAX_DEGREE + 1;
 #[derive(Clone, Debug)]
 struct ChannelTerms {
     /// Per group: its first-dimension degree, and the end of its terms in
-    /// `degrees` / `coeffs` (groups are consecutive).
+    /// `terms` (groups are consecutive).
     groups: Vec<(u8, usize)>,
-    /// Per term, the degree in each dimension after the first (at most
-    /// [`MAX_DEGREE`], so fits in `u8`); padded to 8 bytes.
-    degrees: Vec<[u8; 8]>,
-    /// Per term, `(a_k, b_k)`: numerator and denominator coefficient.
-    coeffs: Vec<[f64; 2]>,
+    /// The terms, group by group.
+    terms: Vec<Term>,
+}
+
+/// One term of a [`ChannelTerms`], its degrees beside its coefficients
+/// (one slice to walk: the single calls' loop is short).
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    /// The degree in each dimension after the first (at most
+    /// [`MAX_DEGREE`], so fits in `u8`); padded to 8 bytes, the last
+    /// of which holds the term's [`Products`] entry ([`PRODUCT_AT`]).
+    k: [u8; 8],
+    /// `(a_k, b_k)`: numerator and denominator coefficient.
+    c: [f64; 2],
 }
 
 impl ChannelTerms {
@@ -485,9 +494,9 @@ impl ChannelTerms {
                 _ => groups.push((k0, n + 1)),
             }
         }
-        let degrees = order.iter().map(|&i| std::array::from_fn(|j| degree(union[i], j + 1))).collect();
-        let coeffs = order.iter().map(|&i| coeffs[i]).collect();
-        ChannelTerms { groups, degrees, coeffs }
+        let terms =
+            order.iter().map(|&i| Term { k: std::array::from_fn(|j| degree(union[i], j + 1)), c: coeffs[i] }).collect();
+        ChannelTerms { groups, terms }
     }
 }
 
@@ -522,6 +531,42 @@ impl<T: Lane, const R0: usize, const R: usize> Rows<T> for Rows3<T, R0, R> {
     #[inline(always)]
     fn inner(&self, k: &[u8; 8]) -> T {
         self.1[at::<R>(k[0])] * self.2[at::<R>(k[1])]
+    }
+}
+
+/// Where a term's entry in a [`Products`] table is kept: the last byte of
+/// its degrees (unused by every dimension up to [`MAX_DIM`]).
+const PRODUCT_AT: usize = 7;
+
+/// Row length of the dimensions after the first for which single calls
+/// take the products of a term's factors from a [`Products`] table:
+/// [`RowLen::R3x5`], whose `5 x 5` products fit in its 32 entries.
+const PRODUCT_ROW: usize = 5;
+
+/// 3-D rows for one pair at a time (single calls, [`RowLen::R3x5`]): the
+/// first dimension's row and the table of every product `p_i(u_1) p_j(u_2)`
+/// (entry `PRODUCT_ROW * i + j`), each the same multiplication as in
+/// [`Rows3`], so the same bits. Computing the 25 products costs less than
+/// looking up and clamping two row entries for each of a model's terms,
+/// and a term then reads one entry, by one precomputed byte.
+struct Products<T, const R0: usize>([T; R0], [T; 32]);
+
+impl<T: Lane, const R0: usize> Products<T, R0> {
+    #[inline(always)]
+    fn new<const R: usize>(r0: [T; R0], r1: &[T; R], r2: &[T; R]) -> Products<T, R0> {
+        let zero = r0[0].konst(0.0);
+        Products(r0, std::array::from_fn(|i| if i < R * R { r1[i / R] * r2[i % R] } else { zero }))
+    }
+}
+
+impl<T: Lane, const R0: usize> Rows<T> for Products<T, R0> {
+    #[inline(always)]
+    fn first(&self, k0: u8) -> T {
+        self.0[at::<R0>(k0)]
+    }
+    #[inline(always)]
+    fn inner(&self, k: &[u8; 8]) -> T {
+        self.1[at::<32>(k[PRODUCT_AT])]
     }
 }
 
@@ -562,19 +607,19 @@ fn sum_terms<T: Lane>(cx: T::Ctx, terms: &ChannelTerms, rows: &impl Rows<T>) -> 
     let (mut p, mut q) = (z, z);
     let mut start = 0;
     for &(k0, end) in &terms.groups {
-        let (degrees, coeffs) = (&terms.degrees[start..end], &terms.coeffs[start..end]);
+        let group = &terms.terms[start..end];
         start = end;
         let (mut sp, mut sq) = (z, z);
-        let odd = degrees.len() % 2;
-        if odd == 1 {
-            let v = rows.inner(&degrees[0]);
-            sp = v * coeffs[0][0];
-            sq = v * coeffs[0][1];
+        let (odd, pairs) = group.split_at(group.len() % 2);
+        if let [t] = odd {
+            let v = rows.inner(&t.k);
+            sp = v * t.c[0];
+            sq = v * t.c[1];
         }
-        for (k, c) in degrees[odd..].chunks_exact(2).zip(coeffs[odd..].chunks_exact(2)) {
-            let (v0, v1) = (rows.inner(&k[0]), rows.inner(&k[1]));
-            sp = sp + (v0 * c[0][0] + v1 * c[1][0]);
-            sq = sq + (v0 * c[0][1] + v1 * c[1][1]);
+        for t in pairs.chunks_exact(2) {
+            let (v0, v1) = (rows.inner(&t[0].k), rows.inner(&t[1].k));
+            sp = sp + (v0 * t[0].c[0] + v1 * t[1].c[0]);
+            sq = sq + (v0 * t[0].c[1] + v1 * t[1].c[1]);
         }
         if k0 == 0 {
             // `p_0 = 1`: `1 * s` is `s`, bit for bit.
@@ -654,7 +699,15 @@ impl<'a> Evaluator<'a> {
             *axis = (lo, scale, shift);
         }
         let rows = RowLen::for_degrees(dim, &model.degrees());
-        let channels = model.channels.iter().map(ChannelTerms::new).collect();
+        let mut channels: Vec<ChannelTerms> = model.channels.iter().map(ChannelTerms::new).collect();
+        if rows == RowLen::R3x5 {
+            // The term's entry in the single calls' product table, of the
+            // degrees as `Rows3` clamps them.
+            let row = |k: u8| k.min(PRODUCT_ROW as u8 - 1);
+            for Term { k, .. } in channels.iter_mut().flat_map(|c| &mut c.terms) {
+                k[PRODUCT_AT] = row(k[0]) * PRODUCT_ROW as u8 + row(k[1]);
+            }
+        }
         Evaluator { model, dim, axes, rows, channels }
     }
 
@@ -710,6 +763,9 @@ impl<'a> Evaluator<'a> {
         let r0: [T; R0] = basis_row(basis, self.unit(0, x[0]));
         let r1: [T; R] = basis_row(basis, self.unit(1, x[1]));
         let r2: [T; R] = basis_row(basis, self.unit(2, x[2]));
+        if T::N == 1 && R == PRODUCT_ROW {
+            return sum_terms(x[0].ctx(), terms, &Products::new(r0, &r1, &r2));
+        }
         sum_terms(x[0].ctx(), terms, &Rows3(r0, r1, r2))
     }
 
