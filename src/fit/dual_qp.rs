@@ -35,9 +35,12 @@
 //!    both infinite the rows are inconsistent.
 //!
 //! The result is the exact optimum up to rounding. The callers check every
-//! point exactly as they check Clarabel's; `None` (inconsistent rows, a
-//! non-finite value, or more than [`MAX_STEPS`] steps a variable) sends the QP to
-//! Clarabel.
+//! point exactly as they check Clarabel's. Rows shown inconsistent (the
+//! violated row's normal a combination of the active ones that rules it
+//! out, [`NoPoint::Inconsistent`]) give no point, as Clarabel's
+//! `PrimalInfeasible` did; a failed run (a non-finite value, more than
+//! [`MAX_STEPS`] steps a variable, an inconsistency its certificate does
+//! not confirm) sends the QP to Clarabel.
 
 /// A row is violated when its slack is below this times its norm and the
 /// point's size (`max(1, |w|_inf)`): 1e-12 is a few thousand times `f64`'s
@@ -66,6 +69,27 @@ const MAX_STEPS: usize = 8;
 /// Steps allowed beyond [`MAX_STEPS`] per variable, for small problems.
 const MAX_STEPS_EXTRA: usize = 64;
 
+/// Why [`nearest`] gave no point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum NoPoint {
+    /// The rows are inconsistent: the violated row's normal is a
+    /// combination of the active rows' normals, with nonpositive weights
+    /// on the inequalities, whose right-hand sides then rule the row out
+    /// (checked on the rows themselves, to [`CERTIFICATE_TOL`]).
+    Inconsistent,
+    /// The run failed (the step cap, a non-finite value, a bad shape, or
+    /// an inconsistency its own certificate does not confirm).
+    Failed,
+}
+
+/// An inconsistency counts as shown ([`NoPoint::Inconsistent`]) when the
+/// combination of the active normals matches the violated row's normal
+/// to this times the sum of the magnitudes involved, and the right-hand
+/// sides' gap exceeds this times theirs: 1e-9 is far above the rounding
+/// of `n`-term sums and far below the gaps of real contradictions (the
+/// capped L2 steps whose rows Clarabel also found infeasible).
+const CERTIFICATE_TOL: f64 = 1e-9;
+
 /// An active constraint: the equality, or inequality `i`.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Active {
@@ -75,18 +99,21 @@ enum Active {
 
 /// The minimiser of `1/2 |w|^2 - g . w` (`g = 0` when `None`) subject to
 /// `e . w = 1` and `a_i . w >= margin_i`, with `a` the `m x n` rows in row
-/// order (`a.len() == m n`). `None` when the rows are inconsistent or the
-/// run fails (see the module docs).
-pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<&[f64]>) -> Option<Vec<f64>> {
+/// order (`a.len() == m n`). [`NoPoint`] says why there is no point: the
+/// rows shown inconsistent, or a run that failed (see the module docs).
+pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<&[f64]>) -> Result<Vec<f64>, NoPoint> {
+    use NoPoint::Failed;
     let m = margin.len();
     if a.len() != m * n || e.len() != n || g.is_some_and(|g| g.len() != n) || n == 0 {
-        return None;
+        return Err(Failed);
     }
     let norms: Vec<f64> = a.chunks_exact(n).map(|r| dot(r, r).sqrt()).collect();
     let e_norm = dot(e, e).sqrt();
     if !(e_norm > 0.0) || norms.iter().any(|v| !v.is_finite()) {
-        return None;
+        return Err(Failed);
     }
+    // The equality's orientation once active (+1: e . w >= 1 was the side).
+    let mut eq_sign = 1.0;
     // J, column-major: column j is `jm[j n .. (j + 1) n]`.
     let mut jm = vec![0.0; n * n];
     for j in 0..n {
@@ -121,7 +148,7 @@ pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<
                 }
             }
             if worst.1 == usize::MAX {
-                return w.iter().all(|v| v.is_finite()).then_some(w);
+                return if w.iter().all(|v| v.is_finite()) { Ok(w) } else { Err(Failed) };
             }
             Active::Row(worst.1)
         };
@@ -132,6 +159,7 @@ pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<
                 let s = dot(e, &w) - 1.0;
                 let sign = if s > 0.0 { -1.0 } else { 1.0 };
                 np_row.iter_mut().zip(e).for_each(|(o, &v)| *o = sign * v);
+                eq_sign = sign;
                 sign
             }
             Active::Row(i) => {
@@ -145,7 +173,7 @@ pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<
         loop {
             steps += 1;
             if steps > cap {
-                return None;
+                return Err(Failed);
             }
             let k = act.len();
             for (j, dj) in d.iter_mut().enumerate() {
@@ -187,8 +215,8 @@ pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<
             let t = t1.min(t2);
             if !t.is_finite() {
                 // Dependent on the active rows and no multiplier limits the
-                // step: the rows are inconsistent.
-                return None;
+                // step: the rows are inconsistent if the combination says so.
+                return Err(inconsistency(n, a, margin, e, eq_sign, &act, &r[..k], &np_row, b_p));
             }
             if !dependent {
                 axpy(t, &z, &mut w);
@@ -246,9 +274,52 @@ pub(crate) fn nearest(n: usize, a: &[f64], margin: &[f64], e: &[f64], g: Option<
                 rotate(&mut jm, n, c, c + 1, cs, sn);
             }
             if !w.iter().all(|v| v.is_finite()) {
-                return None;
+                return Err(Failed);
             }
         }
+    }
+}
+
+/// Whether `n_p = sum_c r_c n_c` over the active rows (`n_c` the row, or
+/// `eq_sign e` for the equality) with `r_c <= 0` on every inequality shows
+/// the rows inconsistent: every feasible `w` then has `n_p . w = sum_c r_c
+/// n_c . w <= sum_c r_c b_c`, which must be below `b_p` by a clear gap.
+#[allow(clippy::too_many_arguments)]
+fn inconsistency(
+    n: usize,
+    a: &[f64],
+    margin: &[f64],
+    e: &[f64],
+    eq_sign: f64,
+    act: &[Active],
+    r: &[f64],
+    np_row: &[f64],
+    b_p: f64,
+) -> NoPoint {
+    let mut res = np_row.to_vec();
+    let mut scale = np_row.iter().map(|v| v.abs()).sum::<f64>();
+    let mut rhs = 0.0;
+    let mut rhs_scale = b_p.abs();
+    for (&c, &rc) in act.iter().zip(r) {
+        let (row, b): (Vec<f64>, f64) = match c {
+            Active::Equality => (e.iter().map(|v| eq_sign * v).collect(), eq_sign),
+            Active::Row(i) => {
+                if rc > 0.0 {
+                    return NoPoint::Failed;
+                }
+                (a[i * n..(i + 1) * n].to_vec(), margin[i])
+            }
+        };
+        axpy(-rc, &row, &mut res);
+        scale += rc.abs() * row.iter().map(|v| v.abs()).sum::<f64>();
+        rhs += rc * b;
+        rhs_scale += (rc * b).abs();
+    }
+    let residual = res.iter().map(|v| v.abs()).sum::<f64>();
+    if residual <= CERTIFICATE_TOL * scale && b_p - rhs > CERTIFICATE_TOL * rhs_scale {
+        NoPoint::Inconsistent
+    } else {
+        NoPoint::Failed
     }
 }
 
@@ -345,13 +416,27 @@ mod tests {
         }
     }
 
-    /// Rows that contradict each other give `None`, not a point.
+    /// Rows that contradict each other are shown inconsistent, not given a
+    /// point; with the equality in the contradiction too.
     #[test]
-    fn inconsistent_rows_give_none() {
+    fn inconsistent_rows_are_shown_inconsistent() {
         // w_0 >= 1 and -w_0 >= 0 (w_0 <= 0), with e = (0, 1).
         let a = [1.0, 0.0, -1.0, 0.0];
         let margin = [1.0, 0.0];
-        assert_eq!(nearest(2, &a, &margin, &[0.0, 1.0], None), None);
+        assert_eq!(nearest(2, &a, &margin, &[0.0, 1.0], None), Err(NoPoint::Inconsistent));
+        // e . w = w_0 + w_1 = 1 with w_0 >= 1 and w_1 >= 0.5.
+        let a = [1.0, 0.0, 0.0, 1.0];
+        let margin = [1.0, 0.5];
+        assert_eq!(nearest(2, &a, &margin, &[1.0, 1.0], None), Err(NoPoint::Inconsistent));
+    }
+
+    /// Rows that meet in one point only are consistent: no inconsistency
+    /// is claimed where the gap is zero.
+    #[test]
+    fn rows_that_just_meet_give_their_point() {
+        // e . w = w_0 + w_1 = 1 with w_0 >= 0.5 and w_1 >= 0.5.
+        let w = nearest(2, &[1.0, 0.0, 0.0, 1.0], &[0.5, 0.5], &[1.0, 1.0], Some(&[3.0, -3.0])).unwrap();
+        assert!((w[0] - 0.5).abs() < 1e-12 && (w[1] - 0.5).abs() < 1e-12, "{w:?}");
     }
 
     /// A small problem solved by hand: min |w|^2 / 2 with w_1 = 1 and

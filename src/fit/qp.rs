@@ -752,10 +752,19 @@ pub(crate) fn nearest_normalised(
 ) -> Option<Vec<f64>> {
     let n = rows.n;
     // The dual active-set method first (`fit::dual_qp`): the same optimum
-    // without Clarabel's KKT factorisations; Clarabel where it gives up.
-    if let Some(w) = super::dual_qp::nearest(n, &rows.a, &rows.margin, e, g) {
-        stats.solves += 1;
-        return Some(w);
+    // without Clarabel's KKT factorisations; Clarabel where its run fails.
+    match super::dual_qp::nearest(n, &rows.a, &rows.margin, e, g) {
+        Ok(w) => {
+            stats.solves += 1;
+            return Some(w);
+        }
+        // The rows rule each other out (shown on the rows): no point, as
+        // Clarabel's PrimalInfeasible would end it.
+        Err(super::dual_qp::NoPoint::Inconsistent) => {
+            stats.solves += 1;
+            return None;
+        }
+        Err(super::dual_qp::NoPoint::Failed) => {}
     }
     let m0 = rows.len();
     let p = identity_upper(n, |_| 1.0);
