@@ -34,7 +34,7 @@
 //! | `active_set.rs` | `ActiveSet`: the rows and their origins; seed, warm start, growth (worst rows first, then spread over the box), pruning, certificate witnesses |
 //! | `check.rs` | `check_point`: a point against every sample and the pole grids; errors, condition, margin |
 //! | `budget.rs` | `fit_with_budget`: the exact fit without the samples that stand off their neighbours (`suspects`) and the most suspect ones of its certificates, else an L1 selection (`select_outliers`) and the exact fit without it |
-//! | `best.rs` | `best_l2`: the most accurate fit of a split, from `Q = 1`, with `Q > 0` and `P >= 0` and an optional cap |
+//! | `best.rs` | `best_l2`: the most accurate fit of a split, from `Q = 1`, with `Q > 0` and `P >= 0` and an optional cap; `probe_l2` and the `Steps` it leaves, which the split's `best_l2` resumes |
 //! | `polish.rs` | [`polish_l2`], `L2Polish`: Sanathanan-Koerner then Gauss-Newton steps inside the band of a feasible split |
 //! | `sparse.rs` | `reweighted_l1`: the band's weighted-L1 points over a term dictionary, for the term selection of `--terms sparse` |
 //! | `outcome.rs` | [`SplitStatus`], [`SplitResult`], [`WarmStart`], [`Deadline`] |
