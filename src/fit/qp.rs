@@ -743,28 +743,34 @@ fn min_norm_lifted(rows: &Rows, l: &Lifted, limits: Limits, stats: &mut Stats) -
 /// least-squares target for a Gauss-Newton one. `AlmostSolved` points are
 /// returned too: the caller checks every point exactly, and adds the rows
 /// it misses.
+///
+/// With `dual`, the dual active-set method first (`fit::dual_qp`): the same
+/// optimum without Clarabel's KKT factorisations, and Clarabel where its
+/// run fails. It lands on the exact optimum, often a degenerate vertex of
+/// the rows, where Clarabel stops inside the optimal face: the band
+/// polish, whose steps then pass `Q`'s certificate less often, keeps
+/// Clarabel (see [`crate::fit::split`]'s callers).
 pub(crate) fn nearest_normalised(
     rows: &Rows,
     e: &[f64],
     g: Option<&[f64]>,
     limits: Limits,
     stats: &mut Stats,
+    dual: bool,
 ) -> Option<Vec<f64>> {
     let n = rows.n;
-    // The dual active-set method first (`fit::dual_qp`): the same optimum
-    // without Clarabel's KKT factorisations; Clarabel where its run fails.
-    match super::dual_qp::nearest(n, &rows.a, &rows.margin, e, g) {
-        Ok(w) => {
+    match dual.then(|| super::dual_qp::nearest(n, &rows.a, &rows.margin, e, g)) {
+        Some(Ok(w)) => {
             stats.solves += 1;
             return Some(w);
         }
         // The rows rule each other out (shown on the rows): no point, as
         // Clarabel's PrimalInfeasible would end it.
-        Err(super::dual_qp::NoPoint::Inconsistent) => {
+        Some(Err(super::dual_qp::NoPoint::Inconsistent)) => {
             stats.solves += 1;
             return None;
         }
-        Err(super::dual_qp::NoPoint::Failed) => {}
+        Some(Err(super::dual_qp::NoPoint::Failed)) | None => {}
     }
     let m0 = rows.len();
     let p = identity_upper(n, |_| 1.0);

@@ -396,6 +396,7 @@ impl<'a> Steps<'a> {
                     &mut handed,
                     &mut self.limits,
                     &mut self.stats,
+                    true,
                 ) else {
                     self.ended = SplitStatus::NumericalError;
                     break;

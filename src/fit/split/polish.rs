@@ -131,16 +131,17 @@ pub(super) fn step_point(
     handed: &mut [bool],
     limits: &mut Limits,
     stats: &mut qp::Stats,
+    dual: bool,
 ) -> Option<Vec<f64>> {
     loop {
         let mut sub = rows.clone();
         sub.retain(handed);
         let index: Vec<usize> = (0..handed.len()).filter(|&i| handed[i]).collect();
         let white_rows = white.rows(&sub, |j| scale(index[j]))?;
-        let mut w = qp::nearest_normalised(&white_rows, white.e_white(), white.target(), *limits, stats);
+        let mut w = qp::nearest_normalised(&white_rows, white.e_white(), white.target(), *limits, stats, dual);
         if w.is_none() && !limits.refine {
             limits.refine = true;
-            w = qp::nearest_normalised(&white_rows, white.e_white(), white.target(), *limits, stats);
+            w = qp::nearest_normalised(&white_rows, white.e_white(), white.target(), *limits, stats, dual);
         }
         let z = white.point(&w?)?;
         let mut missed = false;
@@ -325,7 +326,9 @@ impl<'a> L2Polish<'a> {
                 handed.resize(set.rows.len(), true);
                 let origins = &set.origins;
                 let scale = |i: usize| scale_of[row_kind(origins[i])];
-                let Some(zc) = step_point(&set.rows, &white, scale, &mut handed, limits, stats) else {
+                // Clarabel's points: the polish's steps pass the certificate
+                // more often from inside the optimal face (`qp::nearest_normalised`).
+                let Some(zc) = step_point(&set.rows, &white, scale, &mut handed, limits, stats, false) else {
                     break 'steps;
                 };
                 let mut scratch = SplitResult::empty(np, nq, SplitStatus::MaxRounds);

@@ -171,22 +171,29 @@ fn a_step_point_from_a_subset_of_rows_is_the_point_from_all() {
     let white = Whitening::new(&p, &z0, np, nq, &[]).unwrap();
     let scale = |_: usize| 1e-3;
     let m = set.rows.len();
-    let mut limits = Limits { max_iter: 200, time_limit: 0.0, refine: false, precision: Precision::Full };
-    let mut stats = qp::Stats::default();
-    let mut all = vec![true; m];
-    let full = step_point(&set.rows, &white, scale, &mut all, &mut limits, &mut stats).expect("feasible rows");
-    let mut handed = vec![false; m];
-    handed[0] = true;
-    let part = step_point(&set.rows, &white, scale, &mut handed, &mut limits, &mut stats).expect("feasible rows");
-    let joined = handed.iter().filter(|h| **h).count();
-    assert!(joined > 1 && joined < m, "{joined} of {m} rows handed");
-    let top = full.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    let gap = full.iter().zip(&part).fold(0.0f64, |a, (u, v)| a.max((u - v).abs()));
-    // Interior-point optima agree to about the square root of the gap
-    // tolerance along a face.
-    assert!(gap <= 1e-3 * top, "{full:?} {part:?}");
-    for i in 0..m {
-        assert!(set.rows.value(i, &part) >= scale(i) * set.rows.margin[i] * (1.0 - 1e-6), "row {i} missed");
+    // Clarabel's points (the band polish) and the dual method's (the
+    // best-L2 search).
+    for dual in [false, true] {
+        let mut limits = Limits { max_iter: 200, time_limit: 0.0, refine: false, precision: Precision::Full };
+        let mut stats = qp::Stats::default();
+        let mut all = vec![true; m];
+        let full =
+            step_point(&set.rows, &white, scale, &mut all, &mut limits, &mut stats, dual).expect("feasible rows");
+        let mut handed = vec![false; m];
+        handed[0] = true;
+        let part =
+            step_point(&set.rows, &white, scale, &mut handed, &mut limits, &mut stats, dual).expect("feasible rows");
+        let joined = handed.iter().filter(|h| **h).count();
+        assert!(joined > 1 && joined < m, "{joined} of {m} rows handed");
+        let top = full.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let gap = full.iter().zip(&part).fold(0.0f64, |a, (u, v)| a.max((u - v).abs()));
+        // Interior-point optima agree to about the square root of the gap
+        // tolerance along a face; the dual method's are exact.
+        let tol = if dual { 1e-9 } else { 1e-3 };
+        assert!(gap <= tol * top, "dual {dual}: {full:?} {part:?}");
+        for i in 0..m {
+            assert!(set.rows.value(i, &part) >= scale(i) * set.rows.margin[i] * (1.0 - 1e-6), "row {i} missed");
+        }
     }
 }
 
