@@ -150,9 +150,7 @@ fn batch_equals_single_calls_everywhere() {
                 );
                 check(&m, &wi, &wo);
             }
-        }
-        // High degrees take the long rows.
-        if param != Parametrization::Cartesian {
+            // High degrees take the long rows.
             let m = model(
                 param,
                 Basis::Chebyshev,

@@ -134,13 +134,15 @@ pub(crate) fn best_l2<'a>(
     resume: Option<Steps<'a>>,
 ) -> SplitResult {
     // The search from `Q = 1` of `first`, or its probe's, carried on.
-    let from_one = |first: &'a Prepared, resume: Option<Steps<'a>>| match resume {
-        Some(mut st) => {
-            st.reset_counts();
-            st.advance(qs, deadline, FREE_SK_STEPS, FREE_GN_STEPS);
-            st.result()
-        }
-        None => run(first, np, nq, qs, deadline, None),
+    let from_one = |first: &'a Prepared, resume: Option<Steps<'a>>| {
+        let st = match resume {
+            Some(mut st) => {
+                st.reset_counts();
+                Some(st)
+            }
+            None => Steps::new(first, np, nq, qs, None),
+        };
+        full_search(st, np, nq, qs, deadline)
     };
     let Some(free) = free else { return from_one(prep, resume) };
     let start = Instant::now();
@@ -191,7 +193,19 @@ fn run(
     deadline: Deadline,
     start_from: Option<&SplitResult>,
 ) -> SplitResult {
-    run_steps(prep, np, nq, qs, deadline, start_from, FREE_SK_STEPS, FREE_GN_STEPS)
+    full_search(Steps::new(prep, np, nq, qs, start_from), np, nq, qs, deadline)
+}
+
+/// `st` carried to the full budget of [`FREE_SK_STEPS`] SK and
+/// [`FREE_GN_STEPS`] GN steps, and its result; no start (`None`): no fit.
+fn full_search(st: Option<Steps>, np: usize, nq: usize, qs: &QpSettings, deadline: Deadline) -> SplitResult {
+    match st {
+        Some(mut st) => {
+            st.advance(qs, deadline, FREE_SK_STEPS, FREE_GN_STEPS);
+            st.result()
+        }
+        None => SplitResult::empty(np, nq, SplitStatus::Unproven),
+    }
 }
 
 /// The probe of split `(np, nq)` that ranks the splits of a size before
@@ -215,27 +229,6 @@ pub(crate) fn probe_l2<'a>(
             (st.result(), Some(st))
         }
         None => (SplitResult::empty(np, nq, SplitStatus::Unproven), None),
-    }
-}
-
-/// [`run`] with at most `sk_steps` SK steps and `gn_steps` GN steps.
-#[allow(clippy::too_many_arguments)]
-fn run_steps(
-    prep: &Prepared,
-    np: usize,
-    nq: usize,
-    qs: &QpSettings,
-    deadline: Deadline,
-    start_from: Option<&SplitResult>,
-    sk_steps: usize,
-    gn_steps: usize,
-) -> SplitResult {
-    match Steps::new(prep, np, nq, qs, start_from) {
-        Some(mut st) => {
-            st.advance(qs, deadline, sk_steps, gn_steps);
-            st.result()
-        }
-        None => SplitResult::empty(np, nq, SplitStatus::Unproven),
     }
 }
 
