@@ -129,23 +129,33 @@ fn contract(vals: &mut Vec<f64>, tmp: &mut Vec<f64>, shape: &[usize], j: usize, 
     let n = shape[j];
     let stride: usize = shape[..j].iter().product();
     let block = stride * n;
-    // Every output accumulates its terms in the order of `i`, as a loop
-    // over `o` then `i` would; with `i` outside, the `n` outputs' sums are
-    // independent chains the processor overlaps (along the first
-    // dimension, where `stride` is 1, that order was one chain of
-    // dependent adds after another).
-    for (src, dst) in vals.chunks_exact(block).zip(tmp.chunks_exact_mut(block)) {
-        dst.iter_mut().for_each(|v| *v = 0.0);
-        if stride == 1 {
-            for (i, &x) in src.iter().enumerate() {
-                for (d, &w) in dst.iter_mut().zip(m[i..].iter().step_by(n)) {
+    // Every output accumulates its terms in the order of `i`, the terms
+    // with `w = 0` left out, from 0, in both loops below (so either gives
+    // the same bits). Along the first dimension (`stride` 1) each output is
+    // one short sum kept in a register, the outputs one after another: on
+    // the criterion `certificate` group that took 1.87-2.08 ms for `Q` and
+    // 0.79-0.82 ms for `P`, against 2.47-2.57 ms and 1.11-1.17 ms with `i`
+    // outside there (each output's sum then went through memory, its
+    // matrix entries gathered `n` apart). Along the others, `i` outside
+    // and the outputs' rows inside: taking `o` outside there too was
+    // 1.4-1.5x slower (2026-12-25).
+    if stride == 1 {
+        for (src, dst) in vals.chunks_exact(n).zip(tmp.chunks_exact_mut(n)) {
+            for (d, row) in dst.iter_mut().zip(m.chunks_exact(n)) {
+                let mut s = 0.0;
+                for (&w, &x) in row.iter().zip(src) {
                     if w != 0.0 {
-                        *d += w * x;
+                        s += w * x;
                     }
                 }
+                *d = s;
             }
-            continue;
         }
+        std::mem::swap(vals, tmp);
+        return;
+    }
+    for (src, dst) in vals.chunks_exact(block).zip(tmp.chunks_exact_mut(block)) {
+        dst.iter_mut().for_each(|v| *v = 0.0);
         for (i, row) in src.chunks_exact(stride).enumerate() {
             for (o, out) in dst.chunks_exact_mut(stride).enumerate() {
                 let w = m[o * n + i];
