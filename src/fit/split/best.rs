@@ -199,12 +199,26 @@ fn run(
 /// `st` carried to the full budget of [`FREE_SK_STEPS`] SK and
 /// [`FREE_GN_STEPS`] GN steps, and its result; no start (`None`): no fit.
 fn full_search(st: Option<Steps>, np: usize, nq: usize, qs: &QpSettings, deadline: Deadline) -> SplitResult {
+    search_to(st, np, nq, qs, deadline, FREE_SK_STEPS, FREE_GN_STEPS).0
+}
+
+/// `st` carried to `sk_steps` SK and `gn_steps` GN steps in all: its
+/// result and the state, to go on from; no start (`None`): no fit.
+fn search_to<'a>(
+    st: Option<Steps<'a>>,
+    np: usize,
+    nq: usize,
+    qs: &QpSettings,
+    deadline: Deadline,
+    sk_steps: usize,
+    gn_steps: usize,
+) -> (SplitResult, Option<Steps<'a>>) {
     match st {
         Some(mut st) => {
-            st.advance(qs, deadline, FREE_SK_STEPS, FREE_GN_STEPS);
-            st.result()
+            st.advance(qs, deadline, sk_steps, gn_steps);
+            (st.result(), Some(st))
         }
-        None => SplitResult::empty(np, nq, SplitStatus::Unproven),
+        None => (SplitResult::empty(np, nq, SplitStatus::Unproven), None),
     }
 }
 
@@ -223,13 +237,7 @@ pub(crate) fn probe_l2<'a>(
     qs: &QpSettings,
     deadline: Deadline,
 ) -> (SplitResult, Option<Steps<'a>>) {
-    match Steps::new(free.unwrap_or(prep), np, nq, qs, None) {
-        Some(mut st) => {
-            st.advance(qs, deadline, FREE_PROBE_STEPS, 0);
-            (st.result(), Some(st))
-        }
-        None => (SplitResult::empty(np, nq, SplitStatus::Unproven), None),
-    }
+    search_to(Steps::new(free.unwrap_or(prep), np, nq, qs, None), np, nq, qs, deadline, FREE_PROBE_STEPS, 0)
 }
 
 /// A best-L2 search between its steps: the working set, the point the
